@@ -1,0 +1,5 @@
+"""``python -m selfcal`` is the ``selfcal`` command."""
+
+from .cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,59 @@
+"""Input checks shared by every public function: they raise ``InputError`` with a message naming the argument."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["as_points", "as_point_pairs", "as_matrix", "as_rng"]
+
+
+def as_points(x, name: str = "x", *, min_count: int = 1, dim: int = 2) -> np.ndarray:
+    """Return ``x`` as a finite float64 ``(N, dim)`` array, or raise ``InputError``."""
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a numeric array of shape (N, {dim}): {exc}") from None
+    if a.ndim != 2 or a.shape[1] != dim:
+        raise InputError(f"{name} must have shape (N, {dim}), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{name} contains NaN or infinite values")
+    if a.shape[0] < min_count:
+        raise InputError(f"{name} has {a.shape[0]} points, at least {min_count} are needed")
+    return a
+
+
+def as_point_pairs(x1, x2, *, min_count: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Validate two matched ``(N, 2)`` pixel arrays of equal length."""
+    a = as_points(x1, "x1")
+    b = as_points(x2, "x2")
+    if a.shape[0] != b.shape[0]:
+        raise InputError(f"x1 and x2 must have the same number of points, got {a.shape[0]} and {b.shape[0]}")
+    if a.shape[0] < min_count:
+        raise InputError(f"{a.shape[0]} point matches given, at least {min_count} are needed")
+    return a, b
+
+
+def as_matrix(M, name: str = "M", shape: tuple[int, ...] = (3, 3)) -> np.ndarray:
+    """Return ``M`` as a finite float64 array of the given shape, or raise ``InputError``."""
+    try:
+        a = np.asarray(M, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a numeric array of shape {shape}: {exc}") from None
+    if a.shape != tuple(shape):
+        raise InputError(f"{name} must have shape {tuple(shape)}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{name} contains NaN or infinite values")
+    return a
+
+
+def as_rng(rng) -> np.random.Generator:
+    """``None`` -> a fixed-seed generator (results are reproducible by default); an int -> its generator."""
+    if rng is None:
+        return np.random.default_rng(0)
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, (int, np.integer)):
+        return np.random.default_rng(int(rng))
+    raise InputError(f"rng must be a numpy.random.Generator, an int seed or None, got {type(rng).__name__}")
