@@ -78,9 +78,8 @@ class Intrinsics:
     def from_K(cls, K) -> Intrinsics:
         """From a 3x3 upper-triangular calibration matrix, normalised so that ``K[2, 2] == 1``.
 
-        Raises ``InputError`` for a non-finite matrix, a non-upper-triangular one or ``K[2, 2] == 0``.
-        A matrix with negative focal entries is brought to positive ones by flipping signs of columns
-        would change the camera, so it is rejected too.
+        Raises ``InputError`` for a non-finite matrix, a non-upper-triangular one, ``K[2, 2] == 0``, or
+        non-positive focal entries (making them positive would change the camera, not its scale).
         """
         K = as_matrix(K, "K")
         scale = np.abs(K).max()
@@ -111,7 +110,13 @@ class Intrinsics:
 
     def to_paper(self) -> dict:
         """The paper's parameters ``alpha_u, alpha_v, u0, v0, theta`` (eq. 3)."""
-        return {"alpha_u": self.alpha_u, "alpha_v": self.alpha_v, "u0": self.cx, "v0": self.cy, "theta": self.theta}
+        return {
+            "alpha_u": self.alpha_u,
+            "alpha_v": self.alpha_v,
+            "u0": self.cx,
+            "v0": self.cy,
+            "theta": self.theta,
+        }
 
     @classmethod
     def from_paper(cls, alpha_u, alpha_v, u0, v0, theta=np.pi / 2) -> Intrinsics:

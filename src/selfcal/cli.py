@@ -23,7 +23,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"selfcal {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    d = sub.add_parser("demo", help="run the pipeline on rendered images of a known camera and compare with the truth")
+    d = sub.add_parser(
+        "demo", help="run the pipeline on rendered images of a known camera and compare with the truth"
+    )
     d.add_argument("--seed", type=int, default=0, help="random seed of the simulated scene (default 0)")
     d.add_argument("--quiet", action="store_true", help="print only the summary")
     d.set_defaults(func=_cmd_demo)

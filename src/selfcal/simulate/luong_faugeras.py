@@ -60,7 +60,9 @@ def fundamental_from_motion(K1, K2, R: np.ndarray, t: np.ndarray) -> np.ndarray:
     return F * np.sign(F.flat[i])
 
 
-def random_rotation(rng: np.random.Generator, angle_deg: float | tuple[float, float], axis=None) -> np.ndarray:
+def random_rotation(
+    rng: np.random.Generator, angle_deg: float | tuple[float, float], axis=None
+) -> np.ndarray:
     """A rotation of ``angle_deg`` (or uniform in a ``(lo, hi)`` range) about ``axis`` (random if ``None``)."""
     if np.ndim(angle_deg) == 0:
         angle = np.deg2rad(float(angle_deg))
@@ -105,7 +107,13 @@ def _visible(K: Intrinsics, R, t, X, image_size, margin=0.0) -> tuple[np.ndarray
     x = np.full((len(X), 2), np.nan)
     x[front] = K.project(Xc[front])
     w, h = image_size
-    inside = front & (x[:, 0] >= margin) & (x[:, 0] <= w - 1 - margin) & (x[:, 1] >= margin) & (x[:, 1] <= h - 1 - margin)
+    inside = (
+        front
+        & (x[:, 0] >= margin)
+        & (x[:, 0] <= w - 1 - margin)
+        & (x[:, 1] >= margin)
+        & (x[:, 1] <= h - 1 - margin)
+    )
     return x, inside
 
 
@@ -185,7 +193,9 @@ def two_view(
         raise InputError(f"outliers must be a fraction in [0, 1), got {outliers}")
     for _ in range(max_tries):
         if R is None or t is None:
-            Rd, td = random_displacement(rng, motion=motion, rotation_deg=rotation_deg, translation=translation)
+            Rd, td = random_displacement(
+                rng, motion=motion, rotation_deg=rotation_deg, translation=translation
+            )
         else:
             Rd, td = np.asarray(R, float), np.asarray(t, float)
         chunks1, chunks2, chunksX = [], [], []
