@@ -1,0 +1,331 @@
+"""``selfcal demo``: the whole job on rendered images of a known camera, estimate against truth.
+
+Owns :func:`run_demo` (called by ``selfcal demo``). It renders a room with boxes (``selfcal.simulate.render``)
+seen by a moving camera, a rotating-zooming camera and a 180 degree fisheye; detects and matches SIFT features
+(OpenCV, Lowe's ratio test); estimates two-view geometry (``selfcal.twoview.fundamental``) and compares it with
+the true F and motion; then self-calibrates each sequence (``selfcal.calibrate``, or the method packages
+directly) and prints focal length and principal point against the truth. Each stage is guarded: a
+``SelfCalError`` is printed as the method's refusal and the demo goes on. Nothing is written to disk.
+
+Conventions: ``x ~ K (R X + t)``, ``x2^T F x1 = 0``; pixel centres at integer coordinates (OpenCV).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from .errors import InputError, SelfCalError
+from .linalg import homogeneous, rotvec_from_rotation
+from .simulate.render import fisheye_sequence, moving_sequence, rotating_sequence
+
+__all__ = ["run_demo", "STAGES"]
+
+_PAIRS = ((0, 1), (1, 2), (0, 2), (0, 3))
+
+
+@dataclass
+class _Summary:
+    """Rows of the final table and whether any stage failed with an unexpected error."""
+
+    rows: list = field(default_factory=list)
+    failed: bool = False
+
+
+def _sift(images, n_features=4000):
+    sift = cv2.SIFT_create(nfeatures=n_features)
+    out = []
+    for img in images:
+        kp, desc = sift.detectAndCompute(img, None)
+        out.append((np.array([k.pt for k in kp], dtype=np.float64).reshape(-1, 2), desc))
+    return out
+
+
+def _match(f1, f2, ratio=0.8):
+    """Lowe's ratio test on 2-nearest neighbours (L2 on SIFT descriptors)."""
+    if f1[1] is None or f2[1] is None or len(f1[0]) < 2 or len(f2[0]) < 2:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    knn = cv2.BFMatcher(cv2.NORM_L2).knnMatch(f1[1], f2[1], k=2)
+    good = [m[0] for m in knn if len(m) == 2 and m[0].distance < ratio * m[1].distance]
+    i = np.array([m.queryIdx for m in good], dtype=int)
+    j = np.array([m.trainIdx for m in good], dtype=int)
+    return f1[0][i], f2[0][j]
+
+
+def _fundamental(x1, x2, rng):
+    """``(F, inliers, rms, configuration, estimator)`` from ``selfcal.twoview`` (OpenCV if it is missing)."""
+    try:
+        from .twoview import fundamental
+    except ImportError:
+        fundamental = None
+    if fundamental is not None:
+        res = fundamental(x1, x2, rng=rng)
+        return res.F, res.inliers, res.rms, str(res.configuration), "selfcal.twoview (MIN-DIST)"
+    F, mask = cv2.findFundamentalMat(x1, x2, cv2.USAC_MAGSAC, 1.0, 0.999, 10000)
+    if F is None:
+        raise SelfCalError("OpenCV found no fundamental matrix")
+    inl = mask.ravel().astype(bool)
+    return F[:3], inl, _epipolar_rms(F[:3], x1[inl], x2[inl]), "n/a", "OpenCV USAC_MAGSAC"
+
+
+def _epipolar_rms(F, x1, x2) -> float:
+    """RMS of the symmetric point-to-epipolar-line distance, pixels."""
+    a, b = homogeneous(x1), homogeneous(x2)
+    l2 = a @ F.T
+    l1 = b @ F
+    r = np.einsum("ij,ij->i", b, l2)
+    d2 = r**2 / (l2[:, 0] ** 2 + l2[:, 1] ** 2)
+    d1 = r**2 / (l1[:, 0] ** 2 + l1[:, 1] ** 2)
+    return float(np.sqrt(np.mean((d1 + d2) / 2))) if len(r) else float("nan")
+
+
+def _angle_deg(R) -> float:
+    return float(np.rad2deg(np.linalg.norm(rotvec_from_rotation(R))))
+
+
+def _two_view(seq, Fs, console, quiet, rng) -> list:
+    """SIFT matches and F for a few pairs of the moving sequence against the truth; appends the Fs to ``Fs``."""
+    feats = _sift(seq.images)
+    K = seq.K.K
+    table = Table(title="Two-view geometry, moving camera (SIFT + ratio test) against the truth")
+    for col in (
+        "pair",
+        "matches",
+        "inliers",
+        "correct",
+        "rms est. F",
+        "rms true F",
+        "config",
+        "rotation",
+        "t dir.",
+    ):
+        table.add_column(col, justify="right")
+    estimator, rms_true = "", []
+    for i, j in _PAIRS:
+        if j >= seq.n_views:
+            continue
+        x1, x2 = _match(feats[i], feats[j])
+        if len(x1) < 8:
+            table.add_row(f"{i}-{j}", str(len(x1)), "too few matches", *[""] * 6)
+            continue
+        F, inl, rms, config, estimator = _fundamental(x1, x2, rng)
+        Fs.append(F)
+        # A match is correct when the scene's depth carries x1 to within 2 px of x2.
+        err = np.linalg.norm(seq.transfer(i, j, x1[inl]) - x2[inl], axis=1)
+        correct = np.mean(np.nan_to_num(err, nan=np.inf) < 2.0)
+        R_true, t_true = seq.relative_motion(i, j)
+        E = K.T @ F @ K
+        _, R_est, t_est, _ = cv2.recoverPose(E, x1[inl], x2[inl], K)
+        cos_t = abs(float(t_est.ravel() @ t_true)) / np.linalg.norm(t_true)
+        rms_true.append(_epipolar_rms(seq.fundamental(i, j), x1[inl], x2[inl]))
+        table.add_row(
+            f"{i}-{j}",
+            str(len(x1)),
+            str(int(inl.sum())),
+            f"{100 * correct:.0f}%",
+            f"{rms:.2f}",
+            f"{rms_true[-1]:.2f}",
+            config,
+            f"{_angle_deg(R_est):.2f} / {_angle_deg(R_true):.2f}",
+            f"{np.rad2deg(np.arccos(min(1.0, cos_t))):.2f}",
+        )
+    if not quiet:
+        console.print(table)
+        console.print(
+            f"  F estimated by {estimator}; rotation from E = K^T F K with the true K (cv2.recoverPose)."
+        )
+    worst = f"{max(rms_true):.2f} px" if rms_true else ""
+    return [(f"F of {len(rms_true)} pairs, {estimator}", "", "", "", f"inliers to true F <= {worst}")]
+
+
+def _fmt(k) -> str:
+    return f"f=({k.fx:.1f}, {k.fy:.1f}) c=({k.cx:.1f}, {k.cy:.1f})"
+
+
+def _row(path: str, est, truth) -> tuple:
+    """``(path, estimate, truth, focal error, principal point error)`` of intrinsics against the truth."""
+    if est is None:
+        return (path, "", _fmt(truth), "", "")
+    focal = 100 * max(abs(est.fx - truth.fx) / truth.fx, abs(est.fy - truth.fy) / truth.fy)
+    pp = float(np.hypot(est.cx - truth.cx, est.cy - truth.cy))
+    return (path, _fmt(est), _fmt(truth), f"{focal:.2f}%", f"{pp:.1f} px")
+
+
+def _pipeline():
+    try:
+        from .pipeline import calibrate
+    except ImportError:
+        return None
+    return calibrate
+
+
+def _moving(seq, Fs, seed):
+    calibrate = _pipeline()
+    if calibrate is not None:
+        res = calibrate(list(seq.images), progress=False, rng=seed)
+        return [_row(res.method, res.intrinsics, seq.K)]
+    from . import kruppa
+
+    if not hasattr(kruppa, "calibrate"):
+        return [_row("kruppa (not available yet)", None, seq.K)]
+    res = kruppa.calibrate(Fs, image_size=seq.image_size)
+    return [_row(f"kruppa ({res.method})", res.intrinsics, seq.K)]
+
+
+def _rotating(seq, seed):
+    calibrate = _pipeline()
+    if calibrate is not None:
+        res = calibrate(list(seq.images), progress=False, rng=seed)
+        frames = res.frames or (res.intrinsics,) * seq.n_views
+    else:
+        from . import rotating, twoview
+
+        feats = _sift(seq.images)
+        Hs = [twoview.homography(*_match(feats[0], feats[k]), rng=seed).H for k in range(1, seq.n_views)]
+        res = rotating.calibrate(Hs, image_size=seq.image_size)
+        frames = tuple(res.intrinsics)
+    last = seq.n_views - 1
+    return [
+        _row(f"{res.method}, frame 0", frames[0], seq.intrinsics[0]),
+        _row(f"{res.method}, frame {last}", frames[min(last, len(frames) - 1)], seq.intrinsics[last]),
+    ]
+
+
+def _fisheye(seq, seed):
+    calibrate = _pipeline()
+    if calibrate is None:
+        return [_row("pipeline (not available yet)", None, seq.K)]
+    res = calibrate(list(seq.images), progress=False, rng=seed)
+    rows = [_row(res.method, res.intrinsics, seq.K)]
+    model = res.distortion
+    if model is not None and hasattr(model, "center"):
+        cx, cy = np.asarray(model.center, dtype=float)
+        err = f"{np.hypot(cx - seq.K.cx, cy - seq.K.cy):.1f} px"
+        rows.append(
+            ("distortion centre", f"({cx:.1f}, {cy:.1f})", f"({seq.K.cx:.1f}, {seq.K.cy:.1f})", "", err)
+        )
+    return rows
+
+
+def _run_stage(name, fn, summary, console, quiet) -> None:
+    """Run one stage; a ``SelfCalError`` is the method's refusal (printed, the demo goes on)."""
+    t0 = time.perf_counter()
+    try:
+        rows = fn()
+    except SelfCalError as exc:
+        summary.rows.append((name, f"refused: {exc}", "", "", "", "", f"{time.perf_counter() - t0:.1f} s"))
+        if not quiet:
+            console.print(f"[yellow]{name}: refused[/yellow] ({type(exc).__name__}): {exc}")
+        return
+    except Exception as exc:  # a bug in one stage must not hide the others' results
+        summary.failed = True
+        summary.rows.append((name, f"internal error: {type(exc).__name__}", "", "", "", "", ""))
+        console.print(f"[red]{name}: internal error[/red] ({type(exc).__name__}): {exc}")
+        return
+    for k, row in enumerate(rows):
+        summary.rows.append(
+            (name if k == 0 else "", *row, f"{time.perf_counter() - t0:.1f} s" if k == 0 else "")
+        )
+
+
+STAGES = ("two-view", "moving", "rotating", "fisheye")
+
+
+def _scenes(seed: int):
+    """The three rendered sequences, each from its own stream of ``seed`` (a stage's scene does not depend on
+    which other stages run), made on first use."""
+    makers = {
+        "moving": lambda: moving_sequence(np.random.default_rng([seed, 0]), n_views=5),
+        "rotating": lambda: rotating_sequence(np.random.default_rng([seed, 1]), n_views=5),
+        "fisheye": lambda: fisheye_sequence(np.random.default_rng([seed, 2]), n_views=3),
+    }
+    cache: dict = {}
+
+    def get(name):
+        if name not in cache:
+            cache[name] = makers[name]()
+        return cache[name]
+
+    return get
+
+
+def _describe(name, seq) -> str:
+    if name == "rotating":
+        f = [k.fx for k in seq.intrinsics]
+        return f"rotating-zooming camera: {seq.n_views} views, focal {f[0]:.0f} -> {f[-1]:.0f} px (pan, tilt, zoom)"
+    if name == "fisheye":
+        return f"fisheye camera: {seq.n_views} views, 180 degree equidistant lens, true {_fmt(seq.K)}"
+    return f"moving camera: {seq.n_views} views {seq.image_size[0]}x{seq.image_size[1]}, true {_fmt(seq.K)}"
+
+
+def run_demo(
+    seed: int = 0, quiet: bool = False, *, stages: tuple[str, ...] = STAGES, console: Console | None = None
+) -> int:
+    """Render known cameras, self-calibrate them and print estimate against truth.
+
+    Parameters
+    ----------
+    seed : int, default 0
+        Seed of the rendered scenes and of every random choice.
+    quiet : bool, default False
+        Print only the summary table.
+    stages : tuple of str, default all of :data:`STAGES`
+        ``"two-view"`` (SIFT, F, motion against the truth), ``"moving"``, ``"rotating"`` (zooming),
+        ``"fisheye"`` (self-calibration of each sequence).
+    console : rich.console.Console, optional
+        Where to print (standard output, at least 120 columns wide when it is not a terminal).
+
+    Returns
+    -------
+    int
+        0 when every stage ran (a method's refusal with a ``SelfCalError`` counts as run: it is printed
+        with its reason), 1 when a stage failed with an unexpected error.
+
+    Examples
+    --------
+    >>> from selfcal.demo import run_demo
+    >>> run_demo(seed=0, quiet=True, stages=("two-view",))  # doctest: +SKIP
+    0
+    """
+    unknown = [s for s in stages if s not in STAGES]
+    if unknown:
+        raise InputError(f"unknown demo stages {unknown}; choose from {STAGES}")
+    if console is None:
+        console = Console()
+        if not console.is_terminal:
+            console = Console(width=max(console.width, 120))
+    summary = _Summary()
+    scene = _scenes(seed)
+    t0 = time.perf_counter()
+    if not quiet:
+        console.print("[bold]selfcal demo[/bold]: rendered views of a room with boxes, seen by known cameras")
+    Fs: list = []
+    runs = {
+        "two-view": ("two-view", lambda: _two_view(scene("moving"), Fs, console, quiet, seed)),
+        "moving": ("moving camera", lambda: _moving(scene("moving"), Fs, seed)),
+        "rotating": ("rotating + zoom", lambda: _rotating(scene("rotating"), seed)),
+        "fisheye": ("fisheye", lambda: _fisheye(scene("fisheye"), seed)),
+    }
+    described = set()
+    for stage in STAGES:
+        if stage not in stages:
+            continue
+        seq_name = "moving" if stage == "two-view" else stage
+        if not quiet and seq_name not in described:
+            console.print("  " + _describe(seq_name, scene(seq_name)))
+            described.add(seq_name)
+        _run_stage(*runs[stage], summary, console, quiet)
+    table = Table(title=f"selfcal demo (seed {seed}): estimate against truth")
+    for col in ("scene", "path", "estimate", "truth", "focal err", "pp err", "time"):
+        table.add_column(col)
+    for row in summary.rows:
+        table.add_row(*row)
+    console.print(table)
+    status = " with errors" if summary.failed else ""
+    console.print(f"demo finished in {time.perf_counter() - t0:.1f} s{status}")
+    return 1 if summary.failed else 0

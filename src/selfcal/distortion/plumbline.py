@@ -1,0 +1,252 @@
+"""Plumbline calibration of the distortion function (Tardif–Sturm–Roy, section 4.1): the linear constraints of
+eq. (4) on ``f`` from triplets of image points of collinear scene points, stacked for all lines and solved as a
+homogeneous system (SVD for the polynomial of eq. 1, with ``lambda_0`` fixed; for the samples of eq. 2, one
+sample ``f_0`` fixed and a small second-difference smoothness term so that radii without data are bridged).
+The public entry point :func:`plumbline` also searches the distortion centre (:mod:`.centre`).
+
+Internally every length is divided by a scale ``s`` (the largest distance of a point from the initial centre),
+so ``f(0) = 1`` there; the returned model is in pixels with ``f(0) = s`` — the focal length is not determined by
+lines (section 4.3), call :meth:`RadialModel.with_focal` once it is known.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+
+from .._validate import as_points, as_rng
+from ..errors import DegenerateError, InputError
+from .model import RadialModel
+
+__all__ = ["plumbline", "LineSet", "prepare_lines", "triplet_cofactors", "solve_polynomial", "solve_discrete"]
+
+MODELS = ("discrete", "polynomial")
+
+
+@dataclass(frozen=True)
+class LineSet:
+    """Points of all lines concatenated: ``points`` ``(M, 2)`` pixels, ``starts`` ``(L,)`` first index of each
+    line (lines are contiguous), ``triplets`` ``(T, 3)`` indices into ``points`` used by eq. (4)."""
+
+    points: np.ndarray
+    starts: np.ndarray
+    triplets: np.ndarray
+
+    @property
+    def n_lines(self) -> int:
+        return int(self.starts.size)
+
+    @property
+    def line_of_point(self) -> np.ndarray:
+        counts = np.diff(np.append(self.starts, self.points.shape[0]))
+        return np.repeat(np.arange(self.n_lines), counts)
+
+
+def prepare_lines(lines, *, min_separation: float | None = None, max_triplets: int = 400, rng=0) -> LineSet:
+    """Validate ``lines`` (a sequence of ``(n_i, 2)`` pixel arrays, ``n_i >= 3``) and choose the triplets.
+
+    Triplets with two points closer than ``min_separation`` px (default: a tenth of the line's extent) are
+    skipped, as the paper advises; at most ``max_triplets`` are kept per line (random, seeded by ``rng``).
+    """
+    if isinstance(lines, np.ndarray) and lines.ndim == 3:
+        lines = list(lines)
+    if not isinstance(lines, (list, tuple)) or len(lines) == 0:
+        raise InputError("lines must be a non-empty list of (n_i, 2) pixel arrays")
+    if max_triplets < 1:
+        raise InputError(f"max_triplets must be >= 1, got {max_triplets}")
+    rng = as_rng(rng)
+    pts, starts, trips = [], [], []
+    offset = 0
+    for i, line in enumerate(lines):
+        p = as_points(line, f"lines[{i}]")
+        if p.shape[0] < 3:
+            raise InputError(f"lines[{i}] has {p.shape[0]} points; a line image needs at least 3")
+        n = p.shape[0]
+        extent = float(np.hypot(*(p.max(axis=0) - p.min(axis=0))))
+        sep = 0.1 * extent if min_separation is None else float(min_separation)
+        if n <= 24:
+            t = np.array(np.triu_indices(n, 1)).T
+            t = np.array([(a, b, c) for a, b in t for c in range(b + 1, n)]).reshape(-1, 3)
+        else:
+            t = np.sort(rng.integers(0, n, size=(6 * max_triplets, 3)), axis=1)
+            t = np.unique(t[(t[:, 0] < t[:, 1]) & (t[:, 1] < t[:, 2])], axis=0)
+        dist = lambda a, b: np.hypot(*(p[t[:, a]] - p[t[:, b]]).T)
+        t = t[(dist(0, 1) >= sep) & (dist(1, 2) >= sep) & (dist(0, 2) >= sep)]
+        if t.shape[0] > max_triplets:
+            t = t[rng.choice(t.shape[0], max_triplets, replace=False)]
+        pts.append(p)
+        starts.append(offset)
+        trips.append(t + offset)
+        offset += n
+    return LineSet(np.vstack(pts), np.array(starts), np.vstack(trips).astype(np.int64))
+
+
+def triplet_cofactors(d: np.ndarray, triplets: np.ndarray) -> np.ndarray:
+    """The 2x2 minors of eq. (4): for centred points ``d`` (``(..., M, 2)``) and triplets ``(T, 3)``, the
+    ``(..., T, 3)`` coefficients of ``f(r_0), f(r_1), f(r_2)``."""
+    p0, p1, p2 = (d[..., triplets[:, k], :] for k in range(3))
+    det = lambda a, b: a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return np.stack([det(p1, p2), det(p2, p0), det(p0, p1)], axis=-1)
+
+
+def solve_polynomial(d: np.ndarray, triplets: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (1) + (4) for normalised centred points ``d`` (``(..., M, 2)``, batched over centres): returns
+    ``(mu, sv)`` with ``mu`` ``(..., degree+1)`` the coefficients of ``f(rho) = sum mu_i rho^i`` with
+    ``mu_0 = 1``, and ``sv`` the smallest singular value (the algebraic residual)."""
+    a = triplet_cofactors(d, triplets)
+    r = np.hypot(d[..., 0], d[..., 1])[..., triplets]  # (..., T, 3)
+    V = r[..., None] ** np.arange(degree + 1)  # (..., T, 3, p)
+    A = np.einsum("...tm,...tmj->...tj", a, V)
+    _, s, Vt = np.linalg.svd(A, full_matrices=False)
+    mu = Vt[..., -1, :]
+    if np.any(np.abs(mu[..., 0]) < 1e-9 * np.linalg.norm(mu, axis=-1)):
+        raise DegenerateError("the plumbline system gives f(0) = 0: the lines do not determine f near the centre")
+    return mu / mu[..., :1], s[..., -1]
+
+
+def _second_difference(K: int) -> scipy.sparse.csr_matrix:
+    return scipy.sparse.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(K - 2, K)).tocsr()
+
+
+def solve_discrete(d: np.ndarray, triplets: np.ndarray, step: float, smoothness: float) -> np.ndarray:
+    """Eq. (2) + (4): samples ``v`` of ``f`` at radii ``0, step, 2 step, ...`` (normalised) covering the data:
+    the unit vector minimising ``|A v|^2 + w |D2 v|^2`` (``w`` is ``smoothness`` times the mean diagonal of
+    ``A^T A``, ``D2`` second differences), then scaled so that ``v_0 = 1`` (the paper fixes one ``f_r``)."""
+    r = np.hypot(d[:, 0], d[:, 1])
+    K = int(np.floor(r.max() / step)) + 2
+    pos = r / step
+    i = np.minimum(np.floor(pos).astype(np.int64), K - 2)
+    w = pos - i
+    a = triplet_cofactors(d, triplets)  # (T, 3)
+    T = triplets.shape[0]
+    rows = np.repeat(np.arange(T), 6)
+    cols = np.stack([i[triplets], i[triplets] + 1], axis=-1).reshape(T, 6)
+    vals = np.stack([a * (1 - w[triplets]), a * w[triplets]], axis=-1).reshape(T, 6)
+    A = scipy.sparse.csr_matrix((vals.ravel(), (rows, cols.ravel())), shape=(T, K))
+    N = (A.T @ A).toarray()
+    D = _second_difference(K)
+    weight = smoothness * np.trace(N) / K
+    N += weight * (D.T @ D).toarray()
+    # Smallest eigenvector by inverse iteration on a Cholesky factor: far cheaper than a dense eigh here.
+    shift = 1e-13 * np.trace(N)
+    try:
+        factor = scipy.linalg.cho_factor(N + shift * np.eye(K))
+    except np.linalg.LinAlgError:
+        raise DegenerateError("the plumbline system for the discrete f is singular (too few lines)") from None
+    v = np.ones(K)
+    for _ in range(6):
+        v = scipy.linalg.cho_solve(factor, v)
+        v /= np.linalg.norm(v)
+    if abs(v[0]) < 1e-9 * np.abs(v).max():
+        raise DegenerateError("the plumbline system gives f(0) = 0: the lines do not determine f near the centre")
+    return v / v[0]
+
+
+def plumbline(
+    lines,
+    *,
+    model: str = "discrete",
+    degree: int = 6,
+    center=None,
+    image_size: tuple[int, int] | None = None,
+    center_search: str = "alternate",
+    grid_radius: float = 60.0,
+    grid_step: float = 10.0,
+    smoothness: float = 1e4,
+    max_iter: int = 50,
+    tol: float = 1e-3,
+    min_separation: float | None = None,
+    max_triplets: int = 400,
+    rng=0,
+) -> RadialModel:
+    """Calibrate a general radially symmetric camera from line images (Tardif–Sturm–Roy, section 4).
+
+    Parameters
+    ----------
+    lines : list of (n_i, 2) arrays
+        Pixel images of collinear scene points (OpenCV pixel convention), ``n_i >= 3`` each.
+    model : {"discrete", "polynomial"}
+        Eq. (2) one sample per pixel of radius, or eq. (1) of degree ``degree``.
+    degree : int
+        Polynomial degree (also used by the grid search of the discrete model). Default 6.
+    center : (2,) array, optional
+        Initial (or, with ``center_search="none"``, fixed) distortion centre; default the image centre
+        ``((w-1)/2, (h-1)/2)`` if ``image_size`` is given, else the middle of the points' bounding box.
+    center_search : {"alternate", "grid", "none"}
+        ``"alternate"``: section 4.2's alternation (f by eq. 4, then the centre by the linearised eq. 6),
+        each step accepted only if it lowers the geometric cost (else halved); ``"grid"``: exhaustive search on
+        a grid of step ``grid_step`` px within ``grid_radius`` px of the initial centre (vectorised, polynomial
+        f), then the alternation from the best node; ``"none"``: keep ``center``.
+    smoothness : float
+        Weight of the second-difference term of the discrete model (relative to the data term). Default 1e4.
+    max_iter, tol
+        Alternation limits: at most ``max_iter`` centre updates, stop when one moves less than ``tol`` px.
+    min_separation, max_triplets, rng
+        Triplet selection (see :func:`prepare_lines`).
+
+    Returns
+    -------
+    RadialModel
+        With ``line_residuals`` (angles, radians, per line), ``cost`` (their sum of squares), ``cost_history``,
+        ``center_path`` and ``configuration`` (the search used). ``f(0)`` is the normalising scale (see the
+        module docstring): the focal length itself is not determined by lines.
+
+    Raises
+    ------
+    InputError
+        Malformed lines (fewer than 3 points, NaN), fewer lines or points than the unknowns need.
+    DegenerateError
+        All lines radial (through the centre), or a centre search on lines showing no measurable distortion.
+
+    Examples
+    --------
+    >>> from selfcal.simulate import random_lines
+    >>> s = random_lines("3.5mm-fisheye", 11, 60, rng=0)
+    >>> m = plumbline(s.lines, model="polynomial", image_size=(1000, 1000))
+    >>> bool(np.hypot(*(m.center - s.camera.center)) < 0.1)
+    True
+    """
+    from .centre import search_center  # centre.py builds on the solvers above
+
+    if model not in MODELS:
+        raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    if not (isinstance(degree, (int, np.integer)) and 1 <= degree <= 12):
+        raise InputError(f"degree must be an integer in [1, 12], got {degree!r}")
+    if center_search not in ("alternate", "grid", "none"):
+        raise InputError(f"center_search must be 'alternate', 'grid' or 'none', got {center_search!r}")
+    if not (np.isfinite(smoothness) and smoothness >= 0):
+        raise InputError(f"smoothness must be >= 0, got {smoothness}")
+    ls = prepare_lines(lines, min_separation=min_separation, max_triplets=max_triplets, rng=rng)
+    searching = center_search != "none"
+    min_lines = 3 if searching else 2
+    if ls.n_lines < min_lines:
+        raise InputError(
+            f"{ls.n_lines} line(s) given; at least {min_lines} are needed "
+            f"({'with' if searching else 'without'} a distortion-centre search)"
+        )
+    unknowns = degree + (2 if searching else 0)
+    if ls.triplets.shape[0] < unknowns:
+        raise InputError(
+            f"only {ls.triplets.shape[0]} usable point triplets (points too close together); {unknowns} unknowns"
+        )
+    if center is not None:
+        c0 = as_points(np.reshape(np.asarray(center, dtype=np.float64), (1, -1)), "center")[0]
+    elif image_size is not None:
+        c0 = (np.asarray(image_size, dtype=np.float64) - 1) / 2
+    else:
+        c0 = (ls.points.min(axis=0) + ls.points.max(axis=0)) / 2
+    return search_center(
+        ls,
+        c0,
+        model=model,
+        degree=int(degree),
+        search=center_search,
+        grid_radius=float(grid_radius),
+        grid_step=float(grid_step),
+        smoothness=float(smoothness),
+        max_iter=int(max_iter),
+        tol=float(tol),
+    )

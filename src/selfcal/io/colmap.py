@@ -1,0 +1,420 @@
+"""COLMAP interchange: the text model (``cameras.txt``, ``images.txt``, ``points3D.txt``) that
+``pycolmap.Reconstruction`` reads — writer from a ``CalibrationResult`` and reader — and a reader of the matches in a
+COLMAP database, so that users with their own matcher can feed correspondences.
+
+Conventions: COLMAP puts the centre of the top-left pixel at ``(0.5, 0.5)``, selfcal (like OpenCV) at ``(0, 0)``, so
+principal points and keypoints are shifted by +0.5 px on writing and -0.5 px on reading. COLMAP's pose of an image,
+``(qw, qx, qy, qz, tx, ty, tz)``, maps world to camera, ``x ~ K (R X + t)``, as selfcal's does. COLMAP has no skew:
+a non-zero skew is dropped, and said so in a comment of ``cameras.txt``.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..camera import Intrinsics
+from ..errors import InputError
+from ..pipeline.result import CalibrationResult
+from .atomic import write_atomically
+from .calibration_json import image_names
+from .radial_fit import fit_opencv, sample_radial
+
+__all__ = [
+    "COLMAP_FILES",
+    "colmap_camera",
+    "colmap_text",
+    "write_colmap",
+    "ColmapCamera",
+    "ColmapImage",
+    "ColmapModel",
+    "read_colmap_model",
+    "read_colmap_matches",
+]
+
+COLMAP_FILES = ("cameras.txt", "images.txt", "points3D.txt")
+_SHIFT = 0.5
+#: Where (fx, fy, cx, cy) sit in each COLMAP model's parameter list (one shared f for the SIMPLE_/RADIAL models).
+_FOCAL_LAYOUT = {
+    "SIMPLE_PINHOLE": (0, 0, 1, 2),
+    "SIMPLE_RADIAL": (0, 0, 1, 2),
+    "RADIAL": (0, 0, 1, 2),
+    "SIMPLE_RADIAL_FISHEYE": (0, 0, 1, 2),
+    "RADIAL_FISHEYE": (0, 0, 1, 2),
+    "SIMPLE_DIVISION": (0, 0, 1, 2),
+    "SIMPLE_FISHEYE": (0, 0, 1, 2),
+    "PINHOLE": (0, 1, 2, 3),
+    "OPENCV": (0, 1, 2, 3),
+    "OPENCV_FISHEYE": (0, 1, 2, 3),
+    "FULL_OPENCV": (0, 1, 2, 3),
+    "FOV": (0, 1, 2, 3),
+    "THIN_PRISM_FISHEYE": (0, 1, 2, 3),
+    "RAD_TAN_THIN_PRISM_FISHEYE": (0, 1, 2, 3),
+    "DIVISION": (0, 1, 2, 3),
+    "FISHEYE": (0, 1, 2, 3),
+    "EUCM": (0, 1, 2, 3),
+}
+
+
+def colmap_camera(intr: Intrinsics, distortion=None, image_size=None) -> tuple[str, list[float]]:
+    """COLMAP model name and parameters (COLMAP pixel convention) for ``intr`` and a radial model.
+
+    The fewest-parameter model that holds the best OpenCV fit (see :func:`selfcal.io.radial_fit.fit_opencv`):
+    ``PINHOLE`` without distortion; ``SIMPLE_RADIAL`` / ``RADIAL`` (fx = fy, 1 or 2 radial terms),
+    ``OPENCV`` (2 terms), ``FULL_OPENCV`` (3 terms); ``OPENCV_FISHEYE`` for the fisheye fit.
+
+    Examples
+    --------
+    >>> colmap_camera(Intrinsics(500, 510, 319.5, 239.5))
+    ('PINHOLE', [500.0, 510.0, 320.0, 240.0])
+    """
+    fx, fy, cx, cy = intr.fx, intr.fy, intr.cx + _SHIFT, intr.cy + _SHIFT
+    if distortion is None:
+        return "PINHOLE", [fx, fy, cx, cy]
+    best = fit_opencv(sample_radial(distortion, image_size), fx)["best"]
+    k = best.coefficients
+    square = abs(fx - fy) <= 1e-9 * abs(fx)
+    if best.model == "fisheye":
+        return "OPENCV_FISHEYE", [fx, fy, cx, cy, *k]
+    if square and best.n_radial == 1:
+        return "SIMPLE_RADIAL", [fx, cx, cy, k[0]]
+    if square and best.n_radial == 2:
+        return "RADIAL", [fx, cx, cy, k[0], k[1]]
+    if best.n_radial <= 2:
+        return "OPENCV", [fx, fy, cx, cy, k[0], k[1], 0.0, 0.0]
+    return "FULL_OPENCV", [fx, fy, cx, cy, k[0], k[1], 0.0, 0.0, k[4], 0.0, 0.0, 0.0]
+
+
+def _fmt(values) -> str:
+    return " ".join(repr(float(v)) for v in values)
+
+
+def colmap_text(result: CalibrationResult) -> dict[str, str]:
+    """The three COLMAP text files of ``result`` as ``{file name: text}``.
+
+    Cameras: one, or one per frame of a zooming camera (``result.frames``). Images: one per pose, named from
+    ``result.input["used"]``. Points: ``result.points`` with their tracks from ``result.diagnostics["observations"]``
+    (``(V, N, 2)``, NaN where unseen; optional) and colours from ``diagnostics["colors"]`` (``(N, 3)`` uint8,
+    optional, grey otherwise); each point's error is its mean pinhole reprojection error over the track.
+    """
+    w, h = (int(v) for v in result.image_size)
+    intr = list(result.frames) if result.frames is not None else [result.intrinsics]
+    cams = [
+        "# Camera list with one line of data per camera:",
+        "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]",
+    ]
+    if any(abs(i.skew) > 1e-9 * abs(i.fx) for i in intr):
+        cams.append(f"# note: COLMAP has no skew; selfcal's skew {intr[0].skew:.6g} px is dropped")
+    cams.append(f"# Number of cameras: {len(intr)}")
+    for cid, i in enumerate(intr, start=1):
+        model, params = colmap_camera(i, result.distortion, (w, h))
+        cams.append(f"{cid} {model} {w} {h} {_fmt(params)}")
+
+    poses = list(result.poses or ())
+    V = len(poses)
+    names = image_names(result, V)
+    pts = None if result.points is None else np.asarray(result.points, dtype=np.float64).reshape(-1, 3)
+    obs = result.diagnostics.get("observations") if result.diagnostics else None
+    if obs is not None:
+        obs = np.asarray(obs, dtype=np.float64)
+        if pts is None or obs.shape != (V, len(pts), 2):
+            obs = None  # tracks that do not match the points and poses cannot be written consistently
+    colors = result.diagnostics.get("colors") if result.diagnostics else None
+    if colors is not None and (pts is None or np.shape(colors) != (len(pts), 3)):
+        colors = None
+    cam_of = (lambda v: v + 1) if len(intr) == V else (lambda v: 1)
+
+    good = np.zeros(0, bool) if pts is None else np.all(np.isfinite(pts), axis=1)
+    tracks: dict[int, list[tuple[int, int]]] = {j: [] for j in np.flatnonzero(good)}
+    errors: dict[int, list[float]] = {j: [] for j in tracks}
+    image_lines = []
+    for v, ((R, t), name) in enumerate(zip(poses, names, strict=True)):
+        R = np.asarray(R, dtype=np.float64)
+        t = np.asarray(t, dtype=np.float64).ravel()
+        qx, qy, qz, qw = Rotation.from_matrix(R).as_quat()
+        q = np.array([qw, qx, qy, qz]) * (1 if qw >= 0 else -1)
+        image_lines.append(f"{v + 1} {_fmt(q)} {_fmt(t)} {cam_of(v)} {name}")
+        row = []
+        if obs is not None:
+            seen = np.flatnonzero(np.all(np.isfinite(obs[v]), axis=1))
+            K = intr[cam_of(v) - 1].K
+            for idx, j in enumerate(seen):
+                x = obs[v, j]
+                pid = j + 1 if good[j] else -1
+                row.append(f"{_fmt(x + _SHIFT)} {pid}")
+                if good[j]:
+                    tracks[j].append((v + 1, idx))
+                    p = K @ (R @ pts[j] + t)
+                    errors[j].append(float(np.hypot(*(p[:2] / p[2] - x))) if p[2] > 0 else 0.0)
+        image_lines.append(" ".join(row))
+    n_obs = sum(len(tr) for tr in tracks.values())
+    imgs = [
+        "# Image list with two lines of data per image:",
+        "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME",
+        "#   POINTS2D[] as (X, Y, POINT3D_ID)",
+        f"# Number of images: {V}, mean observations per image: {n_obs / V if V else 0}",
+        *image_lines,
+    ]
+    points = [
+        "# 3D point list with one line of data per point:",
+        "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[]",
+    ]
+    points.append(f"# Number of points: {len(tracks)}")
+    for j, tr in tracks.items():
+        rgb = (128, 128, 128) if colors is None else tuple(int(c) for c in np.clip(colors[j], 0, 255))
+        err = float(np.mean(errors[j])) if errors[j] else 0.0
+        track = " ".join(f"{i} {k}" for i, k in tr)
+        points.append(f"{j + 1} {_fmt(pts[j])} {rgb[0]} {rgb[1]} {rgb[2]} {err!r} {track}".rstrip())
+    return {
+        name: "\n".join(lines) + "\n" for name, lines in zip(COLMAP_FILES, (cams, imgs, points), strict=True)
+    }
+
+
+def write_colmap(result: CalibrationResult, directory, *, force: bool = False) -> list[Path]:
+    """Write ``cameras.txt``, ``images.txt``, ``points3D.txt`` into ``directory`` atomically (all or none).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from selfcal.pipeline import CalibrationResult
+    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
+    >>> [p.name for p in write_colmap(r, pathlib.Path(tempfile.mkdtemp()) / "colmap")]
+    ['cameras.txt', 'images.txt', 'points3D.txt']
+    """
+    d = Path(directory)
+    return write_atomically({d / n: text for n, text in colmap_text(result).items()}, force=force)
+
+
+# ------------------------------------------------------------------------------------------------ readers
+@dataclass(frozen=True)
+class ColmapCamera:
+    """A COLMAP camera: ``model`` name, ``params`` as in the file (COLMAP convention) and ``intrinsics``
+    (selfcal convention, pixel centres at integers). ``extra`` are the distortion parameters."""
+
+    camera_id: int
+    model: str
+    width: int
+    height: int
+    params: np.ndarray
+    intrinsics: Intrinsics
+    extra: np.ndarray
+
+
+@dataclass(frozen=True)
+class ColmapImage:
+    """A registered image: pose ``x ~ K (R X + t)``, keypoints ``xy`` (M, 2) in selfcal's convention and the
+    3D point id of each (-1 where none)."""
+
+    image_id: int
+    name: str
+    camera_id: int
+    R: np.ndarray
+    t: np.ndarray
+    xy: np.ndarray
+    point3D_ids: np.ndarray
+
+
+@dataclass(frozen=True)
+class ColmapModel:
+    """A COLMAP text model read by :func:`read_colmap_model` (images in file order)."""
+
+    cameras: dict
+    images: list
+    point_ids: np.ndarray
+    points: np.ndarray
+    colors: np.ndarray
+    errors: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def observations(self) -> np.ndarray:
+        """Tracks as ``(V, N, 2)`` pixels (selfcal convention), NaN where point ``n`` is unseen in image ``v``;
+        columns follow :attr:`point_ids`, rows :attr:`images`. The layout ``selfcal.motion`` consumes."""
+        col = {int(p): n for n, p in enumerate(self.point_ids)}
+        out = np.full((len(self.images), len(self.point_ids), 2), np.nan)
+        for v, im in enumerate(self.images):
+            for x, pid in zip(im.xy, im.point3D_ids, strict=True):
+                if pid in col:
+                    out[v, col[pid]] = x
+        return out
+
+
+def _data_lines(path: Path) -> list[str]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
+    return [ln for ln in text.splitlines() if not ln.lstrip().startswith("#")]
+
+
+def _numbers(tokens, where: str, kind=float) -> list:
+    try:
+        return [kind(t) for t in tokens]
+    except ValueError:
+        raise InputError(f"{where}: expected numbers, got {' '.join(tokens)!r}") from None
+
+
+def read_colmap_model(directory) -> ColmapModel:
+    """Read a COLMAP text model (``cameras.txt``, ``images.txt``, ``points3D.txt``) into selfcal's conventions.
+
+    Raises ``InputError`` naming the file and line for a missing file, a malformed line, an unknown camera
+    model or an image whose camera is not defined. A binary-only model is refused with the conversion command.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from selfcal.pipeline import CalibrationResult
+    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = write_colmap(r, d)
+    >>> read_colmap_model(d).cameras[1].intrinsics == r.intrinsics
+    True
+    """
+    d = Path(directory)
+    if not d.is_dir():
+        raise InputError(f"COLMAP model directory {d} does not exist")
+    missing = [n for n in COLMAP_FILES if not (d / n).is_file()]
+    if missing:
+        hint = ""
+        if (d / "cameras.bin").is_file():
+            hint = f" (a binary model: convert it with `colmap model_converter --input_path {d} --output_type TXT`)"
+        raise InputError(f"COLMAP model in {d} lacks {', '.join(missing)}{hint}")
+
+    cameras = {}
+    for n, line in enumerate(_data_lines(d / "cameras.txt"), start=1):
+        tok = line.split()
+        if not tok:
+            continue
+        where = f"cameras.txt data line {n}"
+        if len(tok) < 5:
+            raise InputError(f"{where}: expected CAMERA_ID MODEL WIDTH HEIGHT PARAMS...")
+        cid, w, h = _numbers([tok[0], tok[2], tok[3]], where, int)
+        model = tok[1].upper()
+        if model not in _FOCAL_LAYOUT:
+            raise InputError(f"{where}: unknown camera model {tok[1]!r}")
+        p = np.array(_numbers(tok[4:], where))
+        ix, iy, icx, icy = _FOCAL_LAYOUT[model]
+        if len(p) <= icy:
+            raise InputError(f"{where}: {model} needs more parameters than {len(p)}")
+        intr = Intrinsics(p[ix], p[iy], p[icx] - _SHIFT, p[icy] - _SHIFT)
+        cameras[cid] = ColmapCamera(cid, model, w, h, p, intr, p[icy + 1 :])
+
+    lines = _data_lines(d / "images.txt")
+    images = []
+    # An image is two lines; the second (its keypoints) may be empty, so blank lines count here.
+    while lines and not lines[-1].strip() and len(lines) % 2:
+        lines.pop()
+    for n in range(0, len(lines) - 1, 2):
+        tok = lines[n].split()
+        where = f"images.txt image line {n // 2 + 1}"
+        if len(tok) < 10:
+            raise InputError(f"{where}: expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME")
+        iid = _numbers(tok[:1], where, int)[0]
+        qw, qx, qy, qz, tx, ty, tz = _numbers(tok[1:8], where)
+        cid = _numbers(tok[8:9], where, int)[0]
+        if cid not in cameras:
+            raise InputError(f"{where}: camera {cid} is not in cameras.txt")
+        if np.hypot(np.hypot(qw, qx), np.hypot(qy, qz)) == 0:
+            raise InputError(f"{where}: the quaternion is zero")
+        R = Rotation.from_quat([qx, qy, qz, qw]).as_matrix()
+        pts = lines[n + 1].split()
+        if len(pts) % 3:
+            raise InputError(f"images.txt points line of image {iid}: expected triples X Y POINT3D_ID")
+        arr = np.array(_numbers(pts, where), dtype=np.float64).reshape(-1, 3)
+        images.append(
+            ColmapImage(
+                iid,
+                " ".join(tok[9:]),
+                cid,
+                R,
+                np.array([tx, ty, tz]),
+                arr[:, :2] - _SHIFT,
+                arr[:, 2].astype(np.int64),
+            )
+        )
+
+    ids, xyz, rgb, err = [], [], [], []
+    for n, line in enumerate(_data_lines(d / "points3D.txt"), start=1):
+        tok = line.split()
+        if not tok:
+            continue
+        where = f"points3D.txt data line {n}"
+        if len(tok) < 8:
+            raise InputError(f"{where}: expected POINT3D_ID X Y Z R G B ERROR TRACK[]")
+        ids.append(_numbers(tok[:1], where, int)[0])
+        xyz.append(_numbers(tok[1:4], where))
+        rgb.append(_numbers(tok[4:7], where, int))
+        err.append(_numbers(tok[7:8], where)[0])
+    return ColmapModel(
+        cameras,
+        images,
+        np.array(ids, dtype=np.int64),
+        np.array(xyz, dtype=np.float64).reshape(-1, 3),
+        np.array(rgb, dtype=np.uint8).reshape(-1, 3),
+        np.array(err, dtype=np.float64),
+    )
+
+
+def read_colmap_matches(database, *, verified: bool = True) -> list[dict]:
+    """Point matches of every image pair in a COLMAP database (``database.db``), in selfcal's pixel convention.
+
+    Parameters
+    ----------
+    database : path
+    verified : bool, default True
+        Use the geometrically verified inlier matches (``two_view_geometries``) where the database has them;
+        ``False`` reads the raw ``matches`` table.
+
+    Returns
+    -------
+    list of dict
+        ``{"name1", "name2", "x1" (M, 2), "x2" (M, 2)}`` per pair with at least one match, ``x1[k] <-> x2[k]``.
+
+    Raises
+    ------
+    InputError
+        A file that is not a COLMAP database, or keypoints missing for a matched image.
+    """
+    path = Path(database)
+    if not path.is_file():
+        raise InputError(f"COLMAP database {path} does not exist")
+    try:
+        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        try:
+            names = dict(con.execute("SELECT image_id, name FROM images"))
+            kps = {}
+            for iid, rows, cols, blob in con.execute("SELECT image_id, rows, cols, data FROM keypoints"):
+                if rows:
+                    kps[iid] = (
+                        np.frombuffer(blob, dtype=np.float32).reshape(rows, cols)[:, :2].astype(np.float64)
+                    )
+            table = "matches"
+            if (
+                verified
+                and con.execute("SELECT COUNT(*) FROM two_view_geometries WHERE rows > 0").fetchone()[0]
+            ):
+                table = "two_view_geometries"
+            pairs = list(con.execute(f"SELECT pair_id, rows, cols, data FROM {table} WHERE rows > 0"))
+        finally:
+            con.close()
+    except sqlite3.DatabaseError as exc:
+        raise InputError(f"{path} is not a COLMAP database: {exc}") from None
+    out = []
+    for pair_id, rows, cols, blob in sorted(pairs):
+        i, j = divmod(int(pair_id), 2147483647)
+        if i not in kps or j not in kps:
+            raise InputError(f"{path}: image {i if i not in kps else j} has matches but no keypoints")
+        m = np.frombuffer(blob, dtype=np.uint32).reshape(rows, cols).astype(np.int64)
+        if m[:, 0].max() >= len(kps[i]) or m[:, 1].max() >= len(kps[j]):
+            raise InputError(f"{path}: matches of images {i}-{j} refer to keypoints that do not exist")
+        out.append(
+            {
+                "name1": names.get(i, str(i)),
+                "name2": names.get(j, str(j)),
+                "x1": kps[i][m[:, 0]] - _SHIFT,
+                "x2": kps[j][m[:, 1]] - _SHIFT,
+            }
+        )
+    return out

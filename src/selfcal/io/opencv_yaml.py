@@ -1,0 +1,119 @@
+"""``opencv.yaml``: the calibration as ``cv2.FileStorage`` writes and reads it (``camera_matrix``,
+``distortion_coefficients`` of the best-fitting OpenCV model, ``image_width`` / ``image_height``), and its reader.
+
+The keys follow OpenCV's ``calibration.cpp`` sample, so tools that load its output load this file.
+``distortion_model`` is ``"plumb_bob"`` (5 coefficients k1, k2, p1, p2, k3: use ``cv2.undistort``), ``"fisheye"``
+(4 coefficients k1..k4: use ``cv2.fisheye``) or ``"none"``; ``distortion_fit_rms_px`` is the fit's residual and
+``distortion_center`` selfcal's distortion centre (OpenCV's models distort about the principal point of
+``camera_matrix``; they are exact only where the two coincide). The pixel convention is OpenCV's own.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..camera import Intrinsics
+from ..errors import InputError, SelfCalError
+from ..pipeline.result import CalibrationResult
+from .atomic import write_atomically
+from .radial_fit import fit_opencv, sample_radial
+
+__all__ = ["opencv_distortion", "write_opencv_yaml", "read_opencv_yaml"]
+
+
+def opencv_distortion(result: CalibrationResult) -> tuple[str, np.ndarray, float | None]:
+    """``(model, coefficients, fit_rms_px)`` of the OpenCV model best fitting ``result.distortion``.
+
+    ``("none", zeros(5), None)`` without distortion. See :func:`selfcal.io.radial_fit.fit_opencv`.
+    """
+    if result.distortion is None:
+        return "none", np.zeros(5), None
+    best = fit_opencv(sample_radial(result.distortion, result.image_size), result.intrinsics.fx)["best"]
+    return best.model, np.array(best.coefficients), best.rms_px
+
+
+def opencv_writer(result: CalibrationResult):
+    """A function ``write(path)`` that writes ``opencv.yaml`` for ``result`` with ``cv2.FileStorage``."""
+    model, coeffs, fit_rms = opencv_distortion(result)
+    w, h = (int(v) for v in result.image_size)
+    center = None if result.distortion is None else sample_radial(result.distortion, result.image_size).center
+
+    def write(tmp: Path) -> None:
+        fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
+        if not fs.isOpened():
+            raise InputError(f"cv2.FileStorage cannot open {tmp} for writing")
+        try:
+            fs.write("calibration_time", time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()))
+            fs.write("image_width", w)
+            fs.write("image_height", h)
+            fs.write("camera_matrix", result.intrinsics.K)
+            fs.write("distortion_model", model)
+            fs.write("distortion_coefficients", coeffs.reshape(1, -1))
+            if fit_rms is not None:
+                fs.write("distortion_fit_rms_px", float(fit_rms))
+                # OpenCV distorts about the principal point; where selfcal's centre differs, say by how much.
+                fs.write("distortion_center", center.reshape(1, 2))
+            if result.rms is not None:
+                fs.write("avg_reprojection_error", float(result.rms))
+            if result.frames is not None:
+                fs.write("nframes", len(result.frames))
+                fs.write("frame_camera_matrices", np.array([f.K.ravel() for f in result.frames]))
+            fs.write("method", result.method)
+            fs.write("configuration", result.configuration)
+        finally:
+            fs.release()
+
+    return write
+
+
+def write_opencv_yaml(result: CalibrationResult, path, *, force: bool = False) -> Path:
+    """Write ``opencv.yaml`` atomically with ``cv2.FileStorage`` (refuses to overwrite unless ``force``).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, cv2
+    >>> from selfcal import Intrinsics
+    >>> from selfcal.pipeline import CalibrationResult
+    >>> r = CalibrationResult(Intrinsics(800, 790, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
+    >>> p = write_opencv_yaml(r, pathlib.Path(tempfile.mkdtemp()) / "opencv.yaml")
+    >>> cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ).getNode("camera_matrix").mat()[1, 1]
+    np.float64(790.0)
+    """
+    return write_atomically({Path(path): opencv_writer(result)}, force=force)[0]
+
+
+def read_opencv_yaml(path) -> dict:
+    """Read an OpenCV calibration file: ``{"intrinsics", "distortion_model", "distortion_coefficients",
+    "image_size", "frames"}`` (``frames`` a list of Intrinsics or ``None``). ``InputError`` when keys are missing."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"cannot read {path}: no such file")
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    except cv2.error as exc:
+        raise InputError(f"{path} is not an OpenCV FileStorage file: {exc.msg.strip()}") from None
+    try:
+        K = fs.getNode("camera_matrix").mat()
+        if K is None:
+            raise InputError(f"{path}: missing camera_matrix")
+        try:
+            intr = Intrinsics.from_K(K)
+        except SelfCalError as exc:
+            raise InputError(f"{path}: camera_matrix: {exc}") from None
+        d = fs.getNode("distortion_coefficients").mat()
+        model = fs.getNode("distortion_model").string() or ("plumb_bob" if d is not None else "none")
+        frames = fs.getNode("frame_camera_matrices").mat()
+        size = (int(fs.getNode("image_width").real()), int(fs.getNode("image_height").real()))
+    finally:
+        fs.release()
+    return {
+        "intrinsics": intr,
+        "distortion_model": model,
+        "distortion_coefficients": np.zeros(5) if d is None else d.ravel(),
+        "image_size": size,
+        "frames": None if frames is None else [Intrinsics.from_K(k.reshape(3, 3)) for k in frames],
+    }

@@ -1,0 +1,186 @@
+"""What every Kruppa solver shares: validation of the fundamental matrices (and the degeneracies visible in
+them alone), the image normalisation the solvers work in, and the parameter models of section 3.3
+(alpha_u, alpha_v, u0, v0, theta; four with zero skew; two with the principal point fixed)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validate import as_matrix
+from ..camera import Intrinsics
+from ..errors import DegenerateError, InputError
+
+RANK_TOL = 1e-6  # sigma_3 / sigma_1 above this: not a fundamental matrix
+SAME_TOL = 1e-7  # |F_i -+ F_j| (unit norm) below this: the same displacement
+ANTISYMMETRIC_TOL = 1e-7  # |F + F^T| / |F| below this: a pure translation
+
+
+def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[np.ndarray | None]]:
+    """Unit-norm copies of the fundamental matrices and their 9x9 covariances (scaled alike).
+
+    Raises ``InputError`` for a wrong shape, NaN/inf or a matrix that is not of rank 2, and ``DegenerateError``
+    for a zero ``F`` (pure rotation), an antisymmetric one (pure translation) and two equal displacements.
+    """
+    if isinstance(Fs, np.ndarray) and Fs.ndim == 2:
+        Fs = [Fs]
+    try:
+        Fs = list(Fs)
+    except TypeError:
+        raise InputError("Fs must be a sequence of 3x3 fundamental matrices") from None
+    out = []
+    for i, F in enumerate(Fs):
+        F = as_matrix(F, f"Fs[{i}]")
+        sv = np.linalg.svd(F, compute_uv=False)
+        if sv[0] == 0:
+            raise DegenerateError(
+                f"displacement {i} is a pure rotation (F is zero): it has no epipolar geometry, so no Kruppa "
+                "equations; calibrate a rotating camera from homographies instead"
+            )
+        if sv[2] > RANK_TOL * sv[0]:
+            raise InputError(f"Fs[{i}] is not of rank 2 (singular values {sv}); enforce rank 2 first")
+        if sv[1] <= 1e-10 * sv[0]:
+            raise InputError(f"Fs[{i}] has rank 1 (singular values {sv}): not a fundamental matrix")
+        F = F / sv[0] / np.sqrt(1.0 + (sv[1] / sv[0]) ** 2)
+        if np.linalg.norm(F + F.T) < ANTISYMMETRIC_TOL:
+            raise DegenerateError(
+                f"displacement {i} is a pure translation (F is antisymmetric): its Kruppa equations are tautologies"
+            )
+        out.append(F)
+    for i in range(len(out)):
+        for j in range(i):
+            if min(np.linalg.norm(out[i] - out[j]), np.linalg.norm(out[i] + out[j])) < SAME_TOL:
+                raise DegenerateError(
+                    f"displacements {j} and {i} are the same: they give only two independent equations"
+                )
+    if covariances is None:
+        return out, [None] * len(out)
+    covariances = list(covariances)
+    if len(covariances) != len(out):
+        raise InputError(f"got {len(covariances)} covariances for {len(out)} fundamental matrices")
+    covs = []
+    for i, (F_raw, C) in enumerate(zip(Fs, covariances, strict=True)):
+        if C is None:
+            covs.append(None)
+            continue
+        C = as_matrix(C, f"covariances[{i}]", (9, 9))
+        if not np.allclose(C, C.T, rtol=1e-6, atol=1e-12 * np.abs(C).max()):
+            raise InputError(f"covariances[{i}] is not symmetric")
+        scale = 1.0 / np.linalg.norm(np.asarray(F_raw, dtype=np.float64))
+        covs.append(0.5 * (C + C.T) * scale**2)
+    return out, covs
+
+
+@dataclass(frozen=True)
+class Normalization:
+    """Pixel -> normalised coordinates ``x_n = T x``, ``T = [[1/s, 0, -cx/s], [0, 1/s, -cy/s], [0, 0, 1]]``.
+
+    The solvers work on ``F_n = T^-T F T^-1`` and ``A_n = T A``, whose entries are of order one.
+    """
+
+    scale: float
+    cx: float = 0.0
+    cy: float = 0.0
+
+    @property
+    def T(self) -> np.ndarray:
+        s = self.scale
+        return np.array([[1 / s, 0, -self.cx / s], [0, 1 / s, -self.cy / s], [0, 0, 1.0]])
+
+    def fundamental(self, F: np.ndarray) -> np.ndarray:
+        Ti = np.linalg.inv(self.T)
+        Fn = Ti.T @ F @ Ti
+        return Fn / np.linalg.norm(Fn)
+
+    def to_normalized(self, cam: Intrinsics) -> Intrinsics:
+        return Intrinsics.from_K(self.T @ cam.K)
+
+    def to_pixels(self, cam: Intrinsics) -> Intrinsics:
+        return Intrinsics.from_K(np.linalg.inv(self.T) @ cam.K)
+
+    def kruppa_to_pixels(self, Kn: np.ndarray) -> np.ndarray:
+        Ti = np.linalg.inv(self.T)
+        K = Ti @ Kn @ Ti.T
+        return K / K[2, 2]
+
+    def parameter_jacobian(self, n_params: int) -> np.ndarray:
+        """d(pixel parameters) / d(normalised parameters), diagonal: ``s`` for lengths, 1 for theta."""
+        return np.diag([self.scale] * min(n_params, 4) + [1.0] * max(0, n_params - 4))
+
+
+def normalization(Fs: list[np.ndarray], image_size=None) -> Normalization:
+    """The image centre and size when ``image_size = (w, h)`` is known; otherwise no shift and the focal-length
+    scale suggested by the entries of ``F = A^-T E A^-1`` (its last row and column are ``~1/f``, its upper-left
+    block ``~1/f^2``)."""
+    if image_size is not None:
+        w, h = _image_size(image_size)
+        return Normalization(float(max(w, h)), (w - 1) / 2.0, (h - 1) / 2.0)
+    est = []
+    for F in Fs:
+        block = np.linalg.norm(F[:2, :2])
+        edge = np.sqrt(np.linalg.norm(F[:2, 2]) * np.linalg.norm(F[2, :2]))
+        if block > 0 and edge > 0:
+            est.append(edge / block)
+    s = float(np.median(est)) if est else 1.0
+    return Normalization(s if np.isfinite(s) and s > 0 else 1.0)
+
+
+def _image_size(image_size) -> tuple[float, float]:
+    try:
+        w, h = (float(v) for v in image_size)
+    except (TypeError, ValueError):
+        raise InputError(f"image_size must be (width, height), got {image_size!r}") from None
+    if not (w > 0 and h > 0 and np.isfinite(w) and np.isfinite(h)):
+        raise InputError(f"image_size must be positive, got {image_size!r}")
+    return w, h
+
+
+@dataclass(frozen=True)
+class Model:
+    """Which intrinsic parameters are free: all five (``alpha_u, alpha_v, u0, v0, theta``), four with zero skew
+    (theta = pi/2), or ``alpha_u, alpha_v`` with the principal point fixed at ``principal_point``."""
+
+    zero_skew: bool = False
+    principal_point: tuple[float, float] | None = None
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        if self.principal_point is not None:
+            return ("alpha_u", "alpha_v")
+        return ("alpha_u", "alpha_v", "u0", "v0") + (() if self.zero_skew else ("theta",))
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    @property
+    def min_displacements(self) -> int:
+        """Two independent equations per displacement, plus eq. (15) when the skew is zero."""
+        return {5: 3, 4: 2, 2: 1}[self.size]
+
+    def params(self, cam: Intrinsics) -> np.ndarray:
+        p = cam.to_paper()
+        return np.array([p[name] for name in self.names])
+
+    def intrinsics(self, p) -> Intrinsics:
+        p = np.asarray(p, dtype=np.float64)
+        if self.principal_point is not None:
+            return Intrinsics.from_paper(p[0], p[1], *self.principal_point)
+        return Intrinsics.from_paper(*p[:4], np.pi / 2 if self.zero_skew else p[4])
+
+    def normalized(self, norm: Normalization) -> Model:
+        if self.principal_point is None:
+            return self
+        x = norm.T @ np.array([*self.principal_point, 1.0])
+        return Model(self.zero_skew, (float(x[0]), float(x[1])))
+
+
+def default_guess(image_size=None) -> Intrinsics:
+    """The paper's arbitrary starting point (section 3.3): alpha_u = alpha_v = 800, u0 = v0 = 255, theta = pi/2
+    for its 512x512 images; for another ``image_size`` the same focal-to-size ratio and the image centre."""
+    if image_size is None:
+        return Intrinsics(800.0, 800.0, 255.0, 255.0)
+    w, h = _image_size(image_size)
+    f = 800.0 / 512.0 * max(w, h)
+    return Intrinsics(f, f, (w - 1) / 2.0, (h - 1) / 2.0)

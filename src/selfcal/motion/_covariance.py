@@ -1,0 +1,60 @@
+"""Covariance of the intrinsic parameters from a final least-squares Jacobian (scaled by the residual variance),
+with the point blocks of a bundle adjustment eliminated by the Schur complement, and the rank test that turns an
+undetermined parameter into a ``DegenerateError``."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import DegenerateError
+
+# Relative eigenvalue below which a direction of the normal matrix counts as undetermined.
+_RANK_TOL = 1e-9
+
+
+def reduced_normal_matrix(J, n_points: int = 0) -> np.ndarray:
+    """``J^T J`` with the trailing ``3 n_points`` point columns eliminated (Schur complement), dense."""
+    J = sp.csr_matrix(J)
+    H = (J.T @ J).tocsc()
+    n = H.shape[0]
+    m = n - 3 * n_points
+    Hcc = H[:m, :m].toarray()
+    if n_points == 0:
+        return Hcc
+    Hcp = H[:m, m:].toarray()
+    Hpp = H[m:, m:]
+    # Hpp is 3x3 block diagonal: invert block by block.
+    blocks = np.stack([Hpp[3 * j : 3 * j + 3, 3 * j : 3 * j + 3].toarray() for j in range(n_points)])
+    inv = np.linalg.pinv(blocks)
+    Hpp_inv = sp.block_diag(list(inv), format="csc")
+    return Hcc - Hcp @ (Hpp_inv @ Hcp.T)
+
+
+def parameter_covariance(
+    J, residuals: np.ndarray, names: tuple[str, ...], *, n_points: int = 0, why: str = ""
+) -> tuple[np.ndarray, float]:
+    """Covariance of all non-point parameters and the residual variance ``sigma^2``.
+
+    ``sigma^2 = |r|^2 / (m - n)`` (``m`` residuals, ``n`` free parameters) scales ``(J^T J)^-1``. Raises
+    ``DegenerateError`` naming the leading parameters ``names`` (the intrinsics) that lie along a null
+    direction of the normal matrix, with ``why`` (a description of the camera configuration) appended.
+    """
+    k = len(names)
+    m, n = J.shape
+    S = reduced_normal_matrix(J, n_points)
+    d = np.sqrt(np.clip(np.diag(S), 1e-300, None))
+    Sn = S / np.outer(d, d)
+    w, V = np.linalg.eigh(Sn)
+    if w[0] <= _RANK_TOL * w[-1]:
+        v = V[:, 0]
+        involved = [names[i] for i in range(k) if abs(v[i]) > 0.1]
+        what = ", ".join(involved) if involved else "the motion (not the intrinsics)"
+        raise DegenerateError(
+            f"the views do not determine {what} (normal matrix rank-deficient, relative eigenvalue {w[0]:.1e})"
+            + (f": {why}" if why else "")
+        )
+    cov = (V / w) @ V.T / np.outer(d, d)
+    dof = max(m - n, 1)
+    sigma2 = float(np.sum(np.asarray(residuals) ** 2) / dof)
+    return sigma2 * cov, sigma2

@@ -1,0 +1,243 @@
+"""Bundle adjustment of shared intrinsics, all poses and all points (the trinocular/multi-view variant of
+Luong–Faugeras section 5.3) with ``scipy.optimize.least_squares`` (``trf``, ``x_scale='jac'``, sparse Jacobian):
+a robust pass (soft-L1 loss) finds the outlying observations, a plain least-squares pass on the others gives the
+maximum-likelihood estimate under Gaussian noise and the covariance of the intrinsics from its Jacobian.
+
+Convention: view ``v`` maps world ``X`` to ``x ~ K (R_v X + t_v)``. Gauge: view 0 stays at ``(I, 0)`` and one
+translation coordinate (the largest of the view farthest from view 0) is held, which fixes the scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+from ..camera import Intrinsics
+from ..errors import DegenerateError, InputError
+from ._covariance import parameter_covariance
+from .refine import INTRINSIC_NAMES
+
+__all__ = ["BundleResult", "bundle_adjust"]
+
+
+@dataclass(frozen=True)
+class BundleResult:
+    """Result of :func:`bundle_adjust`.
+
+    ``intrinsics``; ``free`` the refined intrinsic names (order of ``covariance``); ``covariance`` ``(k, k)``;
+    ``rotations`` ``(V, 3, 3)``, ``translations`` ``(V, 3)``; ``points`` ``(N, 3)`` (NaN where not
+    reconstructed); ``errors`` ``(V, N)`` reprojection distances (NaN where unseen); ``inliers`` ``(V, N)``
+    observations kept by the robust pass; ``rms_per_view`` ``(V,)`` and ``rms`` over the inliers (pixels);
+    ``sigma`` the estimated noise standard deviation (pixels); ``success`` of the optimiser.
+    """
+
+    intrinsics: Intrinsics
+    free: tuple[str, ...]
+    covariance: np.ndarray
+    rotations: np.ndarray
+    translations: np.ndarray
+    points: np.ndarray
+    errors: np.ndarray
+    inliers: np.ndarray
+    rms_per_view: np.ndarray
+    rms: float
+    sigma: float
+    success: bool
+
+    @property
+    def stddev(self) -> dict:
+        return {n: float(np.sqrt(self.covariance[i, i])) for i, n in enumerate(self.free)}
+
+
+def _project(Kp, rvecs, ts, X, cam, pt):
+    R = Rotation.from_rotvec(rvecs[cam]).as_matrix()
+    Xc = np.einsum("oij,oj->oi", R, X[pt]) + ts[cam]
+    x = Xc[:, :2] / Xc[:, 2:3]
+    u = Kp[0] * x[:, 0] + Kp[4] * x[:, 1] + Kp[2]
+    v = Kp[1] * x[:, 1] + Kp[3]
+    return np.column_stack([u, v])
+
+
+def bundle_adjust(
+    observations,
+    K: Intrinsics,
+    rotations,
+    translations,
+    points,
+    *,
+    free: tuple[str, ...] = ("fx", "fy", "cx", "cy"),
+    loss_scale: float = 2.0,
+    outlier_threshold: float | None = None,
+    why: str = "",
+    max_nfev: int = 100,
+) -> BundleResult:
+    """Refine shared intrinsics (the ``free`` ones), all poses and all points by minimising reprojection error.
+
+    Parameters
+    ----------
+    observations : (V, N, 2) array
+        Pixels, NaN where unseen.
+    K : Intrinsics
+        Starting intrinsics; the parameters not in ``free`` stay fixed.
+    rotations, translations : (V, 3, 3), (V, 3) arrays
+        Starting poses; view 0 must be ``(I, 0)`` (it fixes the gauge).
+    points : (N, 3) array
+        Starting points, NaN for points left out.
+    free : tuple of str
+        Refined intrinsic names from ``("fx", "fy", "cx", "cy", "skew")``.
+    loss_scale : float
+        Scale (pixels) of the soft-L1 loss of the robust pass.
+    outlier_threshold : float or None
+        Observations with a reprojection error above it after the robust pass are dropped; default
+        ``max(3 loss_scale, 5 sigma)`` with ``sigma`` a robust (MAD) estimate of the noise.
+    why : str
+        Description of the configuration, quoted if the intrinsics turn out undetermined.
+    max_nfev : int
+        Evaluation budget of each pass.
+
+    Returns
+    -------
+    BundleResult
+
+    Raises
+    ------
+    DegenerateError
+        When the normal matrix is singular in the intrinsics (the views do not determine them).
+
+    Examples
+    --------
+    >>> from selfcal.simulate import multi_view
+    >>> s = multi_view(0, n_views=4, n_points=60, noise=0.5)
+    >>> K0 = Intrinsics(s.K.fx * 1.05, s.K.fy * 0.95, s.K.cx + 5, s.K.cy - 5)
+    >>> ba = bundle_adjust(s.observations, K0, s.rotations, s.translations, s.points)
+    >>> bool(abs(ba.intrinsics.fx / s.K.fx - 1) < 0.02), bool(ba.rms < 0.8)
+    (True, True)
+    """
+    obs = np.asarray(observations, dtype=np.float64)
+    Rs = np.asarray(rotations, dtype=np.float64)
+    ts = np.asarray(translations, dtype=np.float64)
+    X0 = np.asarray(points, dtype=np.float64)
+    V, N = obs.shape[:2]
+    if Rs.shape != (V, 3, 3) or ts.shape != (V, 3) or X0.shape != (N, 3):
+        raise InputError(
+            f"need rotations (V,3,3), translations (V,3), points (N,3) for observations {obs.shape}, "
+            f"got {Rs.shape}, {ts.shape}, {X0.shape}"
+        )
+    if not (np.allclose(Rs[0], np.eye(3)) and np.allclose(ts[0], 0)):
+        raise InputError("view 0 must be at the origin (R = I, t = 0): it fixes the gauge")
+    bad = [f for f in free if f not in INTRINSIC_NAMES]
+    if bad:
+        raise InputError(f"free must be names from {INTRINSIC_NAMES}, got {free}")
+    idx = [INTRINSIC_NAMES.index(f) for f in free]
+    k = len(idx)
+    seen = np.isfinite(obs).all(axis=2) & np.isfinite(X0).all(axis=1)[None, :]
+    # Scale gauge: hold the largest translation coordinate of the view farthest from view 0.
+    far = 1 + int(np.argmax(np.linalg.norm(ts[1:], axis=1)))
+    cam_free = np.ones((V, 6), dtype=bool)
+    cam_free[0] = False
+    cam_free[far, 3 + int(np.argmax(np.abs(ts[far])))] = False
+    cams = np.hstack([Rotation.from_matrix(Rs).as_rotvec(), ts])
+    q = K.params.copy()
+
+    q, cams, X, _ = _solve(obs, seen, q, idx, cams, cam_free, X0, "soft_l1", loss_scale, max_nfev)
+    err = _errors(obs, q, cams, X)
+    if outlier_threshold is None:
+        # Median of a 2D Gaussian error norm is sigma sqrt(2 ln 2).
+        sigma_r = np.nanmedian(err[seen]) / np.sqrt(2 * np.log(2))
+        outlier_threshold = max(3.0 * loss_scale, 5.0 * sigma_r)
+    inl = seen & (err < outlier_threshold)
+    inl[:, inl.sum(axis=0) < 2] = False  # a point seen once is not determined
+    X[~inl.any(axis=0)] = np.nan
+    q, cams, X, res = _solve(obs, inl, q, idx, cams, cam_free, X, "linear", loss_scale, max_nfev)
+    n_pts = int(inl.any(axis=0).sum())
+    cov, sigma2 = parameter_covariance(res.jac, res.fun, tuple(free), n_points=n_pts, why=why)
+    err = _errors(obs, q, cams, X)
+    e_in = np.where(inl, err, np.nan)
+    counts = inl.sum(axis=1)
+    if np.any(counts == 0):
+        raise DegenerateError(f"views {np.flatnonzero(counts == 0).tolist()} keep no inlier observation")
+    rms_v = np.sqrt(np.nansum(e_in**2, axis=1) / counts)
+    R_out = Rotation.from_rotvec(cams[:, :3]).as_matrix()
+    R_out[0] = np.eye(3)
+    return BundleResult(
+        Intrinsics.from_params(q),
+        tuple(free),
+        cov[:k, :k],
+        R_out,
+        cams[:, 3:].copy(),
+        X,
+        err,
+        inl,
+        rms_v,
+        float(np.sqrt(np.nansum(e_in**2) / counts.sum())),
+        float(np.sqrt(sigma2)),
+        bool(res.success),
+    )
+
+
+def _solve(obs, mask, q, idx, cams0, cam_free, X0, loss, loss_scale, max_nfev):
+    """One ``least_squares`` pass over the observations in ``mask``; parameters: free intrinsics, free pose
+    entries, then the points with an observation (the point columns last, as the Schur step expects)."""
+    V, N = mask.shape
+    k = len(idx)
+    pts = np.flatnonzero(mask.any(axis=0))
+    col_of_pt = -np.ones(N, dtype=int)
+    col_of_pt[pts] = np.arange(len(pts))
+    n_cam = int(cam_free.sum())
+    cam, pt = np.nonzero(mask)
+    uv = obs[cam, pt]
+
+    def unpack(p):
+        qq = q.copy()
+        qq[idx] = p[:k]
+        cams = cams0.copy()
+        cams[cam_free] = p[k : k + n_cam]
+        X = np.full((N, 3), np.nan)
+        X[pts] = p[k + n_cam :].reshape(-1, 3)
+        return qq, cams, X
+
+    def fun(p):
+        qq, cams, X = unpack(p)
+        return (_project(qq, cams[:, :3], cams[:, 3:], X, cam, pt) - uv).ravel()
+
+    # Sparsity: each observation's two residuals depend on the intrinsics, its view's free entries, its point.
+    col_cam = -np.ones((V, 6), dtype=int)
+    col_cam[cam_free] = k + np.arange(n_cam)
+    cc = col_cam[cam]
+    pc = k + n_cam + 3 * col_of_pt[pt][:, None] + np.arange(3)
+    cols_per_obs = np.hstack([np.tile(np.arange(k), (len(cam), 1)), cc, pc])  # (m, k + 6 + 3), -1 = none
+    rows, cols = [], []
+    for r2 in (0, 1):
+        r = np.repeat((2 * np.arange(len(cam)) + r2)[:, None], cols_per_obs.shape[1], axis=1)
+        ok = cols_per_obs >= 0
+        rows.append(r[ok])
+        cols.append(cols_per_obs[ok])
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    n_par = k + n_cam + 3 * len(pts)
+    pattern = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(2 * len(cam), n_par))
+    p0 = np.concatenate([q[idx], cams0[cam_free], X0[pts].ravel()])
+    res = least_squares(
+        fun,
+        p0,
+        jac_sparsity=pattern.tocsr(),
+        method="trf",
+        x_scale="jac",
+        loss=loss,
+        f_scale=loss_scale,
+        max_nfev=max_nfev,
+    )
+    qq, cams, X = unpack(res.x)
+    return qq, cams, X, res
+
+
+def _errors(obs, q, cams, X):
+    V, N = obs.shape[:2]
+    cam, pt = np.meshgrid(np.arange(V), np.arange(N), indexing="ij")
+    cam, pt = cam.ravel(), pt.ravel()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        proj = _project(q, cams[:, :3], cams[:, 3:], X, cam, pt).reshape(V, N, 2)
+    return np.linalg.norm(proj - obs, axis=2)

@@ -1,0 +1,452 @@
+"""Global self-calibration (Luong–Faugeras section 4.3, eq. 23): fundamental matrices of the view pairs, a
+Kruppa start (MOUV-KRUPPA) or a default guess (MOUV), FACTOR motions, the joint minimisation of the symmetric
+epipolar distances over the ``5 n + 4`` unknowns (``5 n + 2`` with the principal point fixed), then bundle
+adjustment of the shared intrinsics, all poses and all points (section 5.3's multi-view variant).
+
+(The module is ``global_`` because ``global`` is a Python keyword.)
+
+Convention: view ``v`` maps world ``X`` to ``x ~ K (R_v X + t_v)``; view 0 is ``(I, 0)``; ``x_j^T F x_i = 0``.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..camera import Intrinsics
+from ..errors import DegenerateError, InputError
+from ..linalg import null_vector, rotvec_from_rotation, skew_matrix
+from .bundle import bundle_adjust
+from .factor import factor, symmetric_epipolar_distances
+from .reconstruction import incremental_poses, projection_matrices, reprojection_errors
+from .refine import INTRINSIC_NAMES, refine_epipolar
+
+__all__ = ["GlobalCalibration", "calibrate_global", "describe_configuration", "pair_fundamentals"]
+
+# A focal (principal point) standard deviation above this fraction of the focal (image width) means the data
+# do not determine it, even when noise keeps the normal matrix numerically regular.
+_MAX_REL_STD = 0.25
+
+
+@dataclass(frozen=True)
+class GlobalCalibration:
+    """Result of :func:`calibrate_global`.
+
+    Attributes
+    ----------
+    intrinsics : Intrinsics
+    stddev : dict
+        Standard deviations (pixels) of the estimated parameters by name (``fx, fy, cx, cy, skew``; fixed ones
+        absent).
+    covariance : (k, k) array
+        Covariance of the estimated parameters, in the order of ``parameters``, from the final Jacobian scaled by
+        the residual variance.
+    parameters, fixed : tuple of str
+        Estimated and fixed intrinsic parameter names.
+    poses : tuple of (R (3, 3), t (3,))
+        Per view, ``x ~ K (R X + t)``; view 0 is ``(I, 0)``, the scale is arbitrary (see ``reconstruction``).
+    points : (N, 3) array
+        Reconstructed points, NaN where not triangulated (or rejected as outliers).
+    rms : float
+        Overall reprojection RMS (pixels) of the inlier observations.
+    rms_per_view : (V,) array
+    configuration : str
+        ``"general"``, ``"two-views"``, ``"collinear-centres"``, ``"coplanar-centres"``, ``"planar-motion"``
+        (coplanar centres, rotation axes perpendicular to their plane: close to critical for self-calibration).
+    initial : Intrinsics
+        The start of eq. (23).
+    init_method : str
+        ``"kruppa"``, ``"guess"`` or ``"given"``.
+    init_note : str
+        Why the start is not the one asked for (e.g. the Kruppa equations had no admissible root), else "".
+    epipolar_rms : float
+        RMS symmetric epipolar distance (pixels) at the end of eq. (23).
+    pairs : tuple of (int, int)
+        The view pairs (displacements) used in eq. (23).
+    inliers : (V, N) bool array
+        Observations kept.
+    bundle : bool
+        Whether bundle adjustment produced the final estimate (else eq. 23 did).
+    """
+
+    intrinsics: Intrinsics
+    stddev: dict
+    covariance: np.ndarray
+    parameters: tuple[str, ...]
+    fixed: tuple[str, ...]
+    poses: tuple
+    points: np.ndarray
+    rms: float
+    rms_per_view: np.ndarray
+    configuration: str
+    initial: Intrinsics
+    init_method: str
+    init_note: str
+    epipolar_rms: float
+    pairs: tuple
+    inliers: np.ndarray
+    bundle: bool
+
+    @property
+    def rotations(self) -> np.ndarray:
+        return np.array([R for R, _ in self.poses])
+
+    @property
+    def translations(self) -> np.ndarray:
+        return np.array([t for _, t in self.poses])
+
+    def interval95(self, name: str) -> tuple[float, float]:
+        """The 95% confidence interval of an estimated parameter (Gaussian, +-1.96 sigma)."""
+        v = getattr(self.intrinsics, name)
+        return v - 1.96 * self.stddev[name], v + 1.96 * self.stddev[name]
+
+
+def _twoview_fundamental():
+    """``selfcal.twoview.fundamental`` where it exists, else ``None`` (then OpenCV is used)."""
+    try:
+        from .. import twoview
+    except ImportError:
+        return None
+    f = getattr(twoview, "fundamental", None)
+    return f if inspect.isfunction(f) else None
+
+
+def _fundamental(x1, x2, threshold, rng):
+    est = _twoview_fundamental()
+    if est is not None:
+        r = est(x1, x2, robust=True, threshold=threshold, rng=rng)
+        return np.asarray(r.F), np.asarray(r.inliers, dtype=bool), str(r.configuration.value)
+    seed = int(rng.integers(2**31))
+    cv2.setRNGSeed(seed)
+    F, mask = cv2.findFundamentalMat(x1, x2, cv2.FM_RANSAC, threshold, 0.9999, 5000)
+    if F is None or F.shape != (3, 3):
+        raise DegenerateError("OpenCV found no fundamental matrix for a pair")
+    inl = mask.ravel().astype(bool)
+    # Least-squares (normalised 8-point) re-fit on the inliers: RANSAC's model comes from a minimal sample.
+    F2, _ = cv2.findFundamentalMat(x1[inl], x2[inl], cv2.FM_8POINT)
+    return (F2 if F2 is not None and F2.shape == (3, 3) else F), inl, "general"
+
+
+def _translation_only(x1, x2, F) -> bool:
+    """True when a pure-translation model ``F = [e]_x`` fits as well as the general ``F`` (auto-epipolar)."""
+    T = np.diag([1.0, 1.0, 1.0])
+    scale = np.abs(np.vstack([x1, x2])).max()
+    T[:2, :2] /= scale
+    h1 = np.hstack([x1, np.ones((len(x1), 1))]) @ T.T
+    h2 = np.hstack([x2, np.ones((len(x2), 1))]) @ T.T
+    e = null_vector(np.cross(h1, h2))
+    Fe = T.T @ skew_matrix(e) @ T
+    d_skew = np.sqrt(np.mean(symmetric_epipolar_distances(Fe, x1, x2) ** 2))
+    d_gen = np.sqrt(np.mean(symmetric_epipolar_distances(F, x1, x2) ** 2))
+    return bool(d_skew <= 1.5 * d_gen + 1e-9 * scale)
+
+
+def pair_fundamentals(observations, *, min_matches: int = 8, threshold: float = 3.0, rng=None):
+    """Fundamental matrices of every view pair ``(i, j)``, ``i < j``, sharing at least ``min_matches`` points.
+
+    Uses ``selfcal.twoview.fundamental`` (robust, MIN-DIST) where available, else OpenCV RANSAC + 8-point.
+
+    Pairs whose matches a homography explains as well (planar scene, pure rotation: F is not unique) are
+    left out.
+
+    Returns
+    -------
+    list of ``(i, j, F, idx)``
+        ``x_j^T F x_i = 0`` and ``idx`` the indices of the inlier points of the pair.
+    dict
+        Count of the pairs left out, by reason.
+    """
+    from .._validate import as_rng
+
+    rng = as_rng(rng)
+    obs = np.asarray(observations, dtype=np.float64)
+    seen = np.isfinite(obs).all(axis=2)
+    out, skipped = [], {}
+    for i in range(obs.shape[0]):
+        for j in range(i + 1, obs.shape[0]):
+            common = np.flatnonzero(seen[i] & seen[j])
+            if len(common) < min_matches:
+                skipped["too few common points"] = skipped.get("too few common points", 0) + 1
+                continue
+            x1, x2 = obs[i, common], obs[j, common]
+            try:
+                F, inl, config = _fundamental(x1, x2, threshold, rng)
+            except DegenerateError:
+                config = "degenerate"
+            if config != "general":
+                skipped[config] = skipped.get(config, 0) + 1
+            elif inl.sum() < min_matches:
+                skipped["too few inliers"] = skipped.get("too few inliers", 0) + 1
+            else:
+                out.append((i, j, F, common[inl]))
+    return out, skipped
+
+
+def describe_configuration(rotations, translations) -> str:
+    """Classify camera centres and rotation axes (see :class:`GlobalCalibration.configuration`)."""
+    Rs = np.asarray(rotations)
+    ts = np.asarray(translations)
+    V = len(Rs)
+    if V == 2:
+        return "two-views"
+    C = -np.einsum("vji,vj->vi", Rs, ts)
+    s = np.linalg.svd(C - C.mean(axis=0), compute_uv=False)
+    if s[1] <= 0.02 * s[0]:
+        return "collinear-centres"
+    if V >= 4 and s[2] <= 0.02 * s[0]:
+        normal = np.linalg.svd(C - C.mean(axis=0))[2][2]
+        # Rotation axes of all relative rotations (world frame), weighted by their angles.
+        w = np.array([rotvec_from_rotation(Rs[0].T @ R) for R in Rs[1:]])
+        w_perp = np.linalg.norm(w - np.outer(w @ normal, normal), axis=1)
+        if np.all(w_perp <= 0.05 * np.maximum(np.linalg.norm(w, axis=1), 1e-12)):
+            return "planar-motion"
+        return "coplanar-centres"
+    return "general"
+
+
+_WHY = {
+    "collinear-centres": "the camera centres are collinear",
+    "coplanar-centres": "the camera centres are coplanar",
+    "planar-motion": "planar motion: coplanar camera centres with rotation axes perpendicular to their plane "
+    "(a critical motion for self-calibration)",
+    "two-views": "a single displacement determines two intrinsic parameters only (fix the principal point)",
+    "general": "",
+}
+
+
+def _check_determined(stddev: dict, K: Intrinsics, image_size, why: str) -> None:
+    w = float(image_size[0])
+    loose = [
+        n
+        for n, s in stddev.items()
+        if (n in ("fx", "fy") and s > _MAX_REL_STD * abs(getattr(K, n))) or (n not in ("fx", "fy") and s > w)
+    ]
+    if loose:
+        raise DegenerateError(
+            f"the views do not determine {', '.join(loose)} (standard deviations "
+            + ", ".join(f"{n} {stddev[n]:.3g} px" for n in loose)
+            + ")"
+            + (f": {why}" if why else "")
+        )
+
+
+def _validate(observations, image_size):
+    try:
+        obs = np.asarray(observations, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"observations must be a numeric (V, N, 2) array: {exc}") from None
+    if obs.ndim != 3 or obs.shape[2] != 2:
+        raise InputError(f"observations must have shape (V, N, 2), got {obs.shape}")
+    if obs.shape[0] < 2:
+        raise InputError(f"observations must hold at least 2 views, got {obs.shape[0]}")
+    if np.isinf(obs).any():
+        raise InputError("observations contain infinite values (use NaN for unseen points)")
+    if np.any(np.isnan(obs[..., 0]) != np.isnan(obs[..., 1])):
+        raise InputError("observations must be NaN in both coordinates where a point is unseen")
+    try:
+        w, h = (float(v) for v in image_size)
+    except (TypeError, ValueError):
+        raise InputError(f"image_size must be (width, height), got {image_size!r}") from None
+    if not (w > 0 and h > 0 and np.isfinite(w) and np.isfinite(h)):
+        raise InputError(f"image_size must be positive, got {image_size!r}")
+    return obs, (w, h)
+
+
+def _initial(init, Fs, image_size, zero_skew, fix_principal_point):
+    """Start of eq. (23) and how it was found (``"given"``, ``"kruppa"``, ``"guess"``) with a note."""
+    w, h = image_size
+    centre = ((w - 1) / 2.0, (h - 1) / 2.0)
+    if isinstance(init, Intrinsics):
+        return init, "given", ""
+    if init not in (None, "kruppa", "guess"):
+        raise InputError(f"init must be None, 'kruppa', 'guess' or an Intrinsics, got {init!r}")
+    note = ""
+    if init != "guess":
+        try:
+            from ..kruppa import calibrate as kruppa_calibrate
+        except ImportError:
+            if init == "kruppa":
+                raise InputError("init='kruppa' needs selfcal.kruppa, which is not installed") from None
+            kruppa_calibrate, note = None, "selfcal.kruppa is not installed"
+        if kruppa_calibrate is not None:
+            try:
+                K = kruppa_calibrate(
+                    Fs,
+                    zero_skew=zero_skew,
+                    image_size=(w, h),
+                    principal_point=centre if fix_principal_point else None,
+                ).intrinsics
+                return K, "kruppa", ""
+            except DegenerateError as exc:
+                if init == "kruppa":
+                    raise
+                # MOUV (the default start) can still succeed where the Kruppa equations have no admissible root.
+                note = f"Kruppa failed: {exc}"
+    # MOUV's default start (the paper uses 800, 800, 255, 255 for 512x512); COLMAP's 1.2 max(w, h) here.
+    f = 1.2 * max(w, h)
+    return Intrinsics(f, f, *centre), "guess", note
+
+
+def calibrate_global(
+    observations,
+    *,
+    image_size,
+    init=None,
+    fix_principal_point: bool = False,
+    zero_skew: bool = True,
+    bundle: bool = True,
+    min_matches: int = 8,
+    threshold: float = 3.0,
+    loss_scale: float = 2.0,
+    rng=None,
+) -> GlobalCalibration:
+    """Self-calibrate a moving camera with constant intrinsics from tracked points (eq. 23 then bundle adjustment).
+
+    Parameters
+    ----------
+    observations : (V, N, 2) array
+        Pixel positions of ``N`` scene points in ``V >= 2`` views, NaN where a point is not seen.
+    image_size : (width, height)
+        Image size in pixels (for the default start and the fixed principal point, the image centre).
+    init : None, "kruppa", "guess" or Intrinsics
+        Start of eq. (23): ``None``/``"kruppa"`` — ``selfcal.kruppa.calibrate`` on the pairs' F (MOUV-KRUPPA;
+        ``None`` falls back to ``"guess"``, noted in ``init_note``, where the Kruppa equations fail or
+        ``selfcal.kruppa`` is missing; ``"kruppa"`` raises instead); ``"guess"`` — focal
+        ``1.2 max(w, h)``, principal point at the image centre (MOUV); an ``Intrinsics`` — that start.
+    fix_principal_point : bool
+        Hold ``(cx, cy)`` at the image centre (or at ``init``'s when given): ``5 n + 2`` unknowns.
+    zero_skew : bool
+        Hold the skew at 0 (at ``init``'s value when given); else estimate it too.
+    bundle : bool
+        Finish with bundle adjustment of intrinsics, poses and points (default); else eq. (23) is final.
+    min_matches : int
+        Pairs of views sharing fewer inlier points are not used as displacements (paper: 8).
+    threshold : float
+        Inlier threshold (pixels) of the robust fundamental-matrix estimation.
+    loss_scale : float
+        Soft-L1 scale (pixels) of the robust bundle-adjustment pass.
+    rng : numpy.random.Generator, int or None
+        Seeds robust sampling.
+
+    Returns
+    -------
+    GlobalCalibration
+
+    Raises
+    ------
+    InputError
+        Malformed observations or options.
+    DegenerateError
+        No usable pair; pure translation (the Kruppa start is undefined, and no start determines the
+        intrinsics); or the views do not determine a parameter (the reason names the configuration).
+
+    Examples
+    --------
+    >>> from selfcal.simulate import multi_view
+    >>> s = multi_view(0, n_views=4, n_points=80, noise=0.5, translation=(2.0, 3.0))
+    >>> K0 = Intrinsics(700.0, 1000.0, 256.0, 256.0)
+    >>> r = calibrate_global(s.observations, image_size=s.image_size, init=K0)
+    >>> bool(abs(r.intrinsics.fx / s.K.fx - 1) < 0.03), r.parameters
+    (True, ('fx', 'fy', 'cx', 'cy'))
+    """
+    from .._validate import as_rng
+
+    obs, size = _validate(observations, image_size)
+    rng = as_rng(rng)
+    free = tuple(
+        n
+        for n in INTRINSIC_NAMES
+        if not ((n in ("cx", "cy") and fix_principal_point) or (n == "skew" and zero_skew))
+    )
+    fixed = tuple(n for n in INTRINSIC_NAMES if n not in free)
+
+    found, skipped = pair_fundamentals(obs, min_matches=min_matches, threshold=threshold, rng=rng)
+    if not found:
+        reasons = ", ".join(f"{n} {why}" for why, n in skipped.items())
+        raise DegenerateError(
+            f"no pair of views determines a fundamental matrix ({reasons}); planar pairs mean a plane scene, "
+            "panoramic ones a camera turning about its centre (see selfcal.rotating)"
+        )
+    translation = all(_translation_only(obs[i, idx], obs[j, idx], F) for i, j, F, idx in found)
+    if translation and (init is None or init == "kruppa"):
+        raise DegenerateError(
+            "pure translation: every pair is explained by F = [e]_x (no rotation), so the Kruppa equations "
+            "do not constrain the intrinsics"
+        )
+    why_translation = "pure translation (no pair has a rotation)" if translation else ""
+    Fs = [F for _, _, F, _ in found]
+    K0, how, note = _initial(init, Fs, size, zero_skew, fix_principal_point)
+    if fix_principal_point and how != "given":
+        K0 = Intrinsics(K0.fx, K0.fy, (size[0] - 1) / 2.0, (size[1] - 1) / 2.0, K0.skew)
+    if zero_skew and how != "given":
+        K0 = Intrinsics(K0.fx, K0.fy, K0.cx, K0.cy, 0.0)
+
+    pairs, motions, used = [], [], []
+    for i, j, F, idx in found:
+        try:
+            m = factor(F, K0, obs[i, idx], obs[j, idx])
+        except DegenerateError:
+            continue  # a pair whose F is inconsistent with K0 cannot start eq. (23)
+        pairs.append((obs[i, idx], obs[j, idx]))
+        motions.append((m.R, m.t))
+        used.append((i, j))
+    if not pairs:
+        raise DegenerateError(
+            "no pair's essential matrix puts the points in front of both cameras at the start"
+        )
+
+    best = int(np.argmax([len(a) for a, _ in pairs]))
+    first = used[best]
+
+    def configuration_of(K, R, t):
+        try:
+            return describe_configuration(*incremental_poses(obs, K, first, R, t)[:2])
+        except DegenerateError:
+            return "general"
+
+    # Centres' collinearity/coplanarity survive a wrong start, so the start already names the configuration.
+    configuration = configuration_of(K0, *motions[best])
+    why = why_translation or _WHY[configuration]
+    fit = refine_epipolar(pairs, K0, motions, free=free, criterion="min-dist", why=why)
+    Rs, ts, X = incremental_poses(obs, fit.intrinsics, first, fit.motions[best].R, fit.motions[best].t)
+    configuration = describe_configuration(Rs, ts)
+    why = why_translation or _WHY[configuration]
+    if not bundle:
+        k = len(free)
+        cov = fit.covariance[:k, :k]
+        stddev = fit.stddev
+        _check_determined(stddev, fit.intrinsics, size, why)
+        Kf = fit.intrinsics
+        err = reprojection_errors(obs, projection_matrices(Kf, Rs, ts), X)
+        inliers = np.isfinite(err)
+        with np.errstate(invalid="ignore"):
+            rms_v = np.sqrt(np.nanmean(err**2, axis=1))
+        rms = float(np.sqrt(np.nanmean(err**2)))
+    else:
+        ba = bundle_adjust(obs, fit.intrinsics, Rs, ts, X, free=free, loss_scale=loss_scale, why=why)
+        Kf, cov, stddev = ba.intrinsics, ba.covariance, ba.stddev
+        _check_determined(stddev, Kf, size, why)
+        Rs, ts, X = ba.rotations, ba.translations, ba.points
+        inliers, rms_v, rms = ba.inliers, ba.rms_per_view, ba.rms
+    return GlobalCalibration(
+        intrinsics=Kf,
+        stddev=stddev,
+        covariance=cov,
+        parameters=free,
+        fixed=fixed,
+        poses=tuple((Rs[v].copy(), ts[v].copy()) for v in range(len(Rs))),
+        points=X,
+        rms=rms,
+        rms_per_view=rms_v,
+        configuration=configuration,
+        initial=K0,
+        init_method=how,
+        init_note=note,
+        epipolar_rms=fit.rms,
+        pairs=tuple(used),
+        inliers=inliers,
+        bundle=bool(bundle),
+    )

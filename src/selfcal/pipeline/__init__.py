@@ -1,0 +1,39 @@
+"""``selfcal.pipeline``: from images (files, folders, globs, video) or correspondences to a calibration.
+
+Modules: :mod:`.inputs` (reading frames), :mod:`.features` (SIFT/ORB, matching, KLT), :mod:`.tracks` (multi-view
+tracks), :mod:`.correspondences` (JSON/CSV/COLMAP matches), :mod:`.geometry` (two-view geometry per pair),
+:mod:`.choose` (the ``mode="auto"`` decision), :mod:`.calibrate` (``calibrate``), :mod:`.result`
+(``CalibrationResult``).
+"""
+
+from .calibrate import calibrate
+from .choose import Decision, choose_mode
+from .correspondences import Correspondences, read_correspondences
+from .features import Features, detect, klt_tracks, match
+from .geometry import PairGeometry, candidate_pairs, pair_geometry
+from .inputs import Source, iter_frames, read_image, resolve_inputs
+from .result import PARAMETER_NAMES, CalibrationResult
+from .tracks import build_tracks, track_lengths
+
+__all__ = [
+    "calibrate",
+    "CalibrationResult",
+    "PARAMETER_NAMES",
+    "Decision",
+    "choose_mode",
+    "Correspondences",
+    "read_correspondences",
+    "Features",
+    "detect",
+    "match",
+    "klt_tracks",
+    "PairGeometry",
+    "pair_geometry",
+    "candidate_pairs",
+    "Source",
+    "resolve_inputs",
+    "read_image",
+    "iter_frames",
+    "build_tracks",
+    "track_lengths",
+]

@@ -1,0 +1,175 @@
+"""Two-view geometry of every matched image pair: fundamental matrix, homography and the configuration decided
+from them (``selfcal.twoview``), in :func:`pair_geometry`; which pairs to match, in :func:`candidate_pairs`.
+
+Conventions: ``x2^T F x1 = 0`` and ``x2 ~ H x1`` with ``x1`` in view ``i`` and ``x2`` in view ``j``, pixels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .._validate import as_point_pairs, as_rng
+from ..errors import DegenerateError, InputError
+
+__all__ = ["PairGeometry", "pair_geometry", "add_homography", "candidate_pairs", "MIN_MATCHES"]
+
+#: Fewer putative matches than this and a pair is not fitted at all.
+MIN_MATCHES = 15
+
+
+@dataclass(frozen=True)
+class PairGeometry:
+    """The two-view geometry of views ``i < j``.
+
+    Attributes
+    ----------
+    i, j : int
+        View indices.
+    x1, x2 : ndarray (M, 2)
+        The putative matches (pixels in views i and j).
+    configuration : str
+        ``"GENERAL"``, ``"PLANAR"``, ``"PANORAMIC"`` or ``"DEGENERATE"`` (from ``selfcal.twoview``), or
+        ``"DEGENERATE"`` with ``note`` when no model could be fitted.
+    F, F_covariance : ndarray (3, 3), (9, 9) or None
+        Fundamental matrix and the covariance of its entries.
+    F_inliers, H_inliers : ndarray (M,) bool
+    F_rms, H_rms : float
+        Symmetric epipolar distance / transfer error of the inliers, pixels (``inf`` when not fitted).
+    H, H_covariance : ndarray (3, 3), (9, 9) or None
+    note : str
+        Why a fit failed, empty otherwise.
+    """
+
+    i: int
+    j: int
+    x1: np.ndarray
+    x2: np.ndarray
+    configuration: str
+    F: np.ndarray | None = None
+    F_inliers: np.ndarray | None = None
+    F_rms: float = float("inf")
+    F_covariance: np.ndarray | None = None
+    H: np.ndarray | None = None
+    H_inliers: np.ndarray | None = None
+    H_rms: float = float("inf")
+    H_covariance: np.ndarray | None = None
+    note: str = ""
+
+    @property
+    def n_matches(self) -> int:
+        return int(self.x1.shape[0])
+
+    @property
+    def n_inliers(self) -> int:
+        """Inliers of the model that explains the pair (H for PANORAMIC/PLANAR, F otherwise)."""
+        inl = self.H_inliers if self.configuration in ("PANORAMIC", "PLANAR") else self.F_inliers
+        return 0 if inl is None else int(np.count_nonzero(inl))
+
+    def to_dict(self) -> dict:
+        """Report-ready dict (arrays kept as arrays)."""
+        return {
+            "i": self.i,
+            "j": self.j,
+            "x1": self.x1,
+            "x2": self.x2,
+            "F": self.F,
+            "H": self.H,
+            "F_inliers": self.F_inliers,
+            "H_inliers": self.H_inliers,
+            "configuration": self.configuration,
+            "F_rms": self.F_rms,
+            "H_rms": self.H_rms,
+            "note": self.note,
+        }
+
+
+def pair_geometry(i: int, j: int, x1, x2, *, threshold: float = 1.0, rng=None) -> PairGeometry:
+    """Fit F (and H where the pair is not GENERAL) and take the configuration ``selfcal.twoview`` decides.
+
+    Parameters
+    ----------
+    i, j : int
+        View indices (recorded only).
+    x1, x2 : array_like (M, 2)
+        Putative matches, pixels.
+    threshold : float, default 1.0
+        Inlier threshold of the robust fits, pixels.
+    rng : numpy.random.Generator, int or None
+        Seeds the robust sampling.
+
+    Returns
+    -------
+    PairGeometry
+        With ``configuration="DEGENERATE"`` and a ``note`` when there are fewer than :data:`MIN_MATCHES` matches
+        or the fits fail (a pair never raises: the caller decides from all pairs).
+
+    Examples
+    --------
+    >>> from selfcal.simulate import two_view
+    >>> s = two_view(rng=0, n_points=80, noise=0.2)
+    >>> pair_geometry(0, 1, s.x1, s.x2).configuration
+    'GENERAL'
+    """
+    from .. import twoview
+
+    a, b = as_point_pairs(x1, x2)
+    rng = as_rng(rng)
+    if a.shape[0] < MIN_MATCHES:
+        return PairGeometry(
+            i, j, a, b, "DEGENERATE", note=f"{a.shape[0]} matches, at least {MIN_MATCHES} needed"
+        )
+    kw = {}
+    try:
+        fr = twoview.fundamental(a, b, robust=True, threshold=threshold, rng=rng)
+        kw.update(
+            F=fr.F, F_inliers=np.asarray(fr.inliers, bool), F_rms=float(fr.rms), F_covariance=fr.covariance
+        )
+        config = _config_name(fr.configuration)
+    except (DegenerateError, InputError) as exc:
+        config, kw["note"] = "DEGENERATE", f"fundamental matrix: {exc}"
+    if config == "GENERAL":
+        return PairGeometry(i, j, a, b, config, **kw)
+    try:
+        hr = twoview.homography(a, b, robust=True, threshold=threshold, rng=rng, classify=False)
+        kw.update(
+            H=hr.H, H_inliers=np.asarray(hr.inliers, bool), H_rms=float(hr.rms), H_covariance=hr.covariance
+        )
+    except (DegenerateError, InputError) as exc:
+        kw["note"] = (kw.get("note", "") + f"; homography: {exc}").lstrip("; ")
+    return PairGeometry(i, j, a, b, config, **kw)
+
+
+def add_homography(p: PairGeometry, *, threshold: float = 1.0, rng=None) -> PairGeometry:
+    """``p`` with its homography fitted, if it has none and enough matches (a forced rotating mode)."""
+    from .. import twoview
+
+    if p.H is not None or p.n_matches < MIN_MATCHES:
+        return p
+    try:
+        hr = twoview.homography(p.x1, p.x2, robust=True, threshold=threshold, rng=as_rng(rng), classify=False)
+    except (DegenerateError, InputError) as exc:
+        return replace(p, note=(p.note + f"; homography: {exc}").lstrip("; "))
+    return replace(
+        p, H=hr.H, H_inliers=np.asarray(hr.inliers, bool), H_rms=float(hr.rms), H_covariance=hr.covariance
+    )
+
+
+def _config_name(c) -> str:
+    return str(getattr(c, "name", c)).upper()
+
+
+def candidate_pairs(n_views: int, *, sequential: bool = False, window: int = 6, max_all: int = 30) -> list:
+    """The view pairs ``(i, j)``, ``i < j``, worth matching.
+
+    All pairs when ``n_views <= max_all`` and not ``sequential``; otherwise each view with its ``window`` next
+    views (a video or a long ordered sequence), plus every ``window``-th view with view 0 so that a loop closes.
+    """
+    if n_views < 2:
+        return []
+    if not sequential and n_views <= max_all:
+        return [(i, j) for i in range(n_views) for j in range(i + 1, n_views)]
+    pairs = {(i, j) for i in range(n_views) for j in range(i + 1, min(n_views, i + window + 1))}
+    pairs |= {(0, j) for j in range(window, n_views, window)}
+    return sorted(pairs)

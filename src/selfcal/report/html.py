@@ -1,0 +1,670 @@
+"""``report.html``: one self-contained page (inline CSS, SVG and base64 images; no script, no external resource)
+that shows a calibration so a person can judge it at a glance — the estimate with its uncertainty, each warning in
+words, why the method was chosen, the matches and epipolar lines, the Kruppa candidates, residual histograms,
+the distortion function and a rectified image, a zoom's per-frame focal length, a mosaic and the scene.
+
+What it reads from a ``CalibrationResult`` (every item optional except the intrinsics):
+``stddev``, ``covariance``, ``frames``, ``poses``, ``points``, ``distortion``, ``reasons``, ``warnings``, ``input``,
+``rms`` and ``diagnostics`` keys:
+
+- ``"pairs"``: list of dicts ``i, j, x1 (M, 2), x2 (M, 2)``, optional ``inliers`` (mask or indices), ``F``,
+  ``configuration``;
+- ``"thumbnails"``: list of images, one per view (any size: scaled to ``image_size``);
+- ``"kruppa_candidates"``: list of ``Intrinsics`` / dicts / ``(k, 4|5)`` array, with optional ``"kruppa_residuals"``;
+- ``"residuals"``: an array (or a dict name -> array; ``(N, 2)`` rows are reduced to their norm), pixels;
+- ``"frame_stddev"``: per-frame ``fx`` standard deviations; ``"focals"``: per-frame focal when ``frames`` is absent;
+- ``"rectified"``: the rectified image (and ``"distorted"``: the image before rectification);
+- ``"mosaic"``: an image;
+- ``"truth"`` (``Intrinsics``) and ``"truth_frames"``: known values, drawn against the estimate (the demo).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import Intrinsics
+from ..errors import SelfCalError
+from ..io.atomic import write_atomically
+from ..io.radial_fit import fit_opencv, sample_radial
+from ..pipeline.result import PARAMETER_NAMES, CalibrationResult
+from .images import img_tag, pair_figure
+from .svg import esc, histogram, interval_rows, line_chart
+
+__all__ = ["render_html", "write_report"]
+
+_CSS = """
+:root { --ink:#1f2933; --muted:#616e7c; --line:#e4e7eb; --bg:#f5f7fa; --card:#fff; --accent:#2563eb;
+  --good:#15803d; --warn:#b45309; --bad:#b91c1c; }
+* { box-sizing: border-box; }
+body { margin:0; background:var(--bg); color:var(--ink);
+  font:15px/1.55 -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial, sans-serif; }
+main { max-width:1120px; margin:0 auto; padding:28px 24px 60px; }
+header.top { display:flex; justify-content:space-between; align-items:flex-end; gap:16px; flex-wrap:wrap;
+  margin-bottom:18px; }
+h1 { font-size:28px; margin:0; letter-spacing:-0.01em; }
+h2 { font-size:19px; margin:0 0 4px; }
+.sub { color:var(--muted); margin:2px 0 0; }
+.badge { display:inline-block; padding:5px 12px; border-radius:999px; font-weight:600; font-size:13px; }
+.badge.ok { background:#dcfce7; color:var(--good); } .badge.warn { background:#fef3c7; color:var(--warn); }
+.cards { display:grid; grid-template-columns:repeat(auto-fit, minmax(150px, 1fr)); gap:12px; margin:8px 0 22px; }
+.card { background:var(--card); border:1px solid var(--line); border-radius:12px; padding:14px 16px;
+  box-shadow:0 1px 2px rgba(16,24,40,.04); }
+.card .k { color:var(--muted); font-size:13px; text-transform:uppercase; letter-spacing:.06em; }
+.card .v { font-size:26px; font-weight:650; font-variant-numeric:tabular-nums; }
+.card .s { color:var(--muted); font-size:13px; font-variant-numeric:tabular-nums; }
+.card .t { color:var(--good); font-size:13px; }
+section { background:var(--card); border:1px solid var(--line); border-radius:14px; padding:20px 22px;
+  margin:0 0 18px; box-shadow:0 1px 2px rgba(16,24,40,.04); }
+section > p.lead { color:var(--muted); margin:0 0 14px; max-width:78ch; }
+.warnings { list-style:none; padding:0; margin:0; }
+.warnings li { border-left:4px solid #f59e0b; background:#fffbeb; padding:10px 14px; margin:8px 0;
+  border-radius:0 8px 8px 0; }
+.reasons li { margin:4px 0; }
+.row { display:flex; flex-wrap:wrap; gap:18px 28px; align-items:flex-start; }
+.row > figure { flex:1 1 440px; min-width:0; } .row > * { min-width:0; max-width:100%; }
+figure { margin:0; } figcaption { color:var(--muted); font-size:13px; margin-top:6px; max-width:70ch; }
+svg.chart, svg.pair, img.photo { max-width:100%; height:auto; display:block; }
+img.photo { border-radius:8px; border:1px solid var(--line); }
+svg.pair { border-radius:8px; }
+table { border-collapse:collapse; font-variant-numeric:tabular-nums; font-size:14px; }
+td, th { padding:4px 12px 4px 0; text-align:right; overflow-wrap:anywhere; } th { color:var(--muted); font-weight:600; }
+td:first-child, th:first-child { text-align:left; }
+details { margin-top:8px; } summary { cursor:pointer; color:var(--accent); }
+code, .mono { font-family: ui-monospace, SFMono-Regular, Menlo, Consolas, monospace; font-size:13px; }
+.note { color:var(--muted); font-style:italic; }
+footer { color:var(--muted); font-size:13px; text-align:center; margin-top:26px; }
+.chart .grid { stroke:#eef0f3; } .chart .frame { fill:none; stroke:#cbd2d9; }
+.chart .tick { fill:#7b8794; font-size:11px; } .chart .label { fill:#52606d; font-size:12px; }
+.chart .legend { fill:#3e4c59; font-size:12px; }
+.chart .line { fill:none; stroke-width:2.2; stroke-linejoin:round; }
+.chart .err { stroke-width:1.6; } .chart .dash { stroke-dasharray:6 4; }
+.s0 { stroke:#2563eb; fill:#2563eb; } .s1 { stroke:#db2777; fill:#db2777; }
+.s2 { stroke:#059669; fill:#059669; } .s3 { stroke:#9aa5b1; fill:#9aa5b1; }
+.chart .dot { stroke:#fff; stroke-width:1; } .chart .dot.hi { stroke:#111827; stroke-width:2; }
+.chart .bar { stroke:none; opacity:.85; }
+.chart .ref { stroke:#9aa5b1; stroke-dasharray:4 4; } .chart .reflabel { fill:#616e7c; font-size:11px; }
+.chart .zero { stroke:#3e4c59; stroke-width:1; }
+.chart .band2 { fill:#bfdbfe; } .chart .band1 { fill:#60a5fa; }
+.chart .est { fill:#1e3a8a; } .chart .truth { fill:#f59e0b; stroke:#92400e; }
+.chart .pname { fill:#1f2933; font-size:14px; font-weight:600; }
+.chart .pval { fill:#3e4c59; font-size:13px; font-family: ui-monospace, Menlo, Consolas, monospace; }
+.pair .mline { stroke:#3b82f6; stroke-width:1; opacity:.7; } .pair .mline.out { stroke:#ef4444; opacity:.45; }
+.pair .mpt { fill:#1d4ed8; } .pair .mpt.out { fill:#ef4444; }
+.pair .epi { stroke-width:1.6; opacity:.9; } .pair .epipt { stroke:#fff; stroke-width:1.2; }
+.pair .noimg { fill:#e4e7eb; } .pair .noimgtext { fill:#7b8794; font-size:13px; }
+.pair .paneltag { fill:#fff; font-size:12px; font-weight:600; }
+.pair .tagbg { fill:#111827; opacity:.6; }
+"""
+
+
+def _section(sid: str, title: str, lead: str, body: str) -> str:
+    lead_html = f'<p class="lead">{lead}</p>' if lead else ""
+    return f'<section id="{sid}"><h2>{esc(title)}</h2>{lead_html}{body}</section>'
+
+
+def _figure(content: str, caption: str) -> str:
+    return f"<figure>{content}<figcaption>{caption}</figcaption></figure>"
+
+
+def _as_intrinsics(v) -> Intrinsics | None:
+    if v is None:
+        return None
+    if isinstance(v, Intrinsics):
+        return v
+    if isinstance(getattr(v, "intrinsics", None), Intrinsics):  # e.g. a selfcal.kruppa Candidate
+        return v.intrinsics
+    if isinstance(v, dict):
+        return Intrinsics(*(v.get(k, 0.0) for k in PARAMETER_NAMES))
+    return Intrinsics.from_params(v)
+
+
+def _truth(result: CalibrationResult) -> Intrinsics | None:
+    return _as_intrinsics(result.diagnostics.get("truth"))
+
+
+# ------------------------------------------------------------------------------------------------ sections
+def _hero(result: CalibrationResult) -> str:
+    i, sd, truth = result.intrinsics, result.stddev or {}, _truth(result)
+    cards = []
+    for name in PARAMETER_NAMES:
+        v = getattr(i, name)
+        s = (
+            f"± {2 * sd[name]:.3g} px (2σ)"
+            if name in sd
+            else "held fixed"
+            if result.covariance is not None
+            else ""
+        )
+        t = f'<div class="t">truth {getattr(truth, name):.2f}</div>' if truth is not None else ""
+        cards.append(
+            f'<div class="card"><div class="k">{name}</div><div class="v">{v:.2f}</div>'
+            f'<div class="s">{esc(s)}</div>{t}</div>'
+        )
+    w, h = result.image_size
+    fov = 2 * np.degrees(np.arctan2(w / 2, i.fx))
+    extra = [("image", f"{w} × {h}"), ("horizontal view", f"{fov:.1f}°")]
+    if result.rms is not None:
+        extra.append(("rms error", f"{result.rms:.3g} px"))
+    n = (
+        len(result.poses)
+        if result.poses is not None
+        else len(result.frames)
+        if result.frames is not None
+        else None
+    )
+    if n is not None:
+        extra.append(("views", str(n)))
+    for k, v in extra:
+        cards.append(f'<div class="card"><div class="k">{esc(k)}</div><div class="v">{esc(v)}</div></div>')
+    return f'<div class="cards">{"".join(cards)}</div>'
+
+
+def _warnings(result: CalibrationResult) -> str:
+    if not result.warnings:
+        return ""
+    items = "".join(f"<li>{esc(w)}</li>" for w in result.warnings)
+    n = len(result.warnings)
+    return _section(
+        "warnings",
+        f"{n} warning{'s' if n > 1 else ''}",
+        "Read these before trusting the numbers above.",
+        f'<ul class="warnings">{items}</ul>',
+    )
+
+
+def _decision(result: CalibrationResult) -> str:
+    reasons = "".join(f"<li>{esc(r)}</li>" for r in result.reasons) or "<li>no reason was recorded</li>"
+    inp = result.input or {}
+    rows = [("method", result.method), ("configuration", result.configuration)]
+    if inp.get("kind"):
+        rows.append(("input", str(inp["kind"])))
+    used = list(inp.get("used") or ())
+    paths = list(inp.get("paths") or ())
+    table = "".join(
+        f"<tr><td>{esc(k)}</td><td class='mono' style='text-align:left'>{esc(v)}</td></tr>" for k, v in rows
+    )
+    files = ""
+    if used or paths:
+        lst = "".join(f"<li class='mono'>{esc(p)}</li>" for p in (used or paths)[:500])
+        files = f"<details><summary>{len(used or paths)} input {'frames' if used else 'paths'}</summary><ul>{lst}</ul></details>"
+    body = f'<div class="row"><div><table>{table}</table></div><div><ul class="reasons">{reasons}</ul></div></div>{files}'
+    return _section(
+        "decision", "How it was decided", "The path selfcal took, and why the evidence pointed there.", body
+    )
+
+
+def _uncertainty(result: CalibrationResult) -> str:
+    sd = result.stddev or {}
+    if not sd:
+        return ""
+    truth = _truth(result)
+    rows = []
+    for name in PARAMETER_NAMES:
+        if name not in sd:
+            continue
+        v, s = getattr(result.intrinsics, name), float(sd[name])
+        rel = f" ({200 * s / abs(v):.2g}%)" if name in ("fx", "fy") and v else ""
+        row = {"name": name, "value": v, "sigma": s, "text": f"{v:.2f} ± {2 * s:.3g}{rel}"}
+        if truth is not None:
+            row["truth"] = getattr(truth, name)
+        rows.append(row)
+    cap = "Each bar spans the estimate ± 2σ (dark: ± 1σ), all on one pixel axis so they compare directly."
+    if truth is not None:
+        cap += " The orange diamond is the true value."
+    return _section(
+        "uncertainty",
+        "How sure is it?",
+        "Standard deviations from the covariance of the final estimate.",
+        _figure(interval_rows(rows, width=820, title="uncertainty of each parameter"), cap),
+    )
+
+
+def _inliers(pair: dict):
+    """The pair's inliers: ``inliers``, else those of its F (a GENERAL pair) or of its H."""
+    for key in ("inliers", "F_inliers" if pair.get("F") is not None else "H_inliers", "H_inliers"):
+        if pair.get(key) is not None:
+            return pair[key]
+    return None
+
+
+def _pairs(result: CalibrationResult) -> str:
+    pairs = [p for p in (result.diagnostics.get("pairs") or []) if p is not None and "x1" in p and "x2" in p]
+    if not pairs:
+        return ""
+    thumbs = result.diagnostics.get("thumbnails")
+    order = sorted(range(len(pairs)), key=lambda k: -len(np.asarray(pairs[k]["x1"])))
+    figs = []
+    for k in order[:2]:
+        p = pairs[k]
+        n = len(np.asarray(p["x1"]))
+        inl = _inliers(p)
+        n_in = (
+            n
+            if inl is None
+            else int(np.count_nonzero(np.asarray(inl)))
+            if np.asarray(inl).dtype == bool
+            else len(inl)
+        )
+        cfg = f", {esc(p['configuration'])}" if p.get("configuration") else ""
+        figs.append(
+            _figure(
+                pair_figure({**p, "inliers": _inliers(p)}, result.image_size, thumbs, kind="matches"),
+                f"Views {p.get('i', 0)} and {p.get('j', 1)}: {n} matches, {n_in} inliers{cfg} "
+                "(blue: inliers, red: rejected).",
+            )
+        )
+    body = "".join(figs)
+    epi = [p for p in pairs if p.get("F") is not None]
+    if epi:
+        p = max(epi, key=lambda q: len(np.asarray(q["x1"])))
+        body += _figure(
+            pair_figure({**p, "inliers": _inliers(p)}, result.image_size, thumbs, kind="epipolar"),
+            "Epipolar lines: each point's line in the other view, one colour per correspondence. With a good "
+            "fundamental matrix every line passes through its partner point.",
+        )
+    return _section(
+        "matches", "Matches and epipolar geometry", "What the calibration was computed from.", body
+    )
+
+
+_BOLD = ' style="font-weight:700"'
+
+
+def _kruppa(result: CalibrationResult) -> str:
+    cands = result.diagnostics.get("kruppa_candidates")
+    if cands is None or len(cands) == 0:
+        return ""
+    if isinstance(cands, np.ndarray) and cands.ndim == 2:
+        cands = list(cands)
+    cams = [_as_intrinsics(c) for c in cands]
+    fx = np.array([c.fx for c in cams])
+    fy = np.array([c.fy for c in cams])
+    chosen = int(np.argmin([np.linalg.norm(c.params[:4] - result.intrinsics.params[:4]) for c in cams]))
+    votes = [getattr(c, "score", None) for c in cands]
+    if all(v is not None for v in votes):
+        column, values = "votes", [f"{int(v)}" for v in votes]
+    else:
+        res = result.diagnostics.get("kruppa_residuals")
+        column = "residual"
+        values = (
+            [f"{float(r):.3g}" for r in res]
+            if res is not None and len(res) == len(cams)
+            else [""] * len(cams)
+        )
+    series = [
+        {"x": fx, "y": fy, "markers": True, "line": False, "highlight": [chosen], "label": "candidates"}
+    ]
+    truth = _truth(result)
+    if truth is not None:
+        series.append(
+            {"x": [truth.fx], "y": [truth.fy], "markers": True, "line": False, "cls": "s2", "label": "truth"}
+        )
+    chart = line_chart(
+        series, xlabel="fx (px)", ylabel="fy (px)", width=460, height=320, title="Kruppa candidates"
+    )
+    shown = [chosen] + [k for k in range(len(cams)) if k != chosen][:24]
+    rows = "".join(
+        f"<tr{_BOLD if k == chosen else ''}><td>{k + 1}{' ✓' if k == chosen else ''}</td>"
+        f"<td>{cams[k].fx:.1f}</td><td>{cams[k].fy:.1f}</td><td>{cams[k].cx:.1f}</td><td>{cams[k].cy:.1f}</td>"
+        f"<td>{values[k]}</td></tr>"
+        for k in shown
+    )
+    more = f"<p class='note'>and {len(cams) - len(shown)} more</p>" if len(cams) > len(shown) else ""
+    table = f"<table><tr><th>#</th><th>fx</th><th>fy</th><th>cx</th><th>cy</th><th>{column}</th></tr>{rows}</table>{more}"
+    cap = "Every admissible solution of the Kruppa equations; the ringed one was kept."
+    return _section(
+        "kruppa",
+        f"Kruppa candidates ({len(cams)})",
+        "The Kruppa equations have several solutions; the one most consistent with all views is kept.",
+        f'<div class="row">{_figure(chart, cap)}<div>{table}</div></div>',
+    )
+
+
+def _per_view_rms(result: CalibrationResult) -> str:
+    rms = result.diagnostics.get("rms_per_view")
+    if rms is None or len(rms) < 2:
+        return ""
+    v = np.asarray(rms, dtype=np.float64).ravel()
+    chart = line_chart(
+        [{"x": np.arange(len(v)), "y": v, "markers": True, "line": False, "label": "rms per view"}],
+        xlabel="view",
+        ylabel="reprojection rms (px)",
+        ylim=(0.0, max(float(np.nanmax(v)) * 1.15, 1e-6)),
+        title="rms per view",
+    )
+    worst = int(np.nanargmax(v))
+    names = list(result.diagnostics.get("names") or (result.input or {}).get("used") or ())
+    who = f" ({esc(names[worst])})" if worst < len(names) else ""
+    return _figure(
+        chart, f"Reprojection rms of each view; the worst is view {worst}{who}, {v[worst]:.3g} px."
+    )
+
+
+def _residuals(result: CalibrationResult) -> str:
+    res = result.diagnostics.get("residuals")
+    named = {} if res is None else res if isinstance(res, dict) else {"reprojection error (px)": res}
+    figs = [_per_view_rms(result)]
+    for name, v in named.items():
+        a = np.asarray(v, dtype=np.float64)
+        if a.ndim == 2 and a.shape[1] == 2:
+            a = np.hypot(a[:, 0], a[:, 1])
+        a = a.ravel()
+        a = a[np.isfinite(a)]
+        if a.size == 0:
+            continue
+        rms, med = float(np.sqrt(np.mean(a**2))), float(np.median(np.abs(a)))
+        marks = ((med, f"median {med:.3g}"), (rms, f"rms {rms:.3g}"))
+        figs.append(
+            _figure(
+                histogram(a, xlabel=str(name), marks=marks, title=str(name)),
+                f"{esc(name)}: {a.size} values, median {med:.3g}, rms {rms:.3g}, max {float(np.abs(a).max()):.3g}.",
+            )
+        )
+    if not any(figs):
+        return ""
+    return _section(
+        "residuals",
+        "Residuals",
+        "How well the final model explains the measurements: a tight peak near zero, without a long tail.",
+        f'<div class="row">{"".join(figs)}</div>',
+    )
+
+
+def _distortion(result: CalibrationResult) -> str:
+    if result.distortion is None:
+        return ""
+    s = sample_radial(result.distortion, result.image_size)
+    fx = result.intrinsics.fx
+    g = s.values / s.values[0]
+    pc = np.flatnonzero(np.diff(np.sign(g)) != 0)
+    vl = ((float(s.radii[pc[0]]), "principal circle (f = 0)"),) if pc.size else ()
+    chart_f = line_chart(
+        [{"x": s.radii, "y": g, "label": f"f(r) / f(0), {s.kind}"}],
+        xlabel="distance from the distortion centre r (px)",
+        ylabel="f(r) / f(0)",
+        hlines=((1.0, "pinhole"),),
+        vlines=vl,
+        title="distortion function",
+        legend="bl",
+    )
+    fits = fit_opencv(s, fx)
+    best = fits["best"]
+    g = s.values * (fx / s.values[0])
+    theta = np.arctan2(s.radii, g)
+    k = np.array(best.coefficients)
+    if best.model == "fisheye":
+        th = np.linspace(0, theta.max(), 200)
+        r_fit = fx * th * (1 + k[0] * th**2 + k[1] * th**4 + k[2] * th**6 + k[3] * th**8)
+    else:
+        th = np.arctan(np.linspace(0, np.tan(min(theta.max(), np.radians(89.0))), 200))
+        ru = np.tan(th)
+        r_fit = fx * ru * (1 + k[0] * ru**2 + k[1] * ru**4 + k[4] * ru**6)
+    keep = r_fit <= s.radii[-1] * 1.02
+    fit_label = f"OpenCV {best.model} fit"
+    if theta.max() < np.radians(60):
+        # A moderate lens: how far rectification moves a pixel says more than the view angle.
+        series = [
+            {"x": s.radii, "y": fx * s.radii / g - s.radii, "label": "selfcal model"},
+            {
+                "x": r_fit[keep],
+                "y": fx * np.tan(th[keep]) - r_fit[keep],
+                "cls": "s1 dash",
+                "label": fit_label,
+            },
+        ]
+        chart_a = line_chart(
+            series,
+            xlabel="r (px)",
+            ylabel="rectified minus observed radius (px)",
+            title="displacement",
+            legend="tl",
+        )
+    else:
+        series = [
+            {"x": s.radii, "y": np.degrees(theta), "label": "selfcal model"},
+            {"x": r_fit[keep], "y": np.degrees(th[keep]), "cls": "s1 dash", "label": fit_label},
+            {"x": s.radii, "y": np.degrees(np.arctan2(s.radii, fx)), "cls": "s3", "label": "pinhole"},
+        ]
+        chart_a = line_chart(
+            series, xlabel="r (px)", ylabel="angle from the optical axis (°)", title="view angle", legend="tl"
+        )
+    coeffs = ", ".join(f"{c:.4g}" for c in best.coefficients)
+    body = '<div class="row">' + _figure(
+        chart_f,
+        f"The focal length as a function of the distance to the centre ({s.center[0]:.1f}, {s.center[1]:.1f}); "
+        "a pinhole is the flat line.",
+    )
+    body += _figure(
+        chart_a,
+        f"The OpenCV {esc(best.model)} model written to opencv.yaml ({esc(coeffs)}) fits it to "
+        f"{best.rms_px:.2g} px rms, {best.max_px:.2g} px worst.",
+    )
+    body += "</div>"
+    rect = result.diagnostics.get("rectified")
+    if rect is not None:
+        orig = result.diagnostics.get("distorted")
+        pics = "".join(
+            _figure(img_tag(im, alt, max_width=900), cap)
+            for im, alt, cap in (
+                (orig, "original image", "As taken."),
+                (rect, "rectified image", "Rectified: straight lines in the scene are straight again."),
+            )
+            if im is not None
+        )
+        body += f'<div class="row" style="margin-top:14px">{pics}</div>'
+    return _section(
+        "distortion", "Lens distortion", "The radially symmetric model estimated from the images.", body
+    )
+
+
+def _zoom(result: CalibrationResult) -> str:
+    frames = result.frames
+    if frames is not None:
+        fx = np.array([f.fx for f in frames])
+        fy = np.array([f.fy for f in frames])
+    else:
+        foc = result.diagnostics.get("focals")
+        if foc is None or len(foc) < 2:
+            return ""
+        fx, fy = np.asarray(foc, dtype=np.float64).ravel(), None
+    if len(fx) < 2:
+        return ""
+    v = np.arange(len(fx))
+    sd = result.diagnostics.get("frame_stddev")
+    err = 0.0
+    if sd is not None:
+        err = np.array([d.get("fx", 0.0) if isinstance(d, dict) else float(d) for d in sd], dtype=np.float64)
+        err = 2 * err if err.shape == fx.shape else 0.0
+    series = [{"x": v, "y": fx, "markers": True, "yerr": err, "label": "fx ± 2σ" if np.any(err) else "fx"}]
+    if fy is not None and not np.allclose(fx, fy):
+        series.append({"x": v, "y": fy, "markers": True, "cls": "s1", "label": "fy"})
+    tf = result.diagnostics.get("truth_frames")
+    if tf is not None and len(tf) == len(fx):
+        series.append({"x": v, "y": [_as_intrinsics(t).fx for t in tf], "cls": "s2 dash", "label": "truth"})
+    chart = line_chart(
+        series, xlabel="frame", ylabel="focal length (px)", width=760, height=300, title="zoom", legend="tl"
+    )
+    ratio = fx.max() / fx.min()
+    return _section(
+        "zoom",
+        "Focal length per frame",
+        f"A zooming camera: the focal length varies by a factor {ratio:.2f} over {len(fx)} frames.",
+        _figure(
+            chart, "Each frame's focal length; the first frame's is reported as the camera's intrinsics."
+        ),
+    )
+
+
+def _mosaic_from_thumbnails(result: CalibrationResult):
+    """A panorama from the kept thumbnails and the recovered rotations (``selfcal.rotating.mosaic``), or None."""
+    thumbs = result.diagnostics.get("thumbnails")
+    if not thumbs or result.frames is None or not result.poses or len(result.poses) != len(result.frames):
+        return None
+    names = list(result.diagnostics.get("names") or ())
+    used = list(result.diagnostics.get("frame_names") or (result.input or {}).get("used") or ())
+    if names and len(used) == len(result.frames) and all(u in names for u in used):
+        images = [thumbs[names.index(u)] for u in used]
+    elif len(thumbs) == len(result.frames):
+        images = list(thumbs)
+    else:
+        return None
+    from ..rotating import mosaic
+
+    s = np.asarray(images[0]).shape[1] / result.image_size[0]
+    # pixel centres at integers: a resize by s maps x to (x + 0.5) s - 0.5
+    Ks = [
+        Intrinsics(f.fx * s, f.fy * s, (f.cx + 0.5) * s - 0.5, (f.cy + 0.5) * s - 0.5, f.skew * s)
+        for f in result.frames
+    ]
+    pano, _ = mosaic(images, Ks, [np.asarray(R, dtype=np.float64) for R, _ in result.poses], max_size=1600)
+    return pano
+
+
+def _mosaic(result: CalibrationResult) -> str:
+    pano = result.diagnostics.get("mosaic")
+    if pano is None:
+        pano = _mosaic_from_thumbnails(result)
+    tag = img_tag(pano, "mosaic", max_width=1100)
+    if not tag:
+        return ""
+    return _section(
+        "mosaic",
+        "Mosaic",
+        "The views warped into one panorama with the estimated rotations and intrinsics: seams that line up "
+        "mean a consistent calibration.",
+        tag,
+    )
+
+
+def _scene(result: CalibrationResult) -> str:
+    if not result.poses:
+        return ""
+    C = np.array([-np.asarray(R, float).T @ np.asarray(t, float).ravel() for R, t in result.poses])
+    if np.allclose(C, 0):
+        return ""  # a rotating camera: every centre at the origin
+    series = []
+    if result.points is not None:
+        P = np.asarray(result.points, dtype=np.float64).reshape(-1, 3)
+        P = P[np.all(np.isfinite(P), axis=1)]
+        if len(P) > 3000:
+            P = P[np.random.default_rng(0).choice(len(P), 3000, replace=False)]
+        if len(P):
+            series.append(
+                {"x": P[:, 0], "y": P[:, 2], "markers": True, "line": False, "cls": "s3", "label": "points"}
+            )
+    series.append({"x": C[:, 0], "y": C[:, 2], "markers": True, "label": "cameras", "highlight": [0]})
+    x = np.concatenate([s["x"] for s in series])
+    z = np.concatenate([s["y"] for s in series])
+    lo, hi = np.percentile(x, [1, 99]), np.percentile(z, [1, 99])
+    half = 0.55 * max(hi[1] - hi[0], lo[1] - lo[0], 1e-9)
+    cx, cz = (lo[0] + lo[1]) / 2, (hi[0] + hi[1]) / 2
+    chart = line_chart(
+        series,
+        xlabel="X",
+        ylabel="Z",
+        width=560,
+        height=480,
+        title="scene from above",
+        xlim=(cx - half * 1.1, cx + half * 1.1),
+        ylim=(cz - half, cz + half),
+    )
+    return _section(
+        "scene",
+        "Cameras and scene, from above",
+        f"{len(C)} camera centres (the first ringed) and the reconstructed points, in the first camera's frame "
+        "up to scale.",
+        _figure(chart, "Top view (X to the right, Z forward)."),
+    )
+
+
+def _details(result: CalibrationResult) -> str:
+    K = result.intrinsics.K
+    krows = "".join("<tr>" + "".join(f"<td>{v:.4f}</td>" for v in row) + "</tr>" for row in K)
+    body = f"<h3 style='font-size:15px;margin:0 0 6px'>K</h3><table>{krows}</table>"
+    if result.covariance is not None:
+        cov = np.asarray(result.covariance, dtype=np.float64)
+        head = "<tr><th></th>" + "".join(f"<th>{n}</th>" for n in PARAMETER_NAMES) + "</tr>"
+        rows = "".join(
+            f"<tr><td>{n}</td>" + "".join(f"<td>{v:.3g}</td>" for v in cov[k]) + "</tr>"
+            for k, n in enumerate(PARAMETER_NAMES)
+        )
+        body += f"<details><summary>covariance (px²)</summary><table>{head}{rows}</table></details>"
+    body += (
+        "<p class='note'>Pixel coordinates follow OpenCV (centre of the top-left pixel is (0, 0)); a camera maps a "
+        "world point X to x ~ K (R X + t). Written alongside: calibration.json, opencv.yaml, colmap/.</p>"
+    )
+    return _section("details", "Numbers", "", body)
+
+
+_SECTIONS = (
+    _warnings,
+    _uncertainty,
+    _decision,
+    _pairs,
+    _kruppa,
+    _residuals,
+    _distortion,
+    _zoom,
+    _mosaic,
+    _scene,
+)
+
+
+def render_html(result: CalibrationResult, *, title: str = "Camera calibration") -> str:
+    """The report page of ``result`` as one HTML string (UTF-8, self-contained).
+
+    A figure whose diagnostics are malformed is replaced by a one-line note naming the problem, so a report is
+    always produced for a valid result.
+
+    Examples
+    --------
+    >>> from selfcal import Intrinsics
+    >>> from selfcal.pipeline import CalibrationResult
+    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving: kruppa", "GENERAL",
+    ...                       warnings=("the principal point is weakly constrained",))
+    >>> page = render_html(r)
+    >>> page.startswith("<!DOCTYPE html>"), "weakly constrained" in page
+    (True, True)
+    """
+    from .. import __version__
+
+    if not isinstance(result, CalibrationResult):
+        raise TypeError(f"render_html needs a CalibrationResult, got {type(result).__name__}")
+    parts = []
+    for build in _SECTIONS:
+        try:
+            parts.append(build(result))
+        except (SelfCalError, ValueError, TypeError, KeyError, IndexError, AttributeError) as exc:
+            name = build.__name__.strip("_")
+            parts.append(
+                f'<section><p class="note">The {name} figure could not be drawn: {esc(exc)}</p></section>'
+            )
+    n_w = len(result.warnings)
+    badge = (
+        f'<span class="badge warn">{n_w} warning{"s" if n_w > 1 else ""}</span>'
+        if n_w
+        else '<span class="badge ok">no warnings</span>'
+    )
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    header = (
+        f'<header class="top"><div><h1>{esc(title)}</h1><p class="sub">{esc(result.method)} · '
+        f"{esc(result.configuration)} · {stamp}</p></div>{badge}</header>"
+    )
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>{esc(title)} — selfcal</title><style>{_CSS}</style></head><body><main>"
+        + header
+        + _hero(result)
+        + "".join(parts)
+        + _details(result)
+        + f"<footer>selfcal {esc(__version__)} · schema selfcal.calibration/1</footer></main></body></html>\n"
+    )
+
+
+def write_report(result: CalibrationResult, path, *, force: bool = False) -> Path:
+    """Write ``report.html`` atomically (refuses to overwrite an existing file unless ``force``)."""
+    return write_atomically({Path(path): render_html(result)}, force=force)[0]

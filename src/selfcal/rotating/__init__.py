@@ -1,0 +1,26 @@
+"""``selfcal.rotating``: a camera rotating about its centre with per-frame intrinsics (Seo & Hong 1999).
+
+- :func:`calibrate` — per-frame K and rotations from the homographies frame 0 -> k (models ``"varying"``,
+  ``"fixed-pp"``, ``"fixed-pp-known-aspect"``, ``"constant"``), with a maximum-likelihood refinement on matches.
+- :func:`track` — a sequence of frames or frame-to-frame matches in, per-frame focal, principal point and
+  pan/tilt/roll out, unreliable frames flagged.
+- :func:`mosaic` — the frames warped onto a cylinder or a plane with the recovered rotations.
+- :func:`pan_tilt_roll`, :func:`rotation_from_pan_tilt_roll` — angle conventions.
+"""
+
+from .angles import pan_tilt_roll, rotation_from_pan_tilt_roll
+from .calibration import MIN_HOMOGRAPHIES, MODELS, RotatingResult, calibrate
+from .mosaic import mosaic
+from .track import TrackResult, track
+
+__all__ = [
+    "MODELS",
+    "MIN_HOMOGRAPHIES",
+    "RotatingResult",
+    "calibrate",
+    "pan_tilt_roll",
+    "rotation_from_pan_tilt_roll",
+    "TrackResult",
+    "track",
+    "mosaic",
+]

@@ -1,0 +1,322 @@
+"""``calibrate``: per-frame intrinsics and rotations of a camera rotating about its centre, from the homographies
+between frame 0 and every other frame (Seo & Hong 1999), with the models of :mod:`selfcal.rotating.params`,
+the principal-point search of :mod:`selfcal.rotating.search` and the refinement of :mod:`selfcal.rotating.refine`.
+
+Convention: ``Hs[k-1]`` maps frame 0 to frame k, ``x_k ~ H_k x_0``, ``H_k = K_k R_k K_0^-1`` (eq. 1); a camera maps
+a world point ``X`` to ``x ~ K_k R_k X`` (frame 0 is the world frame, ``R_0 = I``); pixels as OpenCV.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validate import as_matrix, as_point_pairs
+from ..camera import Intrinsics
+from ..errors import DegenerateError, InputError
+from ..linalg import project_to_so3, rotvec_from_rotation
+from .constant import constant_diac
+from .equations import conditioner, orthogonality_error
+from .params import MIN_HOMOGRAPHIES, MODELS, matrices_from_params, parameter_names, params_from_matrices
+from .refine import refine as _refine
+from .search import axis_row_weights, search_principal_points
+
+__all__ = ["RotatingResult", "calibrate", "MODELS", "MIN_HOMOGRAPHIES"]
+
+SEARCHES = ("lm", "area")
+REFINEMENTS = ("auto", "none", "transfer", "weighted", "ml")
+# Rotations whose axes leave a parameter determined by less than this (degrees of the relevant rotation-vector
+# components, largest over the frames) are treated as the degenerate rotations of sections 4 and 5.
+DEGENERATE_DEG = 0.5
+# A focal standard deviation above this fraction of the focal length marks the calibration "weak".
+WEAK_FOCAL = 0.1
+# Focal lengths below this fraction of max(w, h) (a field of view over 157 degrees) are not a pinhole camera's.
+MIN_FOCAL = 0.1
+
+
+@dataclass(frozen=True)
+class RotatingResult:
+    """Per-frame calibration of a rotating camera (frame 0 first).
+
+    Attributes
+    ----------
+    intrinsics : tuple of :class:`~selfcal.Intrinsics`, one per frame (N + 1).
+    rotations : (N + 1, 3, 3) ``R_k`` (frame 0 -> frame k camera coordinates), ``R_0 = I``, in SO(3).
+    error : the orthogonality error ``E`` of eq. (8) at the final estimate (conditioned coordinates).
+    rms : residual RMS in pixels of the refinement (reprojection for ``"ml"``, grid transfer for
+        ``"transfer"``, whitened units for ``"weighted"``), ``nan``-free: 0.0 when ``refinement == "none"``.
+    covariance : (P, P) first-order covariance of the model parameters (pixels), ordered as
+        ``parameter_names``; ``None`` when the refinement gives none (``"none"``, ``"transfer"``).
+    parameter_names : names of the model's parameters, e.g. ``("cx", "cy", "f[0]", "f[1]")``.
+    model, search, refinement : what was run.
+    converged : the final solver reported success.
+    configuration : ``"general"``; ``"weak"`` when a focal length's standard deviation (for 1 px of noise with
+        ``"transfer"``, the estimated noise with ``"ml"``/``"weighted"``) exceeds ``WEAK_FOCAL`` of the focal
+        length — the rotations barely determine it (e.g. mostly about the optical axis); ``"inconsistent"`` when
+        the refinement's RMS exceeds ``max_rms`` px — the homographies are not those of a rotating camera of
+        this model; ``"implausible"`` when a principal point lies outside the image or a focal length is below
+        ``MIN_FOCAL * max(w, h)``. Degenerate rotations raise instead.
+    """
+
+    intrinsics: tuple
+    rotations: np.ndarray
+    error: float
+    rms: float
+    covariance: np.ndarray | None
+    parameter_names: tuple
+    model: str
+    search: str
+    refinement: str
+    converged: bool
+    configuration: str = "general"
+
+    @property
+    def stddev(self) -> dict:
+        """Standard deviation of every model parameter (pixels), empty without a covariance."""
+        if self.covariance is None:
+            return {}
+        sd = np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+        return dict(zip(self.parameter_names, sd.tolist(), strict=True))
+
+    @property
+    def focal_lengths(self) -> np.ndarray:
+        """``(N + 1, 2)`` array of ``(fx, fy)`` per frame."""
+        return np.array([[k.fx, k.fy] for k in self.intrinsics])
+
+    def homographies(self) -> np.ndarray:
+        """``(N, 3, 3)`` model homographies ``K_k R_k K_0^-1`` (unit Frobenius norm), k = 1..N."""
+        K0i = self.intrinsics[0].K_inv
+        H = np.array([k.K @ R @ K0i for k, R in zip(self.intrinsics[1:], self.rotations[1:], strict=True)])
+        return H / np.linalg.norm(H, axis=(1, 2), keepdims=True)
+
+
+def _check_homographies(Hs) -> np.ndarray:
+    if isinstance(Hs, np.ndarray) and Hs.ndim == 2:
+        Hs = [Hs]
+    try:
+        items = list(Hs)
+    except TypeError:
+        raise InputError("Hs must be a sequence of 3x3 homographies") from None
+    H = np.array([as_matrix(h, f"Hs[{i}]") for i, h in enumerate(items)]).reshape(-1, 3, 3)
+    for i, h in enumerate(H):
+        s = np.linalg.svd(h, compute_uv=False)
+        if s[-1] <= 1e-12 * s[0]:
+            raise InputError(f"Hs[{i}] is singular: not a homography between two views of a rotating camera")
+    return H
+
+
+def _check_degenerate(model: str, R: np.ndarray) -> None:
+    """Sections 4–5: rotations about the optical axis only leave the scale undetermined; about the x axis only
+    alpha (fx), about the y axis only beta (fy), for the models with per-frame aspect."""
+    w = np.degrees(np.array([rotvec_from_rotation(r) for r in R[1:]]))
+    if np.abs(w[:, :2]).max() < DEGENERATE_DEG:
+        raise DegenerateError(
+            "the rotations are about the optical axis only (largest pan/tilt "
+            f"{np.abs(w[:, :2]).max():.2f} degrees): the focal lengths are undetermined"
+        )
+    if model in ("fixed-pp", "varying"):
+        if np.abs(w[:, 1:]).max() < DEGENERATE_DEG:
+            raise DegenerateError(
+                "the rotations are about the x axis only: alpha (fx, the horizontal scale factor) is undetermined"
+            )
+        if np.abs(w[:, [0, 2]]).max() < DEGENERATE_DEG:
+            raise DegenerateError(
+                "the rotations are about the y axis only: beta (fy, the vertical scale factor) is undetermined"
+            )
+
+
+def _check_matches(matches, n):
+    if len(matches) != n:
+        raise InputError(
+            f"matches must hold one (x0, xk) pair per homography: {n} expected, got {len(matches)}"
+        )
+    return [as_point_pairs(m[0], m[1], min_count=4) for m in matches]
+
+
+def calibrate(
+    Hs,
+    *,
+    model: str = "varying",
+    image_size: tuple[int, int],
+    aspect: float = 1.0,
+    search: str = "lm",
+    matches=None,
+    covariances=None,
+    refine: str = "auto",
+    window: float = 0.15,
+    max_rms: float = 2.0,
+) -> RotatingResult:
+    """Per-frame intrinsics and rotations of a rotating (and zooming) camera from homographies.
+
+    Parameters
+    ----------
+    Hs : sequence of N (3, 3) arrays; ``Hs[k-1]`` maps frame 0 to frame k (``x_k ~ H_k x_0``, eq. 1).
+    model : ``"varying"`` (everything but the skew varies, sections 3 and 6, N >= 4), ``"fixed-pp"`` (fixed
+        principal point, per-frame scale factors, section 5, N >= 2), ``"fixed-pp-known-aspect"`` (fixed principal
+        point, ``fx = aspect * fy``, section 4, N >= 1) or ``"constant"`` (Hartley's constant K, N >= 2).
+    image_size : ``(width, height)`` in pixels.
+    aspect : ``fx / fy`` for ``"fixed-pp-known-aspect"`` (default 1.0); ignored by the other models.
+    search : ``"lm"`` (Levenberg–Marquardt on eq. 8 from the image centre, default) or ``"area"`` (the paper's
+        area search, a vectorised grid of the principal point within ``window`` of the centre). ``"constant"``
+        needs no search (linear).
+    matches : optional ``[(x0, xk), ...]`` (each (M_k, 2), pixels), the matches behind each homography: the
+        estimate is then refined by maximum likelihood (reprojection error). Identical ``x0`` rows in different
+        pairs are taken as the same scene point.
+    covariances : optional N (9, 9) covariances of ``vec(H_k)`` (row-major, pixels): a whitened fit of the
+        homographies when ``matches`` are not given.
+    refine : ``"auto"`` (default: ``"ml"`` with matches, ``"weighted"`` with covariances, else ``"transfer"``,
+        the transfer error of a grid of points), one of these explicitly, or ``"none"`` (the paper's eq. 8 only).
+    window : half-size of the area search around the image centre, as a fraction of ``max(width, height)``.
+    max_rms : refinement RMS (pixels) above which the result is flagged ``configuration="inconsistent"``.
+
+    Returns
+    -------
+    RotatingResult
+
+    Raises
+    ------
+    InputError
+        malformed input, or fewer homographies than the model needs (the message says how many).
+    DegenerateError
+        rotations that cannot determine the model (about the optical axis only; for ``"fixed-pp"`` and
+        ``"varying"`` about the x or y axis only; for ``"constant"`` all about one axis), or no real camera.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from selfcal import Intrinsics
+    >>> from selfcal.rotating import calibrate, rotation_from_pan_tilt_roll
+    >>> K0, K1 = Intrinsics(1000, 1000, 330, 230), Intrinsics(1100, 1100, 330, 230)
+    >>> H = K1.K @ rotation_from_pan_tilt_roll(10, 10) @ K0.K_inv
+    >>> res = calibrate([H], model="fixed-pp-known-aspect", image_size=(640, 480))
+    >>> [round(k.fx, 3) for k in res.intrinsics]
+    [1000.0, 1100.0]
+    """
+    if model not in MODELS:
+        raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    if search not in SEARCHES:
+        raise InputError(f"search must be one of {SEARCHES}, got {search!r}")
+    if refine not in REFINEMENTS:
+        raise InputError(f"refine must be one of {REFINEMENTS}, got {refine!r}")
+    H = _check_homographies(Hs)
+    need = MIN_HOMOGRAPHIES[model]
+    if len(H) < need:
+        raise InputError(
+            f"model {model!r} needs at least {need} homograph{'y' if need == 1 else 'ies'} "
+            f"({need + 1} frames), got {len(H)}"
+        )
+    try:
+        w_img, h_img = (int(v) for v in image_size)
+    except (TypeError, ValueError):
+        raise InputError(f"image_size must be (width, height), got {image_size!r}") from None
+    if w_img <= 0 or h_img <= 0:
+        raise InputError(f"image_size must be positive, got {image_size!r}")
+    if not (np.isfinite(aspect) and aspect > 0):
+        raise InputError(f"aspect must be a positive number, got {aspect!r}")
+    if not (np.isfinite(window) and 0 < window <= 1):
+        raise InputError(f"window must lie in (0, 1], got {window!r}")
+    kind = refine
+    if kind == "auto":
+        kind = "ml" if matches is not None else "weighted" if covariances is not None else "transfer"
+    if kind == "ml" and matches is None:
+        raise InputError("refine='ml' needs the point matches (matches=[(x0, xk), ...])")
+    if kind == "weighted" and covariances is None:
+        raise InputError("refine='weighted' needs the homographies' covariances")
+
+    n_frames = len(H) + 1
+    T = conditioner((w_img, h_img))
+    Ti = np.linalg.inv(T)
+    s = 1.0 / T[0, 0]
+    Hn = T @ H @ Ti
+    Hn /= np.linalg.norm(Hn, axis=(1, 2), keepdims=True)
+    known_aspect = float(aspect) if model == "fixed-pp-known-aspect" else None
+    model_aspect = known_aspect or 1.0
+
+    if model == "constant":
+        K = constant_diac(Hn).K
+        Kn = np.repeat(K[None], n_frames, axis=0)
+        Mk = np.linalg.inv(Kn[1:]) @ Hn @ Kn[:1]
+        R_alg = Mk / np.cbrt(np.linalg.det(Mk))[:, None, None]
+        search_used = "linear"
+    else:
+        shared = model != "varying"
+        opts = dict(shared_pp=shared, aspect=known_aspect, window=(window, window))
+        weights = None
+        if model == "fixed-pp-known-aspect":
+            # Section 4: decide once, from the image-centre start, which rows of eq. (9) are valid.
+            start = search_principal_points(Hn, search="area", **{**opts, "window": (1e-9, 1e-9)})
+            weights = axis_row_weights(np.array([project_to_so3(r) for r in start.R]))
+        sol = search_principal_points(Hn, search=search, row_weights=weights, **opts)
+        Kn = np.zeros((n_frames, 3, 3))
+        Kn[:, 0, 0], Kn[:, 1, 1], Kn[:, 2, 2] = sol.alpha, sol.beta, 1.0
+        Kn[:, :2, 2] = sol.pp
+        R_alg = sol.R
+        search_used = search
+    R0 = np.concatenate([np.eye(3)[None], [project_to_so3(r) for r in R_alg]])
+    _check_degenerate(model, R0)
+    p = params_from_matrices(model, Kn, model_aspect)
+    cov, sens, rms, converged = None, None, 0.0, True
+    if kind != "none":
+        kw = {}
+        if kind == "ml":
+            pairs = _check_matches(matches, len(H))
+            kw["matches"] = [(a @ T[:2, :2].T + T[:2, 2], b @ T[:2, :2].T + T[:2, 2]) for a, b in pairs]
+        elif kind == "weighted":
+            if len(covariances) != len(H):
+                raise InputError(
+                    f"covariances must hold one 9x9 matrix per homography, got {len(covariances)}"
+                )
+            # vec(T H T^-1) is linear in vec(H): map each covariance to conditioned coordinates.
+            A = np.kron(T, Ti.T)
+            kw["covariances"] = [
+                A @ as_matrix(C, f"covariances[{i}]", (9, 9)) @ A.T / np.linalg.norm(T @ H[i] @ Ti) ** 2
+                for i, C in enumerate(covariances)
+            ]
+        else:
+            kw["bounds"] = (
+                T[:2, :2] @ [0.0, 0.0] + T[:2, 2],
+                T[:2, :2] @ [w_img - 1.0, h_img - 1.0] + T[:2, 2],
+            )
+        ref = _refine(kind, model, p, R0, aspect=model_aspect, Hn=Hn, **kw)
+        p, R0, converged = ref.p, ref.R, ref.converged
+        rms = ref.rms * (s if kind in ("ml", "transfer") else 1.0)
+        if kind == "transfer":
+            sens = ref.covariance  # = pixel covariance for 1 px of transfer noise (both scale by s)
+        else:
+            cov = sens = ref.covariance * s**2
+        Kn = matrices_from_params(model, p, n_frames, model_aspect)
+        _check_degenerate(model, R0)  # the refinement may slide into a degenerate explanation
+    Kpix = Ti @ Kn
+    try:
+        intr = tuple(Intrinsics.from_K(k) for k in Kpix)
+    except InputError as exc:
+        raise DegenerateError(f"the homographies give no real camera: {exc}") from None
+    Mk = np.linalg.inv(Kn[1:]) @ Hn @ Kn[:1]
+    E = float((orthogonality_error(Mk / np.cbrt(np.linalg.det(Mk))[:, None, None]) ** 2).sum())
+    configuration = "general"
+    fmin = min(min(k.fx, k.fy) for k in intr)
+    pp_out = any(not (0 <= k.cx <= w_img - 1 and 0 <= k.cy <= h_img - 1) for k in intr)
+    if pp_out or fmin < MIN_FOCAL * max(w_img, h_img):
+        configuration = "implausible"
+    elif kind in ("ml", "transfer") and rms > max_rms:
+        configuration = "inconsistent"
+    elif sens is not None:
+        names = parameter_names(model, n_frames)
+        sd = np.sqrt(np.clip(np.diag(sens), 0.0, None))
+        f_sd = [v for n, v in zip(names, sd, strict=True) if n.startswith(("f", "fx", "fy"))]
+        if max(f_sd) > WEAK_FOCAL * fmin:
+            configuration = "weak"
+    return RotatingResult(
+        intrinsics=intr,
+        rotations=R0,
+        error=E,
+        rms=float(rms),
+        covariance=cov,
+        parameter_names=parameter_names(model, n_frames),
+        model=model,
+        search=search_used,
+        refinement=kind,
+        converged=converged,
+        configuration=configuration,
+    )

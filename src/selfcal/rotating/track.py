@@ -1,0 +1,279 @@
+"""``track``: a rotating and zooming camera followed through a sequence. Frame-to-frame homographies (from
+images via ORB features, or from given matches) are chained from an anchor frame, every ``window`` frames the
+window is calibrated with :func:`selfcal.rotating.calibrate` and the last frame becomes the next anchor
+(re-anchoring bounds the drift of the chain and keeps the memory constant in the number of frames).
+Frames whose homography is unreliable (too few inliers, large transfer error, failed fit) are flagged with the
+reason and skipped; frames whose window cannot be calibrated (degenerate rotations) are flagged too.
+
+Convention: ``x_k ~ H x_{k-1}``; per-frame rotations are relative to frame 0 (or to the first frame of the
+segment after a break), pan/tilt/roll as :mod:`selfcal.rotating.angles`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .._validate import as_point_pairs, as_rng
+from ..errors import InputError, SelfCalError
+from .angles import pan_tilt_roll
+from .calibration import MIN_HOMOGRAPHIES, MODELS, calibrate
+
+__all__ = ["TrackResult", "track"]
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """Per-frame estimates of a tracked rotating camera; ``F`` frames.
+
+    Attributes
+    ----------
+    focal : (F, 2) ``(fx, fy)`` pixels; NaN where ``reliable`` is False.
+    principal_point : (F, 2) pixels; NaN where ``reliable`` is False.
+    angles : (F, 3) pan, tilt, roll in degrees relative to the first frame of the frame's segment.
+    rotations : (F, 3, 3) the same as matrices (NaN where not reliable).
+    reliable : (F,) bool.
+    reason : tuple of F strings, ``""`` for reliable frames, otherwise why the frame was flagged.
+    segment : (F,) int, increments where the chain broke and orientation restarted.
+    inliers : (F,) int, inliers of the homography linking the frame to its predecessor (0 for frame 0).
+    model : the camera model used per window.
+    """
+
+    focal: np.ndarray
+    principal_point: np.ndarray
+    angles: np.ndarray
+    rotations: np.ndarray
+    reliable: np.ndarray
+    reason: tuple
+    segment: np.ndarray
+    inliers: np.ndarray
+    model: str
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.reliable)
+
+
+def _is_match_pair(item) -> bool:
+    return isinstance(item, (tuple, list)) and len(item) == 2 and np.ndim(item[0]) == 2
+
+
+class _Features:
+    """ORB keypoints and descriptors of one frame, matched by brute-force Hamming with cross-check."""
+
+    def __init__(self, n_features):
+        self.orb = cv2.ORB_create(nfeatures=n_features)
+        self.matcher = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True)
+
+    def detect(self, img):
+        img = np.asarray(img)
+        if img.ndim == 3:
+            img = cv2.cvtColor(img.astype(np.uint8), cv2.COLOR_BGR2GRAY)
+        elif img.ndim != 2:
+            raise InputError(f"frames must be 2-D grey or 3-channel images, got shape {img.shape}")
+        kp, des = self.orb.detectAndCompute(img.astype(np.uint8), None)
+        pts = np.array([k.pt for k in kp], dtype=np.float64).reshape(-1, 2)
+        return pts, des, img.shape[::-1]
+
+    def match(self, a, b):
+        if a[1] is None or b[1] is None:
+            return np.zeros((0, 2)), np.zeros((0, 2))
+        m = self.matcher.match(a[1], b[1])
+        i = np.array([x.queryIdx for x in m], dtype=int)
+        j = np.array([x.trainIdx for x in m], dtype=int)
+        return a[0][i], b[0][j]
+
+
+def _link(x1, x2, *, threshold, min_inliers, max_rms, rng, homography):
+    """Frame-to-frame homography ``x2 ~ H x1`` and ``(H, n_inliers, reason)``; reason is "" when reliable."""
+    if len(x1) < max(min_inliers, 4):
+        return None, len(x1), f"{len(x1)} matches, at least {max(min_inliers, 4)} needed"
+    if homography == "opencv":
+        H, mask = cv2.findHomography(x1, x2, cv2.USAC_MAGSAC, threshold)
+        if H is None:
+            return None, 0, "no homography found"
+        inl = mask.ravel().astype(bool)
+        y = cv2.perspectiveTransform(x1[inl].reshape(-1, 1, 2), H).reshape(-1, 2)
+        rms = float(np.sqrt(np.mean(np.sum((y - x2[inl]) ** 2, axis=1)))) if inl.any() else np.inf
+    else:
+        from ..twoview import homography as fit
+
+        try:
+            r = fit(x1, x2, robust=True, threshold=threshold, rng=rng, classify=False)
+        except SelfCalError as exc:
+            return None, 0, f"homography failed: {exc}"
+        H, inl, rms = r.H, r.inliers, r.rms
+    n = int(inl.sum())
+    if n < min_inliers:
+        return None, n, f"{n} homography inliers, at least {min_inliers} needed"
+    if not rms <= max_rms:
+        return None, n, f"homography transfer RMS {rms:.2f} px exceeds {max_rms} px"
+    return H / np.linalg.norm(H), n, ""
+
+
+def track(
+    source: Iterable,
+    *,
+    image_size: tuple[int, int] | None = None,
+    model: str = "fixed-pp-known-aspect",
+    aspect: float = 1.0,
+    window: int = 5,
+    min_inliers: int = 20,
+    max_rms: float = 2.0,
+    threshold: float = 1.5,
+    homography: str = "selfcal",
+    n_features: int = 2000,
+    rng=None,
+) -> TrackResult:
+    """Per-frame focal length, principal point and pan/tilt/roll of a rotating (zooming) camera over a sequence.
+
+    Parameters
+    ----------
+    source : iterable of frames (2-D grey or BGR images, all the same size) or of frame-to-frame matches
+        ``(x_prev, x_cur)`` (each (M, 2) pixels, ``F - 1`` pairs for ``F`` frames). Consumed once, streaming.
+    image_size : ``(width, height)``; required with matches, taken from the frames otherwise.
+    model : camera model of each window, see :func:`selfcal.rotating.calibrate` (default
+        ``"fixed-pp-known-aspect"``, the broadcast zoom lens; ``"varying"`` frees the principal point per frame).
+    aspect : ``fx / fy`` for ``"fixed-pp-known-aspect"``.
+    window : homographies per calibration window (default 5; at least what the model needs).
+    min_inliers, max_rms : a link with fewer inliers or a larger transfer RMS (pixels) is unreliable.
+    threshold : inlier threshold of the robust homography fit, pixels.
+    homography : ``"selfcal"`` (:func:`selfcal.twoview.homography`, default) or ``"opencv"``
+        (``cv2.findHomography`` with USAC_MAGSAC, faster).
+    n_features : ORB features per frame when frames are given.
+    rng : seed of the robust sampler.
+
+    Returns
+    -------
+    TrackResult
+
+    Examples
+    --------
+    >>> from selfcal.simulate import zoom_sequence
+    >>> from selfcal.rotating import track
+    >>> seq = zoom_sequence(0, n_frames=11, noise=0.3)
+    >>> pairs = [seq.matches(k - 1, k) for k in range(1, seq.n_frames)]
+    >>> res = track(pairs, image_size=seq.image_size)
+    >>> bool(res.reliable.all()), res.focal.shape
+    (True, (11, 2))
+    """
+    if model not in MODELS:
+        raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    if homography not in ("selfcal", "opencv"):
+        raise InputError(f"homography must be 'selfcal' or 'opencv', got {homography!r}")
+    need = MIN_HOMOGRAPHIES[model]
+    if int(window) < need:
+        raise InputError(f"window must hold at least {need} homographies for model {model!r}, got {window}")
+    rng = as_rng(rng)
+    opts = dict(threshold=threshold, min_inliers=min_inliers, max_rms=max_rms, rng=rng, homography=homography)
+    focal, pp, rots, reason, seg, inl = [], [], [], [], [], []
+
+    # The current window: frame indices and chained homographies from its anchor (frame indices[0]).
+    state = {"idx": [], "H": [], "R_anchor": np.eye(3), "segment": 0, "prev": None}
+
+    def new_frame(k, ok_reason, n_inl):
+        focal.append(np.full(2, np.nan))
+        pp.append(np.full(2, np.nan))
+        rots.append(np.full((3, 3), np.nan))
+        reason.append(ok_reason)
+        seg.append(state["segment"])
+        inl.append(n_inl)
+
+    def flush(final=False):
+        idx, Hs, R_anchor = state["idx"], state["H"], state["R_anchor"]
+        fresh = len(idx)  # frames of this window not estimated yet: idx[1:] (and idx[0] at a segment start)
+        if final and 0 < len(Hs) < window and state["prev"] is not None:
+            # A short last window: prepend the previous window so the calibration sees enough rotation.
+            p_idx, p_H, p_R = state["prev"]
+            Hs = p_H + [H @ p_H[-1] for H in Hs]
+            idx, R_anchor = p_idx + idx[1:], p_R
+        if not Hs or len(Hs) < (need if final else window):
+            for k in idx[1:]:
+                if not reason[k]:
+                    reason[k] = f"too few frames in the window for model {model!r} (needs {need + 1})"
+            return
+        try:
+            res = calibrate(Hs, model=model, image_size=size, aspect=aspect)
+        except SelfCalError as exc:
+            for k in idx:
+                if not reason[k]:
+                    reason[k] = f"window calibration failed: {exc}"
+            state.update(idx=[idx[-1]], H=[], R_anchor=np.eye(3), segment=state["segment"] + 1, prev=None)
+            return
+        for j, k in enumerate(idx):
+            if j < len(idx) - fresh + 1 and np.isfinite(focal[k]).all():
+                continue  # estimated by the previous window
+            K = res.intrinsics[j]
+            focal[k] = np.array([K.fx, K.fy])
+            pp[k] = np.array([K.cx, K.cy])
+            rots[k] = res.rotations[j] @ R_anchor
+        state.update(prev=(idx, Hs, R_anchor), idx=[idx[-1]], H=[], R_anchor=rots[idx[-1]])
+
+    size = None if image_size is None else tuple(int(v) for v in image_size)
+    features = None
+    prev = None  # last reliable frame: its features (frames) or nothing (matches)
+    it = iter(source)
+    first = next(it, None)
+    if first is None:
+        raise InputError("source is empty: give frames or frame-to-frame matches")
+    use_matches = _is_match_pair(first)
+    if use_matches:
+        if size is None:
+            raise InputError("image_size is required when tracking from matches")
+        new_frame(0, "", 0)
+        items = [first]
+    else:
+        features = _Features(n_features)
+        prev = features.detect(first)
+        size = size or tuple(prev[2])
+        new_frame(0, "", 0)
+        items = []
+    state["idx"] = [0]
+    k = 0
+    for item in _chain(items, it):
+        k += 1
+        if use_matches:
+            if not _is_match_pair(item):
+                raise InputError(f"source item {k - 1} is not a (x_prev, x_cur) pair of (M, 2) arrays")
+            x1, x2 = as_point_pairs(item[0], item[1])
+            H, n, why = _link(x1, x2, **opts)
+            if H is None:
+                # Matches cannot skip a frame: the chain breaks and this frame anchors a new segment.
+                flush(final=True)
+                state.update(idx=[k], H=[], R_anchor=np.eye(3), segment=state["segment"] + 1, prev=None)
+                new_frame(k, f"chain broken before this frame ({why}); orientation restarts here", n)
+                continue
+        else:
+            cur = features.detect(item)
+            if tuple(cur[2]) != size:
+                raise InputError(f"frame {k} has size {tuple(cur[2])}, the sequence {size}")
+            x1, x2 = features.match(prev, cur)
+            H, n, why = _link(x1, x2, **opts)
+            if H is not None:
+                prev = cur
+        new_frame(k, why, n)
+        if H is None:
+            continue  # flagged; with frames the next one is matched against the last reliable frame
+        last = state["H"][-1] if state["H"] else np.eye(3)
+        state["idx"].append(k)
+        state["H"].append(H @ last)
+        if len(state["H"]) >= window:
+            flush()
+    flush(final=True)
+    focal, pp, rots = np.array(focal), np.array(pp), np.array(rots)
+    reliable = np.isfinite(focal).all(axis=1) & np.array([not r for r in reason])
+    for k in np.flatnonzero(~np.isfinite(focal).all(axis=1) & np.array([not r for r in reason])):
+        reason[k] = "not calibrated"
+    angles = np.full((len(rots), 3), np.nan)
+    good = np.isfinite(rots).all(axis=(1, 2))
+    if good.any():
+        angles[good] = pan_tilt_roll(rots[good])
+    return TrackResult(focal, pp, angles, rots, reliable, tuple(reason), np.array(seg), np.array(inl), model)
+
+
+def _chain(first_items, rest):
+    yield from first_items
+    yield from rest

@@ -1,0 +1,196 @@
+"""What a pair of views can tell: the ``Configuration`` of two views, decided by Torr's geometric robust
+information criterion (GRIC) between a fundamental matrix and a homography, and, when the homography wins,
+whether it is conjugate to a rotation (a camera turning about its centre) or induced by a plane.
+
+GRIC (Torr 1998) of a model of dimension ``d`` with ``k`` parameters fitted to ``n`` matches (data
+dimension ``r = 4``) with squared errors ``e_i^2`` and noise ``sigma``::
+
+    GRIC = sum_i min(e_i^2 / sigma^2, 2 (r - d)) + n d log(r) + k log(r n)
+
+F: ``d = 3``, ``k = 7``, errors = Sampson distances. H: ``d = 2``, ``k = 8``, errors = Sampson errors of
+the homography. The model with the lower GRIC explains the data with fewer effective degrees of freedom.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DegenerateError, InputError
+from .covariance import homography_covariance
+from .epipolar import _sampson
+from .transfer import _sampson_h
+
+__all__ = ["Configuration", "ModelSelection", "gric", "select_model", "is_rotation_homography"]
+
+# A homography whose determinant-normalised eigenvalues have moduli within this ratio of each other is
+# taken as conjugate to a rotation (K R K^-1). A plane seen under translation t at depth d shifts them by
+# about |t| / d; this tolerance accepts rotations estimated from noisy matches.
+ROTATION_TOL = 0.03
+GATE = 3.0  # matches within GATE * threshold of F or of H take part in the model selection
+
+
+class Configuration(enum.Enum):
+    """The configuration of two views.
+
+    - ``GENERAL``: a non-planar scene seen from two centres; F is determined.
+    - ``PLANAR``: one homography explains the matches because the scene is a plane (or the camera also
+      zooms); F is not unique (a 2-parameter family ``[e2]_x H``).
+    - ``PANORAMIC``: pure rotation about the centre, ``H = K R K^-1``; F is undefined.
+    - ``DEGENERATE``: the views do not move (the matches are the identity) or the matches determine neither.
+    """
+
+    GENERAL = "general"
+    PLANAR = "planar"
+    PANORAMIC = "panoramic"
+    DEGENERATE = "degenerate"
+
+    def __str__(self) -> str:
+        return self.name
+
+
+@dataclass(frozen=True)
+class ModelSelection:
+    """Outcome of :func:`select_model`: the configuration, both GRIC scores, the noise level used (px) and
+    the spread of the homography's eigenvalue moduli (``max/min - 1``)."""
+
+    configuration: Configuration
+    gric_f: float
+    gric_h: float
+    sigma: float
+    eigen_spread: float
+
+
+def gric(errors2: np.ndarray, sigma: float, *, d: int, k: int, r: int = 4) -> float:
+    """Torr's GRIC of a model (see the module docstring) from squared errors ``(n,)`` in px^2.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> round(gric(np.zeros(10), 1.0, d=3, k=7), 3)  # no residuals: only the penalties remain
+    67.411
+    """
+    e2 = np.asarray(errors2, dtype=np.float64)
+    n = e2.size
+    rho = np.minimum(e2 / sigma**2, 2.0 * (r - d))
+    return float(rho.sum() + n * d * np.log(r) + k * np.log(r * n))
+
+
+def _log_spread(H: np.ndarray) -> float:
+    mod = np.abs(np.linalg.eigvals(H))
+    return float(np.log(mod.max() / mod.min()))
+
+
+def is_rotation_homography(H, *, covariance=None, tol: float = ROTATION_TOL) -> tuple[bool, float]:
+    """Whether ``H`` is conjugate to a rotation, ``H ~ K R K^-1`` (a camera turning about its centre).
+
+    A real matrix whose eigenvalues, after scaling to ``det = 1``, are ``1, exp(+-i theta)`` with
+    ``theta != 0`` is similar to a rotation, and with ``P = K Q`` (RQ) that is ``K R' K^-1``: the test is
+    the spread ``s = log(max|lambda| / min|lambda|)`` being zero. With ``covariance`` (9x9 of ``H.ravel()``)
+    ``s`` must be within 3 first-order standard deviations of zero, otherwise within ``tol``. Unit
+    eigenvalues without a turn (``theta ~ 0``) but ``H`` not the identity is an elation (a plane under a
+    translation parallel to it), not a rotation.
+
+    Returns
+    -------
+    (bool, float)
+        The decision and ``exp(s) - 1`` (the relative spread of the eigenvalue moduli).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    >>> c, s = np.cos(0.3), np.sin(0.3)
+    >>> R = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    >>> is_rotation_homography(K @ R @ np.linalg.inv(K))[0]
+    True
+    """
+    H = np.asarray(H, dtype=np.float64)
+    det = np.linalg.det(H)
+    if det == 0 or not np.isfinite(det):
+        return False, float("inf")
+    Hn = H / np.cbrt(det)
+    spread = _log_spread(Hn)
+    if covariance is not None:
+        # First-order standard deviation of the spread, by central differences along H's entries.
+        h = H.ravel()
+        eps = 1e-7 * np.linalg.norm(h)
+        g = np.array([
+            (_log_spread((h + eps * e).reshape(3, 3)) - _log_spread((h - eps * e).reshape(3, 3))) / (2 * eps)
+            for e in np.eye(9)
+        ])
+        limit = max(3.0 * float(np.sqrt(max(g @ covariance @ g, 0.0))), 1e-9)
+    else:
+        limit = np.log1p(tol)
+    if spread > limit:
+        return False, float(np.expm1(spread))
+    angle = float(np.abs(np.angle(np.linalg.eigvals(Hn))).max())
+    if angle < np.deg2rad(0.5) and np.linalg.norm(Hn - np.eye(3)) > tol:
+        return False, float(np.expm1(spread))  # unit eigenvalues without a turn: an elation
+    return True, float(np.expm1(spread))
+
+
+def select_model(
+    x1: np.ndarray,
+    x2: np.ndarray,
+    F: np.ndarray,
+    H: np.ndarray | None,
+    *,
+    threshold: float,
+    sigma: float | None = None,
+) -> ModelSelection:
+    """Decide the :class:`Configuration` of validated ``(N, 2)`` matches from fitted ``F`` and ``H``.
+
+    Parameters
+    ----------
+    x1, x2 : ndarray (N, 2)
+        All matches; those that neither model accepts (gross outliers) are left out of the scores.
+    F, H : ndarray (3, 3)
+        Fitted models, ``x2^T F x1 = 0`` and ``x2 ~ H x1``; ``H=None`` (no homography could be fitted)
+        means GENERAL.
+    threshold : float
+        Inlier threshold, pixels: the gate of the scored matches (``GATE * threshold``), the default noise
+        level, and a median displacement below it means the views did not move.
+    sigma : float, optional
+        Pixel noise (standard deviation per coordinate). Default ``threshold / 2``: the threshold is read
+        as the usual 2-sigma (95 %) inlier gate. A threshold far from 2 sigma makes the decision less
+        reliable.
+
+    Returns
+    -------
+    ModelSelection
+    """
+    eF = _sampson(F, x1, x2) ** 2
+    eH = np.full(len(x1), np.inf) if H is None else (_sampson_h(H, x1, x2) ** 2).sum(axis=1)
+    thr2 = threshold**2
+    # Matches that neither model comes near (gross outliers) say nothing about F against H, yet GRIC would
+    # charge them more under H (cap 4 against 2): score only those within GATE thresholds of one model. The
+    # gate is wide so that the inliers' noise is not truncated (that would bias sigma and the scores).
+    gate = (GATE * threshold) ** 2
+    keep = (eF < gate) | (eH < gate)
+    if keep.sum() >= 8:
+        eF, eH, x1, x2 = eF[keep], eH[keep], x1[keep], x2[keep]
+    if sigma is None:
+        # Not estimated from the residuals: on a plane or a rotation F is not unique and its best member
+        # over-fits the noise (its residuals fall well below sigma), which would tip GRIC towards F.
+        sigma = threshold / 2.0
+    gF = gric(eF, sigma, d=3, k=7)
+    gH = np.inf if H is None else gric(eH, sigma, d=2, k=8)
+    inliers = eH < thr2
+    rot, spread = False, float("inf")
+    if H is not None and gH < gF:
+        try:
+            cov = homography_covariance(H, x1[inliers], x2[inliers])  # noise of H itself: H is the model here
+        except (DegenerateError, InputError):
+            cov = None
+        rot, spread = is_rotation_homography(H, covariance=cov)
+    moved = np.median(np.linalg.norm(x2[inliers] - x1[inliers], axis=1)) if inliers.any() else np.inf
+    if gH < gF and moved < threshold:
+        config = Configuration.DEGENERATE
+    elif gH < gF:
+        config = Configuration.PANORAMIC if rot else Configuration.PLANAR
+    else:
+        config = Configuration.GENERAL
+    return ModelSelection(config, gF, gH, sigma, spread)

@@ -1,0 +1,135 @@
+"""First-order covariance of estimated F and H entries (the input of the Kruppa Kalman filter).
+
+At the estimate, the Sampson residuals ``r(p)`` (first-order equal to the reprojection errors of the
+maximum-likelihood estimate, so each is ``N(0, sigma^2)``) are differentiated with respect to the minimal
+chart ``p`` (7 parameters for F, :mod:`._rank2`; 8 for H), giving ``C_p = sigma^2 (J^T J)^-1``. It is
+mapped to the 9 entries of the unit-Frobenius-norm matrix by the chart's Jacobian ``G = d vec(M) / dp``:
+``C = G C_p G^T`` (9x9, rank 7 for F, 8 for H; ``vec`` is row-major, ``M.ravel()``). This is the
+covariance of the maximum-likelihood (``"gold"``, and to first order ``"min-dist"``) estimate; for the
+8-point and MIN-LIN estimates it is the lower bound their spread approaches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validate import as_matrix
+from ..errors import DegenerateError
+from ..linalg import hartley_normalization
+from ._checks import point_pairs
+from ._rank2 import Rank2Chart
+from .epipolar import _sampson
+from .homography import UnitChart
+from .transfer import _sampson_h
+
+__all__ = ["fundamental_covariance", "homography_covariance"]
+
+_STEP = 1e-6  # central differences in chart units (radians, Hartley-normalised entries): error ~1e-12
+
+
+def _jacobian(fun, n: int) -> np.ndarray:
+    cols = []
+    for i in range(n):
+        d = np.zeros(n)
+        d[i] = _STEP
+        cols.append((fun(d) - fun(-d)) / (2 * _STEP))
+    return np.stack(cols, axis=-1)
+
+
+def _propagate(residual, matrix, n_params: int, dof_per_match: int, n: int, sigma, what: str) -> np.ndarray:
+    r0 = residual(np.zeros(n_params))
+    dof = dof_per_match * n - n_params
+    if sigma is None:
+        if dof <= 0:
+            raise DegenerateError(f"{n} matches leave no redundancy to estimate the noise of {what}")
+        sigma2 = float(r0 @ r0) / dof
+    else:
+        sigma2 = float(sigma) ** 2
+    J = _jacobian(residual, n_params)
+    JtJ = J.T @ J
+    w, V = np.linalg.eigh(JtJ)
+    if w[0] <= 1e-13 * w[-1]:
+        raise DegenerateError(f"the matches do not determine {what} (its information matrix is singular)")
+    G = _jacobian(lambda p: matrix(p).ravel(), n_params)
+    Cp = (V / w) @ V.T * sigma2
+    C = G @ Cp @ G.T
+    return 0.5 * (C + C.T)
+
+
+def fundamental_covariance(F, x1, x2, *, sigma: float | None = None) -> np.ndarray:
+    """First-order 9x9 covariance of the entries of ``F / |F|`` (row-major) estimated from the matches.
+
+    Parameters
+    ----------
+    F : array_like (3, 3)
+        The estimate, rank 2, ``x2^T F x1 = 0``.
+    x1, x2 : array_like (N, 2), N >= 8
+        The inlier matches it was estimated from, pixels.
+    sigma : float, optional
+        Pixel noise (standard deviation per coordinate). Default: ``sqrt(sum r_i^2 / (N - 7))`` from the
+        Sampson residuals.
+
+    Returns
+    -------
+    ndarray (9, 9)
+        Symmetric positive semi-definite, rank 7; ``C @ F.ravel() = 0`` (the norm is fixed).
+
+    Raises
+    ------
+    DegenerateError
+        The matches do not determine F (planar scene, pure rotation: a family of F fits them).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from selfcal.simulate import two_view
+    >>> from selfcal.twoview import fundamental
+    >>> s = two_view(rng=0, n_points=100, noise=0.5)
+    >>> r = fundamental(s.x1, s.x2, robust=False)
+    >>> C = fundamental_covariance(r.F, s.x1, s.x2)
+    >>> C.shape, int(np.linalg.matrix_rank(C, tol=1e-12 * np.abs(C).max()))
+    ((9, 9), 7)
+    """
+    F = as_matrix(F, "F")
+    a, b = point_pairs(x1, x2, 8)
+    chart = Rank2Chart(F / np.linalg.norm(F), hartley_normalization(a), hartley_normalization(b))
+    return _propagate(lambda p: _sampson(chart.pixel_raw(p), a, b), chart.pixel, 7, 1, len(a), sigma, "F")
+
+
+def homography_covariance(H, x1, x2, *, sigma: float | None = None) -> np.ndarray:
+    """First-order 9x9 covariance of the entries of ``H / |H|`` (row-major) estimated from the matches.
+
+    Parameters
+    ----------
+    H : array_like (3, 3)
+        The estimate, ``x2 ~ H x1``.
+    x1, x2 : array_like (N, 2), N >= 4
+        The inlier matches, pixels.
+    sigma : float, optional
+        Pixel noise. Default: ``sqrt(sum |r_i|^2 / (2 N - 8))`` from the Sampson residuals.
+
+    Returns
+    -------
+    ndarray (9, 9)
+        Symmetric positive semi-definite, rank 8.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> x1 = rng.uniform(0, 500, (40, 2))
+    >>> x2 = x1 + 3.0 + rng.normal(scale=0.5, size=(40, 2))
+    >>> from selfcal.twoview import homography
+    >>> C = homography_covariance(homography(x1, x2, robust=False).H, x1, x2)
+    >>> C.shape
+    (9, 9)
+    """
+    H = as_matrix(H, "H")
+    a, b = point_pairs(x1, x2, 4)
+    chart = UnitChart(H, hartley_normalization(a), hartley_normalization(b))
+
+    def unit(p):
+        M = chart.pixel(p)
+        return M / np.linalg.norm(M)
+
+    return _propagate(lambda p: _sampson_h(chart.pixel(p), a, b).ravel(), unit, 8, 2, len(a), sigma, "H")

@@ -1,0 +1,330 @@
+"""The public two-view estimators :func:`fundamental` and :func:`homography`: robust inlier selection
+(OpenCV USAC/MAGSAC), our refinement on the inliers, a re-check of the inliers by the final model, the
+first-order covariance and the configuration (GRIC, F against H), returned as frozen result dataclasses.
+
+Conventions: ``x2^T F x1 = 0`` and ``x2 ~ H x1`` for ``(N, 2)`` pixel matches ``x1`` (first image),
+``x2`` (second image); pixels as OpenCV (centre of the top-left pixel is ``(0, 0)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validate import as_rng
+from ..errors import DegenerateError, InputError
+from ._checks import check_spread, point_pairs
+from .configuration import Configuration, ModelSelection, select_model
+from .covariance import fundamental_covariance, homography_covariance
+from .epipolar import _distances, _sampson
+from .fundamental import METHODS, _eight_point, _refine
+from .homography import H_METHODS, _dlt, _refine_h
+from .robust import usac_inliers
+from .transfer import _sampson_h, transfer_errors
+
+__all__ = ["FundamentalResult", "HomographyResult", "fundamental", "homography"]
+
+_RECHECKS = 3  # refit rounds while the final model changes its support (it settles in one or two)
+# The refinement uses the matches within SUPPORT * threshold: with the threshold a 2-sigma gate that is
+# 3 sigma, so the inliers' noise is not truncated (a truncated sample biases the fit toward the noise's
+# core); the reported inliers are those within the threshold itself.
+SUPPORT = 1.0
+
+
+@dataclass(frozen=True)
+class FundamentalResult:
+    """A fundamental matrix estimate.
+
+    Attributes
+    ----------
+    F : ndarray (3, 3)
+        ``x2^T F x1 = 0``, rank 2, unit Frobenius norm, largest-magnitude entry positive.
+    inliers : ndarray (N,) bool
+        Matches whose Sampson distance to ``F`` is below the threshold (all of them when not robust).
+    rms : float
+        RMS over the inliers of the symmetric epipolar distance ``sqrt((d1^2 + d2^2) / 2)``, pixels.
+    covariance : ndarray (9, 9) or None
+        First-order covariance of ``F.ravel()`` (see :mod:`selfcal.twoview.covariance`); ``None`` when the
+        matches do not determine F (planar scene, pure rotation, no motion).
+    configuration : Configuration
+        GENERAL, PLANAR, PANORAMIC or DEGENERATE (:func:`selfcal.twoview.select_model`). Only GENERAL means
+        F is unique; otherwise ``F`` is one member of the family that fits the matches.
+    method : str
+        The criterion that produced ``F``.
+    selection : ModelSelection
+        GRIC scores of F and H, noise level and eigenvalue spread behind ``configuration``.
+    H : ndarray (3, 3) or None
+        The homography fitted to the same matches for the model selection (``None`` if none could be).
+    """
+
+    F: np.ndarray
+    inliers: np.ndarray
+    rms: float
+    covariance: np.ndarray | None
+    configuration: Configuration
+    method: str
+    selection: ModelSelection
+    H: np.ndarray | None
+
+    @property
+    def n_inliers(self) -> int:
+        return int(self.inliers.sum())
+
+
+@dataclass(frozen=True)
+class HomographyResult:
+    """A homography estimate.
+
+    Attributes
+    ----------
+    H : ndarray (3, 3)
+        ``x2 ~ H x1``, unit Frobenius norm, largest-magnitude entry positive.
+    inliers : ndarray (N,) bool
+        Matches whose Sampson error to ``H`` (first-order reprojection error) is below the threshold.
+    rms : float
+        RMS over the inliers of the symmetric transfer error ``sqrt((|x2 - H x1|^2 + |x1 - H^-1 x2|^2) / 2)``,
+        pixels.
+    covariance : ndarray (9, 9) or None
+        First-order covariance of ``H.ravel()``; ``None`` with exactly 4 inliers (no redundancy).
+    configuration : Configuration or None
+        PANORAMIC (``H ~ K R K^-1``), PLANAR, GENERAL (F explains the matches better: ``H`` only fits a
+        subset) or DEGENERATE; ``None`` when ``classify=False`` or there are fewer than 8 matches.
+    method : str
+        The criterion that produced ``H``.
+    selection : ModelSelection or None
+        GRIC scores behind ``configuration``.
+    """
+
+    H: np.ndarray
+    inliers: np.ndarray
+    rms: float
+    covariance: np.ndarray | None
+    configuration: Configuration | None
+    method: str
+    selection: ModelSelection | None = None
+
+    @property
+    def n_inliers(self) -> int:
+        return int(self.inliers.sum())
+
+
+def _check_threshold(threshold) -> float:
+    try:
+        t = float(threshold)
+    except (TypeError, ValueError):
+        raise InputError(f"threshold must be a positive number of pixels, got {threshold!r}") from None
+    if not np.isfinite(t) or t <= 0:
+        raise InputError(f"threshold must be a positive number of pixels, got {threshold!r}")
+    return t
+
+
+def _fit(a, b, *, fit, error, init_robust, robust, threshold, rng, min_count, what):
+    """Shared robust loop: USAC inliers, ``fit(inliers, init)``, then refit on the matches the current model
+    puts within ``SUPPORT * threshold`` until that set settles.
+
+    Returns the model, the inliers (``error < threshold``) and the support it was fitted to (all matches
+    when not robust).
+    """
+    if not robust:
+        inl = np.ones(len(a), bool)
+        return fit(a, b, None), inl, inl
+    inl, M_cv = usac_inliers(a, b, model=what, threshold=threshold, rng=rng)
+    if inl.sum() < min_count:
+        raise DegenerateError(f"robust {what} estimation kept {inl.sum()} inliers, at least {min_count} are needed")
+    check_spread(a[inl], f"x1 ({what} inliers)")
+    check_spread(b[inl], f"x2 ({what} inliers)")
+    support = inl
+    M = fit(a[support], b[support], M_cv if init_robust else None)
+    for _ in range(_RECHECKS):
+        new = error(M, a, b) < SUPPORT * threshold
+        if new.sum() < min_count or np.array_equal(new, support):
+            break
+        support = new
+        M = fit(a[support], b[support], M)
+    inl = error(M, a, b) < threshold
+    if inl.sum() < min_count:
+        raise DegenerateError(f"the refined {what} keeps {inl.sum()} inliers, at least {min_count} are needed")
+    return M, inl, support
+
+
+def _cost(method: str, F: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    if method == "min-dist":
+        return float((_distances(F, a, b) ** 2).sum())
+    return float((_sampson(F, a, b) ** 2).sum())
+
+
+def _fit_f(a, b, method, robust, threshold, rng):
+    def fit(x1, x2, init):
+        F = _eight_point(x1, x2)
+        if method == "8point":
+            return F
+        # Start from the better of our 8-point and the given model (OpenCV's, or the previous round's).
+        if init is not None and np.linalg.matrix_rank(init) >= 2 and _cost(method, init, x1, x2) < _cost(
+            method, F, x1, x2
+        ):
+            F = init
+        return _refine(x1, x2, F, method)
+
+    err = lambda F, x1, x2: np.abs(_sampson(F, x1, x2))
+    return _fit(a, b, fit=fit, error=err, init_robust=True, robust=robust, threshold=threshold, rng=rng,
+                min_count=8, what="F")
+
+
+def _fit_h(a, b, method, robust, threshold, rng):
+    def fit(x1, x2, init):
+        H = _dlt(x1, x2)
+        return H if method == "dlt" else _refine_h(x1, x2, H, method)
+
+    err = lambda H, x1, x2: np.linalg.norm(_sampson_h(H, x1, x2), axis=1)
+    return _fit(a, b, fit=fit, error=err, init_robust=False, robust=robust, threshold=threshold, rng=rng,
+                min_count=4, what="H")
+
+
+def fundamental(
+    x1,
+    x2,
+    *,
+    method: str = "min-dist",
+    robust: bool = True,
+    threshold: float = 1.0,
+    rng=None,
+    require_general: bool = False,
+) -> FundamentalResult:
+    """Estimate the fundamental matrix ``F`` (``x2^T F x1 = 0``) from point matches.
+
+    With ``robust=True`` OpenCV's USAC with MAGSAC scoring selects the inliers; ``method`` then refines F
+    on them over the minimal rank-2 chart, the inliers are re-checked with the final F (Sampson distance
+    below ``threshold``) and F is refitted until they settle. A homography is fitted to the same matches
+    and GRIC decides the :class:`Configuration`.
+
+    Parameters
+    ----------
+    x1, x2 : array_like (N, 2), N >= 8
+        Matching pixels in the first and second image.
+    method : {"min-dist", "gold", "min-lin", "8point"}, default "min-dist"
+        ``"min-dist"``: eq. (22) of Luong–Faugeras (symmetric point-to-epipolar-line distance);
+        ``"min-lin"``: eq. (21) (algebraic, ``||F|| = 1``); ``"gold"``: maximum likelihood (reprojection
+        error with corrected points); ``"8point"``: the normalised linear estimate alone.
+    robust : bool, default True
+        Select inliers with USAC/MAGSAC; ``False`` uses every match.
+    threshold : float, default 1.0
+        Inlier threshold, pixels (Sampson distance, about the reprojection error).
+    rng : numpy.random.Generator, int or None
+        Seeds the robust sampler (``None``: seed 0, reproducible).
+    require_general : bool, default False
+        Raise ``DegenerateError`` instead of returning when the configuration is not GENERAL (F not unique).
+
+    Returns
+    -------
+    FundamentalResult
+        For a PLANAR or PANORAMIC configuration ``F`` is not unique (any ``[e2]_x H`` fits) and
+        ``covariance`` is ``None``: check ``configuration`` before using ``F``.
+
+    Raises
+    ------
+    InputError
+        Fewer than 8 matches, NaN/inf, mismatched shapes, unknown method, bad threshold.
+    DegenerateError
+        All points coincident or collinear (in either image), fewer than 8 robust inliers, or a
+        configuration other than GENERAL with ``require_general=True``.
+
+    Examples
+    --------
+    >>> from selfcal.simulate import two_view
+    >>> s = two_view(rng=0, n_points=200, noise=0.5, outliers=0.3)
+    >>> r = fundamental(s.x1, s.x2, rng=0)
+    >>> r.configuration.name, bool(r.rms < 1.0), bool((r.inliers == ~s.outlier).mean() > 0.9)
+    ('GENERAL', True, True)
+    """
+    if method not in METHODS:
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    threshold = _check_threshold(threshold)
+    a, b = point_pairs(x1, x2, 8)
+    rng = as_rng(rng)
+    F, inl, sup = _fit_f(a, b, method, robust, threshold, rng)
+    try:
+        H = _fit_h(a, b, "sampson", robust, threshold, rng)[0]
+    except DegenerateError:
+        H = None
+    sel = select_model(a, b, F, H, threshold=threshold)
+    if require_general and sel.configuration is not Configuration.GENERAL:
+        raise DegenerateError(
+            f"the matches are {sel.configuration.name}: a homography explains them, F is not unique"
+        )
+    cov = None
+    if sel.configuration is Configuration.GENERAL:
+        try:
+            cov = fundamental_covariance(F, a[sup], b[sup])
+        except DegenerateError:
+            cov = None
+    rms = float(np.sqrt(np.mean(_distances(F, a[inl], b[inl]) ** 2)))
+    return FundamentalResult(F, inl, rms, cov, sel.configuration, method, sel, H)
+
+
+def homography(
+    x1,
+    x2,
+    *,
+    robust: bool = True,
+    threshold: float = 1.0,
+    rng=None,
+    method: str = "sampson",
+    classify: bool = True,
+) -> HomographyResult:
+    """Estimate the homography ``H`` (``x2 ~ H x1``) from point matches: normalised DLT then non-linear
+    refinement on the (robust) inliers.
+
+    Parameters
+    ----------
+    x1, x2 : array_like (N, 2), N >= 4
+        Matching pixels in the first and second image.
+    robust : bool, default True
+        Select inliers with OpenCV USAC/MAGSAC, refine on them, re-check them with the final H.
+    threshold : float, default 1.0
+        Inlier threshold, pixels (Sampson error of H, about the reprojection error).
+    rng : numpy.random.Generator, int or None
+        Seeds the robust sampler.
+    method : {"sampson", "gold", "dlt"}, default "sampson"
+        Refinement criterion (see :func:`selfcal.twoview.refine_homography`); ``"dlt"``: none.
+    classify : bool, default True
+        Also fit F (8-point on its robust inliers) and decide the configuration by GRIC (needs 8 matches).
+
+    Returns
+    -------
+    HomographyResult
+
+    Raises
+    ------
+    InputError
+        Fewer than 4 matches, NaN/inf, mismatched shapes, unknown method, bad threshold.
+    DegenerateError
+        Coincident or collinear points, fewer than 4 robust inliers, a singular homography.
+
+    Examples
+    --------
+    >>> from selfcal.simulate import two_view
+    >>> s = two_view(rng=0, n_points=200, noise=0.5, outliers=0.3, motion="rotation")
+    >>> r = homography(s.x1, s.x2, rng=0)
+    >>> r.configuration.name, bool(r.rms < 1.0)
+    ('PANORAMIC', True)
+    """
+    if method not in H_METHODS:
+        raise InputError(f"method must be one of {H_METHODS}, got {method!r}")
+    threshold = _check_threshold(threshold)
+    a, b = point_pairs(x1, x2, 4)
+    rng = as_rng(rng)
+    H, inl, sup = _fit_h(a, b, method, robust, threshold, rng)
+    sel = None
+    if classify and len(a) >= 8:
+        try:
+            F = _fit_f(a, b, "8point", robust, threshold, rng)[0]
+            sel = select_model(a, b, F, H, threshold=threshold)
+        except DegenerateError:
+            sel = None
+    try:
+        cov = homography_covariance(H, a[sup], b[sup])
+    except DegenerateError:
+        cov = None
+    rms = float(np.sqrt(np.mean(transfer_errors(H, a[inl], b[inl]) ** 2)))
+    return HomographyResult(H, inl, rms, cov, sel.configuration if sel else None, method, sel)

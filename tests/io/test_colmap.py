@@ -1,0 +1,203 @@
+"""COLMAP text models: pycolmap reads what we write (cameras, poses, points, tracks, the 0.5 px shift); our
+reader reads what pycolmap writes; matches come out of a COLMAP database."""
+
+from __future__ import annotations
+
+import numpy as np
+import pycolmap
+import pytest
+
+from selfcal import Intrinsics
+from selfcal.errors import InputError
+from selfcal.io import colmap_camera, read_colmap_matches, read_colmap_model, write_colmap
+from selfcal.io.radial_fit import RadialSamples, sample_radial
+from selfcal.pipeline import CalibrationResult
+
+
+def _exact_pinhole(result):
+    """The result with the true intrinsics (the noise-free observations were made with them), no distortion."""
+    return CalibrationResult(
+        **{**result.__dict__, "distortion": None, "intrinsics": result.diagnostics["truth"]}
+    )
+
+
+def test_pycolmap_reads_cameras_poses_points(moving_result, tmp_path):
+    r = _exact_pinhole(moving_result)
+    write_colmap(r, tmp_path)
+    rec = pycolmap.Reconstruction(str(tmp_path))
+    assert rec.num_cameras() == 1 and rec.num_images() == len(r.poses)
+    cam = rec.cameras[1]
+    assert cam.model_name == "PINHOLE"
+    i = r.intrinsics
+    np.testing.assert_allclose(cam.params, [i.fx, i.fy, i.cx + 0.5, i.cy + 0.5], rtol=0, atol=1e-12)
+    # COLMAP's projection of a camera-frame point is ours plus half a pixel.
+    Xc = np.array([[0.3, -0.2, 2.0], [-1.0, 0.5, 4.0]])
+    np.testing.assert_allclose(cam.img_from_cam(Xc), i.project(Xc) + 0.5, atol=1e-9)
+    by_name = {im.name: im for im in rec.images.values()}
+    for name, (R, t) in zip(r.input["used"], r.poses, strict=True):
+        T = by_name[name].cam_from_world().matrix()
+        np.testing.assert_allclose(T[:, :3], R, atol=1e-12)
+        np.testing.assert_allclose(T[:, 3], t, atol=1e-12)
+    obs = r.diagnostics["observations"]
+    good = np.all(np.isfinite(r.points), axis=1)
+    assert rec.num_points3D() == good.sum()
+    for j in np.flatnonzero(good)[:20]:
+        p = rec.points3D[int(j) + 1]
+        np.testing.assert_allclose(p.xyz, r.points[j], atol=1e-12)
+        assert p.track.length() == np.all(np.isfinite(obs[:, j]), axis=1).sum()
+    # noise-free observations: COLMAP's reprojection error is zero only if points and the principal point
+    # were shifted alike
+    assert rec.compute_mean_reprojection_error() < 1e-9
+    assert np.array_equal(rec.points3D[1].color, r.diagnostics["colors"][0])
+
+
+def test_one_camera_per_zoom_frame(zoom_result, tmp_path):
+    write_colmap(zoom_result, tmp_path)
+    rec = pycolmap.Reconstruction(str(tmp_path))
+    assert rec.num_cameras() == 6
+    for k, f in enumerate(zoom_result.frames):
+        np.testing.assert_allclose(rec.cameras[k + 1].params[:2], [f.fx, f.fy])
+    assert {im.camera_id for im in rec.images.values()} == set(range(1, 7))
+    assert rec.num_points3D() == 0
+
+
+def test_minimal_result_is_a_valid_model(minimal_result, tmp_path):
+    write_colmap(minimal_result, tmp_path)
+    rec = pycolmap.Reconstruction(str(tmp_path))
+    assert rec.num_cameras() == 1 and rec.num_images() == 0
+    assert "skew" in (tmp_path / "cameras.txt").read_text()  # the dropped skew is said
+
+
+def _radial(k1, k2=0.0, fx=800.0, c=(320.0, 240.0)):
+    ru = np.linspace(1e-6, 1.0, 2000)
+    r = fx * ru * (1 + k1 * ru**2 + k2 * ru**4)
+    return RadialSamples(np.array(c), r, r / ru)
+
+
+@pytest.mark.parametrize(
+    ("intr", "dist", "model"),
+    [
+        (Intrinsics(800, 800, 320, 240), None, "PINHOLE"),
+        (Intrinsics(800, 800, 320, 240), _radial(-0.1), "SIMPLE_RADIAL"),
+        (Intrinsics(800, 800, 320, 240), _radial(-0.1, 0.02), "RADIAL"),
+        # OpenCV distorts in (x / fx, y / fy), the radial model in square pixels: alike for fy/fx = 0.9975
+        (Intrinsics(800, 798, 320, 240), _radial(-0.1, 0.02), "OPENCV"),
+    ],
+)
+def test_camera_model_choice_projects_like_the_model(intr, dist, model, tmp_path):
+    name, params = colmap_camera(intr, dist, (640, 480))
+    assert name == model
+    cam = pycolmap.Camera(model=name, width=640, height=480, params=params)
+    # a camera-frame point: our model puts it at radius r with r / f(r) * f(0)/fx = |undistorted| (fx units)
+    rng = np.random.default_rng(1)
+    Xc = np.column_stack([rng.uniform(-0.35, 0.35, (50, 2)), np.ones(50)])
+    ours = intr.project(Xc)
+    if dist is not None:
+        s = sample_radial(dist, (640, 480))
+        g = s.values * intr.fx / s.values[0]
+        d = ours - s.center
+        ru_px = np.hypot(*d.T)  # undistorted radius, pixels
+        r = np.interp(ru_px, intr.fx * s.radii / g, s.radii)
+        ours = s.center + d * (r / ru_px)[:, None]
+    np.testing.assert_allclose(cam.img_from_cam(Xc) - 0.5, ours, atol=0.02 if model == "OPENCV" else 1e-3)
+
+
+def test_our_reader_reads_pycolmaps_own_text(moving_result, tmp_path):
+    r = moving_result
+    a, b = tmp_path / "ours", tmp_path / "theirs"
+    write_colmap(r, a)
+    b.mkdir()
+    pycolmap.Reconstruction(str(a)).write_text(str(b))  # COLMAP 4's layout, with rigs.txt and frames.txt
+    m = read_colmap_model(b)
+    assert m.cameras[1].intrinsics == r.intrinsics
+    assert m.cameras[1].model == colmap_camera(r.intrinsics, r.distortion, r.image_size)[0]
+    order = [r.input["used"].index(im.name) for im in m.images]
+    for im, v in zip(m.images, order, strict=True):
+        np.testing.assert_allclose(im.R, r.poses[v][0], atol=1e-12)
+        np.testing.assert_allclose(im.t, r.poses[v][1], atol=1e-12)
+    obs = m.observations()
+    cols = m.point_ids - 1
+    np.testing.assert_allclose(m.points, r.points[cols], atol=1e-12)
+    np.testing.assert_allclose(obs, r.diagnostics["observations"][order][:, cols], atol=1e-9)
+
+
+def _model_dir(tmp_path, cameras="1 PINHOLE 64 48 50 50 32.5 24.5\n", images="", points=""):
+    for n, text in (("cameras.txt", cameras), ("images.txt", images), ("points3D.txt", points)):
+        (tmp_path / n).write_text(text)
+    return tmp_path
+
+
+@pytest.mark.parametrize(
+    ("files", "match"),
+    [
+        ({"cameras": "1 WEIRD 64 48 1 2 3\n"}, "unknown camera model 'WEIRD'"),
+        ({"cameras": "1 PINHOLE 64 48 50 x 32 24\n"}, "cameras.txt data line 1: expected numbers"),
+        ({"cameras": "1 PINHOLE 64 48 50\n"}, "needs more parameters"),
+        ({"images": "1 1 0 0 0 0 0 0 2 a.png\n\n"}, "camera 2 is not in cameras.txt"),
+        ({"images": "1 1 0 0 0 0 0 0 1 a.png\n1 2\n"}, "expected triples"),
+        ({"images": "1 0 0 0 0 0 0 0 1 a.png\n\n"}, "quaternion is zero"),
+        ({"points": "1 0 0 1 128 128\n"}, "points3D.txt data line 1"),
+    ],
+)
+def test_reader_errors(tmp_path, files, match):
+    with pytest.raises(InputError, match=match):
+        read_colmap_model(_model_dir(tmp_path, **files))
+
+
+def test_reader_missing_files(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        read_colmap_model(tmp_path / "none")
+    (tmp_path / "cameras.bin").write_bytes(b"\0")
+    with pytest.raises(InputError, match="lacks cameras.txt.*model_converter"):
+        read_colmap_model(tmp_path)
+
+
+def test_reader_image_without_keypoints(tmp_path):
+    m = read_colmap_model(_model_dir(tmp_path, images="7 1 0 0 0 1 2 3 1 my image.png\n\n"))
+    assert m.images[0].name == "my image.png" and m.images[0].xy.shape == (0, 2)
+    np.testing.assert_array_equal(m.images[0].t, [1, 2, 3])
+    assert m.cameras[1].intrinsics == Intrinsics(50, 50, 32, 24)
+
+
+def _database(path, verified):
+    db = pycolmap.Database.open(str(path))
+    cid = db.write_camera(pycolmap.Camera(model="PINHOLE", width=64, height=48, params=[50, 50, 32, 24]))
+    ids = [db.write_image(pycolmap.Image(name=n, camera_id=cid)) for n in ("a.png", "b.png", "c.png")]
+    kp = [
+        np.array([[1.5, 2.5], [3.5, 4.5], [7.5, 8.5]], np.float32),
+        np.array([[10.5, 20.5], [30.5, 40.5]], np.float32),
+    ]
+    db.write_keypoints(ids[0], kp[0])
+    db.write_keypoints(ids[1], kp[1])
+    db.write_keypoints(ids[2], kp[1])
+    db.write_matches(ids[0], ids[1], np.array([[0, 1], [2, 0]], np.uint32))
+    if verified:
+        tvg = pycolmap.TwoViewGeometry()
+        tvg.inlier_matches = np.array([[2, 0]], np.uint32)
+        tvg.config = pycolmap.TwoViewGeometryConfiguration.CALIBRATED
+        db.write_two_view_geometry(ids[0], ids[1], tvg)
+    db.close()
+    return path
+
+
+def test_database_matches(tmp_path):
+    db = _database(tmp_path / "database.db", verified=False)
+    (pair,) = read_colmap_matches(db)
+    assert (pair["name1"], pair["name2"]) == ("a.png", "b.png")
+    np.testing.assert_array_equal(pair["x1"], [[1, 2], [7, 8]])  # COLMAP's (0.5, 0.5) pixel centre removed
+    np.testing.assert_array_equal(pair["x2"], [[30, 40], [10, 20]])
+
+
+def test_database_verified_matches(tmp_path):
+    db = _database(tmp_path / "database.db", verified=True)
+    (pair,) = read_colmap_matches(db)
+    np.testing.assert_array_equal(pair["x1"], [[7, 8]])
+    assert len(read_colmap_matches(db, verified=False)[0]["x1"]) == 2
+
+
+def test_database_errors(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        read_colmap_matches(tmp_path / "none.db")
+    (tmp_path / "x.db").write_bytes(b"not a database at all, just bytes" * 10)
+    with pytest.raises(InputError, match="is not a COLMAP database"):
+        read_colmap_matches(tmp_path / "x.db")

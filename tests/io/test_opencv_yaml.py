@@ -1,0 +1,68 @@
+"""opencv.yaml: what cv2.FileStorage reads back, and that OpenCV's undistortion with it matches the model."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from selfcal.errors import InputError
+from selfcal.io import read_opencv_yaml, write_opencv_yaml
+from selfcal.io.radial_fit import sample_radial
+
+
+def _fs(path):
+    return cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+
+
+def test_filestorage_reads_camera_matrix_and_size(minimal_result, tmp_path):
+    p = write_opencv_yaml(minimal_result, tmp_path / "opencv.yaml")
+    fs = _fs(p)
+    np.testing.assert_array_equal(fs.getNode("camera_matrix").mat(), minimal_result.intrinsics.K)
+    assert int(fs.getNode("image_width").real()) == 640 and int(fs.getNode("image_height").real()) == 480
+    np.testing.assert_array_equal(fs.getNode("distortion_coefficients").mat(), np.zeros((1, 5)))
+    assert fs.getNode("distortion_model").string() == "none"
+    fs.release()
+    assert [q.name for q in tmp_path.iterdir()] == ["opencv.yaml"]
+
+
+def test_distortion_coefficients_undistort_like_the_model(moving_result, tmp_path):
+    p = write_opencv_yaml(moving_result, tmp_path / "opencv.yaml")
+    back = read_opencv_yaml(p)
+    assert back["distortion_model"] == "plumb_bob"
+    assert back["intrinsics"] == moving_result.intrinsics
+    K, d = back["intrinsics"].K, back["distortion_coefficients"]
+    rng = np.random.default_rng(0)
+    x = rng.uniform([0, 0], moving_result.image_size, (300, 2))
+    s = sample_radial(moving_result.distortion, moving_result.image_size)
+    # The example's distortion centre is its principal point, so OpenCV's model can hold it exactly.
+    c = s.center
+    g = s.f(np.hypot(*(x - c).T)) * K[0, 0] / s.values[0]
+    ours = (x - c) / g[:, None]
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+    cv = cv2.undistortPoints(x.reshape(-1, 1, 2), K, d, criteria=crit).reshape(-1, 2)
+    # OpenCV distorts in (x / fx, y / fy), the radial model in square pixels: with fy/fx = 0.995 here they
+    # differ by a few hundredths of a pixel (the fit itself is exact to 1e-4 px).
+    cv[:, 1] *= K[1, 1] / K[0, 0]
+    assert np.abs(cv - ours).max() * K[0, 0] < 0.15  # pixels
+
+
+def test_zoom_writes_every_frame(zoom_result, tmp_path):
+    back = read_opencv_yaml(write_opencv_yaml(zoom_result, tmp_path / "opencv.yaml"))
+    assert back["frames"] == list(zoom_result.frames)
+    assert back["intrinsics"] == zoom_result.frames[0]
+
+
+def test_no_overwrite(minimal_result, tmp_path):
+    (tmp_path / "opencv.yaml").write_text("mine")
+    with pytest.raises(InputError, match="refusing to overwrite"):
+        write_opencv_yaml(minimal_result, tmp_path / "opencv.yaml")
+    assert (tmp_path / "opencv.yaml").read_text() == "mine"
+
+
+def test_reader_errors(tmp_path):
+    with pytest.raises(InputError, match="no such file"):
+        read_opencv_yaml(tmp_path / "none.yaml")
+    (tmp_path / "empty.yaml").write_text("%YAML:1.0\n---\nimage_width: 3\n")
+    with pytest.raises(InputError, match="missing camera_matrix"):
+        read_opencv_yaml(tmp_path / "empty.yaml")

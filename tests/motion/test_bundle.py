@@ -1,0 +1,67 @@
+import numpy as np
+import pytest
+
+from selfcal.camera import Intrinsics
+from selfcal.errors import InputError
+from selfcal.motion import bundle_adjust
+from selfcal.simulate import multi_view
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return multi_view(11, n_views=5, n_points=120, translation=(2.0, 3.0))
+
+
+def _start(s):
+    return Intrinsics(s.K.fx * 1.05, s.K.fy * 0.96, s.K.cx + 8, s.K.cy - 6)
+
+
+def test_exact_recovery(scene):
+    ba = bundle_adjust(
+        scene.observations_true, _start(scene), scene.rotations, scene.translations, scene.points + 0.05
+    )
+    err = ba.intrinsics.relative_error(scene.K)
+    assert max(err["fx"], err["fy"], err["cx"], err["cy"]) < 1e-6
+    assert ba.rms < 1e-5 and ba.inliers.sum() == np.isfinite(scene.observations_true[..., 0]).sum()
+    assert ba.free == ("fx", "fy", "cx", "cy") and ba.covariance.shape == (4, 4)
+
+
+def test_noisy_accuracy_and_noise_estimate(scene):
+    rng = np.random.default_rng(0)
+    obs = scene.observations_true + rng.normal(scale=1.0, size=scene.observations.shape)
+    ba = bundle_adjust(obs, _start(scene), scene.rotations, scene.translations, scene.points)
+    for n in ("fx", "fy", "cx", "cy"):
+        assert abs(getattr(ba.intrinsics, n) - getattr(scene.K, n)) < 4 * ba.stddev[n]
+    assert 0.85 < ba.sigma < 1.15
+    assert ba.rms_per_view.shape == (5,) and np.all(ba.rms_per_view < 1.6)
+
+
+def test_outliers_are_rejected(scene):
+    rng = np.random.default_rng(1)
+    obs = scene.observations_true + rng.normal(scale=0.5, size=scene.observations.shape)
+    seen = np.argwhere(np.isfinite(obs[..., 0]))
+    bad = seen[rng.choice(len(seen), size=len(seen) // 20, replace=False)]
+    obs[bad[:, 0], bad[:, 1]] += rng.uniform(20, 60, size=(len(bad), 2))
+    ba = bundle_adjust(obs, _start(scene), scene.rotations, scene.translations, scene.points)
+    # An offset along the epipolar line of a two-view point is absorbed by the point; most are caught.
+    assert ba.inliers[bad[:, 0], bad[:, 1]].mean() < 0.2
+    assert abs(ba.intrinsics.fx / scene.K.fx - 1) < 0.02
+    assert ba.rms < 0.8
+
+
+def test_fixed_parameters_stay(scene):
+    K0 = _start(scene)
+    ba = bundle_adjust(
+        scene.observations_true, K0, scene.rotations, scene.translations, scene.points, free=("fx", "fy")
+    )
+    assert ba.intrinsics.cx == K0.cx and set(ba.stddev) == {"fx", "fy"}
+
+
+def test_bad_input(scene):
+    K0 = _start(scene)
+    with pytest.raises(InputError, match="view 0"):
+        bundle_adjust(scene.observations, K0, scene.rotations[::-1], scene.translations[::-1], scene.points)
+    with pytest.raises(InputError, match="need rotations"):
+        bundle_adjust(scene.observations, K0, scene.rotations[:2], scene.translations, scene.points)
+    with pytest.raises(InputError, match="free"):
+        bundle_adjust(scene.observations, K0, scene.rotations, scene.translations, scene.points, free=("f",))

@@ -1,0 +1,168 @@
+import numpy as np
+import pytest
+
+from selfcal.camera import Intrinsics
+from selfcal.errors import DegenerateError, InputError
+from selfcal.linalg import rotvec_from_rotation
+from selfcal.motion import calibrate_global, describe_configuration
+from selfcal.simulate import lf_intrinsics, multi_view
+
+K_TRUE = lf_intrinsics()
+START = Intrinsics(700.0, 1000.0, 256.0, 256.0)
+
+
+def _max_rel(K, ref):
+    e = K.relative_error(ref)
+    return max(e["fx"], e["fy"], e["cx"], e["cy"])
+
+
+def test_exact_recovery(general_poses, observe):
+    Rs, ts = general_poses
+    obs, X = observe(Rs, ts, n=120)
+    r = calibrate_global(obs, image_size=(512, 512), init=START)
+    assert _max_rel(r.intrinsics, K_TRUE) < 1e-6
+    assert r.rms < 1e-5 and r.parameters == ("fx", "fy", "cx", "cy") and r.fixed == ("skew",)
+    for v in range(5):
+        R, t = r.poses[v]
+        assert np.linalg.norm(rotvec_from_rotation(R @ Rs[v].T)) < 1e-6
+    # Points and translations share one unknown scale.
+    ok = np.isfinite(r.points).all(axis=1)
+    s = np.linalg.norm(ts[1]) / np.linalg.norm(r.poses[1][1])
+    assert np.allclose(r.points[ok] * s, X[ok], atol=1e-5)
+    assert len(r.pairs) == 10 and r.init_method == "given"
+
+
+def test_two_views_need_a_fixed_principal_point(general_poses, observe):
+    Rs, ts = general_poses
+    obs, _ = observe(Rs[:2], ts[:2], n=100)
+    with pytest.raises(DegenerateError, match="single displacement"):
+        calibrate_global(obs, image_size=(512, 512), init=START)
+    start = Intrinsics(700.0, 1000.0, K_TRUE.cx, K_TRUE.cy)
+    r = calibrate_global(obs, image_size=(512, 512), init=start, fix_principal_point=True)
+    assert _max_rel(r.intrinsics, K_TRUE) < 1e-6 and r.configuration == "two-views"
+
+
+def test_mouv_default_start_noisy(general_poses, observe):
+    Rs, ts = general_poses
+    obs, _ = observe(Rs, ts, n=150, noise=1.0, seed=2)
+    r = calibrate_global(obs, image_size=(512, 512), init="guess")
+    assert r.init_method == "guess" and r.initial.fx == pytest.approx(1.2 * 512)
+    for n in ("fx", "fy", "cx", "cy"):
+        err = abs(getattr(r.intrinsics, n) - getattr(K_TRUE, n))
+        assert err < 4 * r.stddev[n]
+    assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03
+    assert r.rms_per_view.shape == (5,) and 0.9 < r.rms < 1.6
+    assert r.configuration == "general" and r.covariance.shape == (4, 4)
+    lo, hi = r.interval95("fx")
+    assert hi - lo == pytest.approx(2 * 1.96 * r.stddev["fx"])
+
+
+def test_default_start_uses_kruppa_where_available(general_poses, observe):
+    Rs, ts = general_poses
+    obs, _ = observe(Rs[:4], ts[:4], n=80, noise=0.5, seed=3)
+    r = calibrate_global(obs, image_size=(512, 512))
+    assert r.init_method in ("kruppa", "guess")
+    assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03
+
+
+def test_eq23_alone_without_bundle(general_poses, observe):
+    Rs, ts = general_poses
+    obs, _ = observe(Rs, ts, n=120, noise=0.5, seed=4)
+    r = calibrate_global(obs, image_size=(512, 512), init=START, bundle=False)
+    assert not r.bundle and abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.05
+    assert r.epipolar_rms < 1.5
+
+
+def test_fixed_principal_point_and_free_skew(general_poses, observe):
+    Rs, ts = general_poses
+    obs, _ = observe(Rs[:4], ts[:4], n=80)
+    r = calibrate_global(obs, image_size=(512, 512), init="guess", fix_principal_point=True)
+    assert r.parameters == ("fx", "fy") and (r.intrinsics.cx, r.intrinsics.cy) == (255.5, 255.5)
+    assert set(r.stddev) == {"fx", "fy"}
+    # The true principal point is ~10 px off the centre: the scales absorb it, within a few percent.
+    assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.05
+    r5 = calibrate_global(obs, image_size=(512, 512), init=START, zero_skew=False)
+    assert r5.parameters == ("fx", "fy", "cx", "cy", "skew") and abs(r5.intrinsics.skew) < 1e-4
+
+
+def test_collinear_centres_with_rotation_are_not_degenerate(observe, look_at):
+    rng = np.random.default_rng(1)
+    d = np.array([1.0, 0.2, 0.1]) / np.linalg.norm([1.0, 0.2, 0.1])
+    Rs, ts = [np.eye(3)], [np.zeros(3)]
+    for k in range(1, 5):
+        C = 0.8 * k * d
+        R = look_at(C, rng.uniform(-0.3, 0.3))
+        Rs.append(R)
+        ts.append(-R @ C)
+    obs, _ = observe(Rs, ts, noise=0.5)
+    r = calibrate_global(obs, image_size=(512, 512), init=START)
+    assert r.configuration == "collinear-centres"
+    assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.5])
+def test_pure_translation_with_kruppa_start_raises(noise, observe):
+    rng = np.random.default_rng(0)
+    ts = [np.zeros(3)] + [rng.normal(size=3) for _ in range(2)]
+    obs, _ = observe([np.eye(3)] * 3, ts, n=60, noise=noise)
+    with pytest.raises(DegenerateError, match="pure translation"):
+        calibrate_global(obs, image_size=(512, 512))
+    with pytest.raises(DegenerateError, match="pure translation"):
+        calibrate_global(obs, image_size=(512, 512), init=START)
+
+
+@pytest.mark.parametrize("fix_pp", [False, True])
+def test_planar_motion_raises(ring, fix_pp, observe):
+    Rs, ts = ring
+    obs, _ = observe(Rs, ts, n=60)
+    with pytest.raises(DegenerateError, match="planar motion"):
+        calibrate_global(obs, image_size=(512, 512), init=START, fix_principal_point=fix_pp)
+
+
+def test_planar_scene_raises():
+    s = multi_view(2, n_views=3, n_points=80, planar=True, translation=(1.5, 2.5))
+    with pytest.raises(DegenerateError, match="planar"):
+        calibrate_global(s.observations, image_size=s.image_size, init=START)
+
+
+def test_describe_configuration(ring, general_poses, look_at):
+    assert describe_configuration(*ring) == "planar-motion"
+    assert describe_configuration(*general_poses) == "general"
+    assert describe_configuration(*(a[:2] for a in general_poses)) == "two-views"
+    C = np.array([[1.0, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1.0, 0]]) * 2
+    Rs = np.array([look_at(c, r) for c, r in zip(C, [0.0, 0.2, -0.2, 0.1], strict=True)])
+    ts = -np.einsum("vij,vj->vi", Rs, C)
+    assert describe_configuration(Rs, ts) == "coplanar-centres"
+
+
+def test_disjoint_views_raise():
+    s = multi_view(0, n_views=2, n_points=50)
+    obs = np.full((2, 100, 2), np.nan)
+    obs[0, :50] = s.observations[0]
+    obs[1, 50:] = s.observations[1]
+    with pytest.raises(DegenerateError, match="too few common points"):
+        calibrate_global(obs, image_size=s.image_size, init=START)
+
+
+def test_bad_input():
+    s = multi_view(0, n_views=2, n_points=20)
+    obs = s.observations
+    with pytest.raises(InputError, match="shape"):
+        calibrate_global(obs[0], image_size=(512, 512))
+    with pytest.raises(InputError, match="at least 2 views"):
+        calibrate_global(obs[:1], image_size=(512, 512))
+    bad = obs.copy()
+    bad[0, 0, 0] = np.inf
+    with pytest.raises(InputError, match="infinite"):
+        calibrate_global(bad, image_size=(512, 512))
+    bad[0, 0] = [np.nan, 3.0]
+    with pytest.raises(InputError, match="both coordinates"):
+        calibrate_global(bad, image_size=(512, 512))
+    with pytest.raises(InputError, match="image_size"):
+        calibrate_global(obs, image_size=(0, 512))
+    with pytest.raises(InputError, match="image_size"):
+        calibrate_global(obs, image_size="big")
+    with pytest.raises(InputError, match="init"):
+        calibrate_global(obs, image_size=(512, 512), init="best")
+    with pytest.raises(InputError, match="numeric"):
+        calibrate_global([["a"]], image_size=(512, 512))

@@ -1,0 +1,63 @@
+"""The mode decision: which path the pairs' configurations support, and every refusal with its reason."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace as NS
+
+import numpy as np
+import pytest
+
+from selfcal import DegenerateError, InputError
+from selfcal.linalg import skew_matrix
+from selfcal.pipeline import choose_mode
+from selfcal.pipeline.choose import is_pure_translation
+from selfcal.simulate import two_view
+
+
+def pair(config, F=None, H=None):
+    return NS(configuration=config, F=F, H=H, i=0, j=1)
+
+
+F_GENERAL = two_view(0).F
+
+
+def test_auto_rotating_and_moving():
+    d = choose_mode([pair("PANORAMIC", H=np.eye(3))] * 3 + [pair("GENERAL", F_GENERAL)])
+    assert d.mode == "rotating" and "3 of 4" in d.reasons[0]
+    d = choose_mode([pair("GENERAL", F_GENERAL)] * 3 + [pair("PANORAMIC", H=np.eye(3))])
+    assert d.mode == "moving" and d.configuration == "GENERAL" and "3 of 4" in d.reasons[0]
+
+
+def test_pure_translation_is_refused():
+    K = np.diag([500.0, 500.0, 1.0])
+    K[:2, 2] = 320, 240
+    Ki = np.linalg.inv(K)
+    F = Ki.T @ skew_matrix(np.array([0.3, 0.1, 1.0])) @ Ki
+    assert is_pure_translation(F) and not is_pure_translation(F_GENERAL)
+    with pytest.raises(DegenerateError, match="pure translation"):
+        choose_mode([pair("GENERAL", F)] * 3)
+
+
+def test_homographies_that_are_not_rotations_mean_a_zoom_or_a_plane():
+    d = choose_mode([pair("PLANAR", F_GENERAL, np.eye(3))] * 3 + [pair("GENERAL", F_GENERAL)])
+    assert d.mode == "rotating" and d.configuration == "PLANAR" and "zooms" in d.reasons[0]
+
+
+def test_no_usable_pair():
+    with pytest.raises(DegenerateError, match="no image pair shares enough consistent matches"):
+        choose_mode([pair("DEGENERATE")] * 2, names=["a.png", "b.png"])
+    with pytest.raises(DegenerateError, match="at least two overlapping views"):
+        choose_mode([])
+
+
+def test_forced_modes_warn_when_evidence_disagrees():
+    pano = [pair("PANORAMIC", F_GENERAL, np.eye(3))] * 3 + [pair("GENERAL", F_GENERAL, np.eye(3))]
+    d = choose_mode(pano, mode="moving")
+    assert d.mode == "moving" and "pure rotation" in d.warnings[0]
+    d = choose_mode([pair("GENERAL", F_GENERAL, np.eye(3))] * 2, mode="rotating")
+    assert d.mode == "rotating" and "parallax" in d.warnings[0]
+    with pytest.raises(DegenerateError, match="general epipolar geometry, found none"):
+        choose_mode([pair("PANORAMIC", H=np.eye(3))], mode="moving")
+    assert choose_mode([pair("GENERAL", F_GENERAL)], mode="distortion").mode == "distortion"
+    with pytest.raises(InputError, match="mode must be one of"):
+        choose_mode([], mode="zoom")

@@ -1,0 +1,97 @@
+"""SIFT/ORB features, ratio test + mutual check, and KLT tracks, against the renderer's true geometry."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from selfcal import InputError
+from selfcal.pipeline import detect, klt_tracks, match
+
+
+def epipolar_distance(F, x1, x2):
+    h1 = np.c_[x1, np.ones(len(x1))]
+    h2 = np.c_[x2, np.ones(len(x2))]
+    l2 = h1 @ F.T
+    return np.abs(np.sum(l2 * h2, axis=1)) / np.hypot(l2[:, 0], l2[:, 1])
+
+
+@pytest.mark.parametrize("method, min_matches, med, frac", [("sift", 300, 0.5, 0.9), ("orb", 100, 1.0, 0.75)])
+def test_matches_satisfy_true_epipolar_geometry(moving_seq, method, min_matches, med, frac):
+    f0, f1 = (detect(moving_seq.images[v], method=method) for v in (0, 1))
+    m = match(f0, f1)
+    assert len(m) >= min_matches
+    d = epipolar_distance(moving_seq.fundamental(0, 1), f0.xy[m[:, 0]], f1.xy[m[:, 1]])
+    assert np.median(d) < med
+    assert np.mean(d < 2.0) > frac
+
+
+def test_ratio_and_mutual_check_beat_plain_opencv_matching(moving_seq):
+    f0, f1 = (detect(moving_seq.images[v]) for v in (0, 1))
+    ours = match(f0, f1)
+    plain = cv2.BFMatcher(cv2.NORM_L2).match(
+        f0.descriptors.astype(np.float32), f1.descriptors.astype(np.float32)
+    )
+    pm = np.array([[m.queryIdx, m.trainIdx] for m in plain])
+    F = moving_seq.fundamental(0, 1)
+    good = lambda mm: np.mean(epipolar_distance(F, f0.xy[mm[:, 0]], f1.xy[mm[:, 1]]) < 2.0)
+    assert good(ours) > good(pm) + 0.1
+    # each keypoint used once: the mutual check makes the matching one-to-one
+    assert len(np.unique(ours[:, 1])) == len(ours)
+
+
+def test_downscaled_detection_returns_full_resolution_pixels(moving_seq):
+    f0, f1 = (detect(moving_seq.images[v], max_side=320) for v in (0, 1))
+    assert f0.image_size == (640, 480)
+    m = match(f0, f1)
+    d = epipolar_distance(moving_seq.fundamental(0, 1), f0.xy[m[:, 0]], f1.xy[m[:, 1]])
+    assert len(m) > 50 and np.median(d) < 1.0
+
+
+def test_blank_image_has_no_features():
+    f = detect(np.full((64, 64), 128, np.uint8))
+    assert len(f) == 0 and f.descriptors.shape == (0, 128)
+    assert match(f, f).shape == (0, 2)
+
+
+def test_bad_input():
+    with pytest.raises(InputError, match="uint8 grayscale"):
+        detect(np.zeros((32, 32)))
+    with pytest.raises(InputError, match="feature method"):
+        detect(np.zeros((32, 32), np.uint8), method="surf")
+    img = (np.random.default_rng(0).random((64, 64)) * 255).astype(np.uint8)
+    with pytest.raises(InputError, match="cannot match orb"):
+        match(detect(img, method="orb"), detect(img))
+    with pytest.raises(InputError, match="ratio"):
+        match(detect(img), detect(img), ratio=1.5)
+
+
+def test_klt_follows_a_known_subpixel_shift(rng):
+    tex = cv2.GaussianBlur((rng.random((260, 340)) * 255).astype(np.uint8), (0, 0), 2.0)
+    tex = cv2.normalize(tex, None, 0, 255, cv2.NORM_MINMAX)
+    shifts = np.array([[1.3 * k, 0.6 * k] for k in range(6)])
+    frames = []
+    for k, (dx, dy) in enumerate(shifts):
+        M = np.array([[1.0, 0, 20 + dx], [0, 1.0, 20 + dy]])
+        frames.append(
+            (
+                f"f{k}",
+                cv2.warpAffine(tex, M, (280, 200), flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT),
+            )
+        )
+    tracks, names, size = klt_tracks(iter(frames), max_corners=300)
+    assert names == [n for n, _ in frames] and size == (280, 200)
+    full = np.all(np.isfinite(tracks), axis=(0, 2))
+    assert full.sum() > 100
+    motion = tracks[:, full] - tracks[0, full]
+    err = np.linalg.norm(motion - shifts[:, None, :], axis=2)
+    assert np.median(err) < 0.1
+
+
+def test_klt_rejects_changing_frame_size():
+    a = np.zeros((50, 60), np.uint8)
+    with pytest.raises(InputError, match="differs from the first"):
+        klt_tracks(iter([("a", a), ("b", np.zeros((40, 60), np.uint8))]))
+    with pytest.raises(InputError, match="no frames"):
+        klt_tracks(iter([]))

@@ -1,0 +1,110 @@
+"""Homotopy continuation on systems with known roots: finite, at infinity, singular; batches; bad input."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from selfcal.errors import InputError
+from selfcal.polysolve import PathStatus, QuadraticSystem, solve
+
+
+def _hidden_product_system(rng, n):
+    """``f = M g(L^-1 (x - c))`` with ``g_i(y) = (y_i - a_i)(y_i - b_i)``: 2^n known roots, dense coefficients."""
+    a, b = rng.normal(size=n), rng.normal(size=n)
+    M = rng.normal(size=(n, n))
+    L = rng.normal(size=(n, n))
+    c = rng.normal(size=n)
+    Li = np.linalg.inv(L)
+    # y = Li (x - c): g_i = y_i^2 - (a_i + b_i) y_i + a_i b_i
+    A = np.einsum("ij,ik->ijk", Li, Li)  # y_i^2 = x^T (Li_i Li_i^T) x + ...
+    A_full = np.einsum("ri,ijk->rjk", M, A)
+    lin = -2 * np.einsum("ijk,k->ij", A, c) - (a + b)[:, None] * Li
+    const = np.einsum("ijk,j,k->i", A, c, c) + (a + b) * (Li @ c) + a * b
+    sys = QuadraticSystem.from_affine(A_full, M @ lin, M @ const)
+    roots = np.array([L @ np.where(choice, a, b) + c for choice in itertools.product((0, 1), repeat=n)])
+    return sys, roots
+
+
+def _match(found, expected, tol):
+    d = np.abs(found[:, None, :] - expected[None, :, :]).max(axis=-1)
+    return d.min(axis=0).max(), len(set(d.argmin(axis=0)))
+
+
+@pytest.mark.parametrize("n", [1, 3, 5])
+def test_all_known_roots_are_found(rng, n):
+    sys, roots = _hidden_product_system(rng, n)
+    res = solve(sys, rng=1)
+    assert np.all(res.status == PathStatus.FINITE)
+    found = res.real_roots(1e-8)
+    assert len(found) == 2**n
+    err, distinct = _match(found, roots, 1e-9)
+    assert err < 1e-9 * max(1.0, np.abs(roots).max())
+    assert distinct == 2**n
+    assert res.residual.max() < 1e-13
+
+
+def test_univariate_against_numpy_roots(rng):
+    a, b, c = rng.normal(size=3)
+    res = solve(QuadraticSystem.from_affine(np.array([[[a]]]), np.array([[b]]), np.array([c])))
+    ours = res.finite_roots()[:, 0]
+    ref = np.roots([a, b, c])
+    assert len(ours) == 2
+    assert np.abs(ours[:, None] - ref[None, :]).min(axis=1).max() < 1e-12 * np.abs(ref).max()
+    assert np.abs(ours[:, None] - ref[None, :]).min(axis=0).max() < 1e-12 * np.abs(ref).max()
+
+
+def test_complex_roots_are_not_reported_real():
+    # x^2 + 1 = 0, y^2 - 4 = 0: four finite roots, none real.
+    A = np.zeros((2, 2, 2))
+    A[0, 0, 0] = A[1, 1, 1] = 1.0
+    res = solve(QuadraticSystem.from_affine(A, np.zeros((2, 2)), np.array([1.0, -4.0])))
+    assert len(res.finite_roots()) == 4
+    assert len(res.real_roots()) == 0
+    np.testing.assert_allclose(np.sort(np.abs(res.finite_roots()[:, 0].imag)), 1.0, rtol=1e-12)
+
+
+def test_roots_at_infinity_are_flagged():
+    # x^2 - 1 = 0, x y - 1 = 0: Bezout 4, two finite roots (1, 1), (-1, -1), two paths to infinity.
+    A = np.zeros((2, 2, 2))
+    A[0, 0, 0] = 1.0
+    A[1, 0, 1] = A[1, 1, 0] = 0.5
+    res = solve(QuadraticSystem.from_affine(A, np.zeros((2, 2)), np.array([-1.0, -1.0])))
+    assert np.sum(res.status == PathStatus.INFINITE) == 2
+    found = np.sort(res.real_roots()[:, 0])
+    np.testing.assert_allclose(found, [-1.0, 1.0], atol=1e-12)
+    at_inf = res.points[res.status == PathStatus.INFINITE]
+    assert np.all(np.abs(at_inf[:, 0]) < 1e-10 * np.abs(at_inf).max(axis=1))
+
+
+def test_singular_endpoints_are_flagged_and_estimated():
+    # x^2 = 0 (double root), y^2 - 1 = 0: every path ends on a singular root.
+    A = np.zeros((2, 2, 2))
+    A[0, 0, 0] = A[1, 1, 1] = 1.0
+    res = solve(QuadraticSystem.from_affine(A, np.zeros((2, 2)), np.array([0.0, -1.0])))
+    assert np.all(res.status == PathStatus.SINGULAR)
+    x = res.points[:, 1:] / res.points[:, :1]
+    assert np.abs(x[:, 0]).max() < 1e-5
+    np.testing.assert_allclose(np.sort(x[:, 1].real), [-1, -1, 1, 1], atol=1e-8)
+    assert len(res.finite_roots()) == 0  # never reported as an accurate root
+
+
+def test_batch_equals_separate_solves(rng):
+    systems = [_hidden_product_system(rng, 3)[0] for _ in range(3)]
+    batch = solve(systems, rng=4)
+    assert batch.points.shape == (3, 8, 4)
+    for s, sys in enumerate(systems):
+        alone = solve(sys, rng=4).finite_roots()
+        assert _match(batch.finite_roots()[s], alone, 1e-9) == (pytest.approx(0, abs=1e-9), len(alone))
+
+
+def test_result_does_not_depend_on_gamma(rng):
+    sys, roots = _hidden_product_system(rng, 4)
+    for gamma in (np.exp(0.3j), np.exp(2.1j)):
+        found = solve(sys, gamma=gamma).real_roots()
+        assert _match(found, roots, 1e-9)[1] == 16
+
+
+def test_too_many_unknowns_raise():
+    with pytest.raises(InputError, match="4096|paths"):
+        solve(np.zeros((13, 14, 14)))
