@@ -401,14 +401,14 @@ def main(argv=None):
     with Progress(console=console, transient=True) as progress:
         f47 = figs_4_7(10 if q else 100, noises, progress)
         f8, f9 = figs_8_11(
-            6 if q else 50,
+            6 if q else 30,
             [20, 100, 200] if q else [20, 50, 100, 150, 200],
             [2.5, 10, 25] if q else [2.5, 5, 10, 15, 20, 25],
             [0.2, 1.8] if q else [0.2, 1.0, 1.8],
             progress,
         )
-        f12 = fig_12(6 if q else 50, [0.2, 1.0] if q else [0.2, 0.6, 1.0, 1.4, 1.8], 3, progress)
-        pr = peers(8 if q else 50, [5] if q else [5, 8], progress)
+        f12 = fig_12(5 if q else 30, [0.2, 1.0] if q else [0.2, 0.6, 1.0, 1.4, 1.8], 3, progress)
+        pr = peers(8 if q else 40, [5] if q else [5, 8], progress)
     elapsed = time.perf_counter() - t_start
 
     md = [

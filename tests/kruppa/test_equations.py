@@ -47,7 +47,9 @@ def test_wrong_kruppa_matrix_violates_both_forms(camera_and_Fs):
         for form in ("svd", "epipole"):
             k, kp = kruppa_coefficients(F, wrong, form)
             # each minor relative to its two terms (pixel coefficients differ by orders of magnitude)
-            rel = [abs(k[a] * kp[b] - kp[a] * k[b]) / (abs(k[a] * kp[b]) + abs(kp[a] * k[b])) for a, b in MINORS]
+            rel = [
+                abs(k[a] * kp[b] - kp[a] * k[b]) / (abs(k[a] * kp[b]) + abs(kp[a] * k[b])) for a, b in MINORS
+            ]
             assert max(rel) > 1e-4  # the true K gives < 1e-10
 
 
@@ -57,7 +59,9 @@ def test_the_two_forms_span_the_same_equations(camera_and_Fs):
     _, Fs = camera_and_Fs
     iu = np.triu_indices(6)
     for F in Fs:
-        Q = np.vstack([kruppa_quadrics(F, "svd")[:, iu[0], iu[1]], kruppa_quadrics(F, "epipole")[:, iu[0], iu[1]]])
+        Q = np.vstack(
+            [kruppa_quadrics(F, "svd")[:, iu[0], iu[1]], kruppa_quadrics(F, "epipole")[:, iu[0], iu[1]]]
+        )
         sv = np.linalg.svd(Q / np.linalg.norm(Q, axis=1, keepdims=True), compute_uv=False)
         assert sv[2] > 1e-3 and sv[3] < 1e-10
 
@@ -69,7 +73,9 @@ def test_quadrics_evaluate_the_equations(camera_and_Fs, rng):
     for F in Fs:
         for form in ("svd", "epipole"):
             np.testing.assert_allclose(
-                np.einsum("i,kij,j->k", k, kruppa_quadrics(F, form), k), kruppa_equations(F, K, form), atol=1e-14
+                np.einsum("i,kij,j->k", k, kruppa_quadrics(F, form), k),
+                kruppa_equations(F, K, form),
+                atol=1e-14,
             )
 
 

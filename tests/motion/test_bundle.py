@@ -65,3 +65,15 @@ def test_bad_input(scene):
         bundle_adjust(scene.observations, K0, scene.rotations[:2], scene.translations, scene.points)
     with pytest.raises(InputError, match="free"):
         bundle_adjust(scene.observations, K0, scene.rotations, scene.translations, scene.points, free=("f",))
+
+
+@pytest.mark.slow
+def test_stated_95_interval_covers_the_truth(scene):
+    # The covariance is honest: over repeated noise draws the true focal lies in the 95% interval ~95% of the time.
+    hits = []
+    for seed in range(60):
+        rng = np.random.default_rng(100 + seed)
+        obs = scene.observations_true + rng.normal(scale=1.0, size=scene.observations.shape)
+        ba = bundle_adjust(obs, _start(scene), scene.rotations, scene.translations, scene.points)
+        hits.append(abs(ba.intrinsics.fx - scene.K.fx) <= 1.96 * ba.stddev["fx"])
+    assert 0.85 <= np.mean(hits) <= 1.0

@@ -166,3 +166,15 @@ def test_bad_input():
         calibrate_global(obs, image_size=(512, 512), init="best")
     with pytest.raises(InputError, match="numeric"):
         calibrate_global([["a"]], image_size=(512, 512))
+
+
+def test_gross_outliers_are_rejected(general_poses, observe):
+    Rs, ts = general_poses
+    obs, _ = observe(Rs[:4], ts[:4], n=100, noise=0.5, seed=5)
+    rng = np.random.default_rng(5)
+    seen = np.argwhere(np.isfinite(obs[..., 0]))
+    bad = seen[rng.choice(len(seen), size=len(seen) // 10, replace=False)]
+    obs[bad[:, 0], bad[:, 1]] = rng.uniform(0, 511, size=(len(bad), 2))
+    r = calibrate_global(obs, image_size=(512, 512), init=START)
+    assert r.inliers[bad[:, 0], bad[:, 1]].mean() < 0.05
+    assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03 and r.rms < 0.8

@@ -239,3 +239,22 @@ def test_browser_screenshot_is_not_blank(moving, tmp_path):
     ink = np.abs(img.astype(int) - background).sum(axis=2) > 30
     assert 0.15 < ink.mean() < 0.9  # cards, charts and photos, not an empty or black page
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 2000  # photographs and anti-aliased figures
+
+
+def test_rectified_preview_from_a_thumbnail(moving):
+    from selfcal.distortion import RadialModel
+    from selfcal.report.html import _rectified_preview
+
+    m = RadialModel.polynomial((330.0, 235.0), [800.0, 0.0, -4e-4], max_radius=420)
+    thumb = np.zeros((240, 320), np.uint8)
+    cv2.circle(thumb, (270, 200), 3, 255, -1)  # a dot at thumbnail pixel (270, 200): full-res (540.5, 400.5)
+    r = CalibrationResult(**{**moving.__dict__, "distortion": m, "diagnostics": {"thumbnails": [thumb]}})
+    page = render_html(r)
+    assert page.count("<img") == 2 and 'alt="rectified image"' in page
+    orig, rect = _rectified_preview(r)
+    assert orig.shape == rect.shape == thumb.shape
+    ys, xs = np.nonzero(rect > 128)
+    found = np.array([xs.mean(), ys.mean()])
+    expected = (m.rectify_points([[540.5, 400.5]])[0] + 0.5) / 2 - 0.5  # the model at full size, scaled down
+    assert np.linalg.norm(found - expected) < 0.3
+    assert np.linalg.norm(expected - [270, 200]) > 4  # and the dot did move

@@ -49,6 +49,15 @@ def center_update(d: np.ndarray, fv: np.ndarray, triplets: np.ndarray) -> tuple[
     return np.linalg.lstsq(B, b, rcond=None)[0], float(sv[1] / sv[0])
 
 
+def _rescale(d: np.ndarray, fv: np.ndarray) -> np.ndarray:
+    """``f`` scaled to the RMS radius of the data (``(..., M)``). Angles depend on the unknown global scale of
+    ``f`` (large f, all rays near the axis, small angles), so costs are compared at this fixed, data-defined
+    scale rather than at ``f(0) = 1``, which extrapolates to a radius without data."""
+    rr = np.sqrt(np.mean(np.sum(d**2, axis=-1), axis=-1, keepdims=True))
+    rf = np.sqrt(np.mean(fv**2, axis=-1, keepdims=True))
+    return fv * rr / rf
+
+
 class _Problem:
     """One plumbline problem in normalised units: fit f at a centre and score it."""
 
@@ -80,7 +89,8 @@ class _Problem:
         return v, np.interp(r * self.scale, np.arange(v.size), v)
 
     def cost(self, c: np.ndarray, fv: np.ndarray) -> float:
-        ang = line_angles(self.centred(c), fv, self.ls.starts, self.line_of_point)
+        d = self.centred(c)
+        ang = line_angles(d, _rescale(d, fv), self.ls.starts, self.line_of_point)
         return float(np.sum(ang**2))
 
     def grid_costs(self, centers: np.ndarray, chunk: int = 32) -> np.ndarray:
@@ -91,16 +101,18 @@ class _Problem:
             mu = solve_polynomial(d, self.ls.triplets, self.degree)[0]
             r = np.hypot(d[..., 0], d[..., 1])
             fv = np.sum(mu[:, None, :] * r[..., None] ** np.arange(self.degree + 1), axis=-1)
-            out.append(np.sum(line_angles(d, fv, self.ls.starts, self.line_of_point) ** 2, axis=-1))
+            out.append(np.sum(line_angles(d, _rescale(d, fv), self.ls.starts, self.line_of_point) ** 2, axis=-1))
         return np.concatenate(out)
 
-    def polish(self, c: np.ndarray, tol: float) -> np.ndarray:
-        """Compass search of the geometric cost of the polynomial fit (vectorised rings of 8 centres)."""
+    def polish(self, c: np.ndarray, tol: float, trust: float = 5.0) -> np.ndarray:
+        """Compass search of the geometric cost of the polynomial fit (vectorised rings of 8 centres), kept
+        within ``trust`` px of ``c``: far from it the odd powers let the polynomial absorb the offset."""
         ring = np.column_stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)])
-        step, C = 0.25, self.grid_costs(c[None])[0]
+        c0, step, C = c, 0.25, self.grid_costs(c[None])[0]
         while step >= tol:
             cand = c + step * ring
             Cs = self.grid_costs(cand)
+            Cs[np.hypot(*(cand - c0).T) > trust] = np.inf
             k = int(np.argmin(Cs))
             if Cs[k] < C:
                 c, C = cand[k], Cs[k]
@@ -109,17 +121,15 @@ class _Problem:
         return c
 
     def check_determined(self, c: np.ndarray) -> None:
-        """Raise ``DegenerateError`` if moving the centre by 5% of the scale in some direction leaves the cost
-        of the smoothed discrete f unchanged (straight or radial line images: no distortion pins the centre).
-        The discrete f is used because a polynomial with odd powers absorbs part of any centre offset."""
+        """Raise ``DegenerateError`` if moving the centre by 5% of the scale leaves the cost unchanged: straight
+        (or radial) line images are explained by a constant f wherever the centre is."""
         h = 0.05 * self.scale
         ang = np.arange(8) * np.pi / 4
-        costs = [self.cost(p, self.fit(p, "discrete")[1]) for p in c + h * np.column_stack([np.cos(ang), np.sin(ang)])]
-        C0 = self.cost(c, self.fit(c, "discrete")[1])
-        if min(costs) - C0 <= _FLAT * C0 + 1e-24 * self.ls.points.shape[0]:
+        C = self.grid_costs(np.vstack([c, c + h * np.column_stack([np.cos(ang), np.sin(ang)])]))
+        if np.max(np.abs(C[1:] - C[0])) <= 1e-6 * C[0] + 1e-12 * self.ls.points.shape[0]:
             raise DegenerateError(
-                f"the distortion centre is undetermined: moving it by {h:.0f} px changes the geometric cost by "
-                f"less than {100 * _FLAT:g}% (the line images show no measurable distortion, or are radial)"
+                f"the distortion centre is undetermined: moving it by {h:.0f} px does not change the geometric "
+                "cost (the line images show no distortion, or are all radial)"
             )
 
     def to_model(self, c, params, **info) -> RadialModel:
@@ -199,7 +209,7 @@ def search_center(
     if search != "none":
         pb.check_determined(c)
     history.append(pb.cost(c, fv))
-    ang = line_angles(pb.centred(c), fv, ls.starts, pb.line_of_point)
+    ang = line_angles(pb.centred(c), _rescale(pb.centred(c), fv), ls.starts, pb.line_of_point)
     per_line = tuple(np.split(ang, ls.starts[1:]))
     return pb.to_model(
         c,

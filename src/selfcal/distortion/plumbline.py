@@ -94,14 +94,24 @@ def triplet_cofactors(d: np.ndarray, triplets: np.ndarray) -> np.ndarray:
 
 def solve_polynomial(d: np.ndarray, triplets: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (1) + (4) for normalised centred points ``d`` (``(..., M, 2)``, batched over centres): returns
-    ``(mu, sv)`` with ``mu`` ``(..., degree+1)`` the coefficients of ``f(rho) = sum mu_i rho^i`` with
-    ``mu_0 = 1``, and ``sv`` the smallest singular value (the algebraic residual)."""
+    ``(mu, sv)`` with ``mu`` ``(..., degree+1)`` the coefficients of ``f(rho) = sum mu_i rho^i`` scaled to
+    ``mu_0 = 1``, and ``sv`` the smallest singular value (the algebraic residual).
+
+    The homogeneous system ``A mu = 0`` is solved by SVD after whitening with the Cholesky factor of
+    ``V^T V`` (``V`` the powers of the data radii): the residual is measured relative to the RMS of ``f`` over
+    the data rather than to the coefficient norm, so that the trivial answer — a polynomial nearly vanishing at
+    the data radii but not at 0 — cannot win once the points are noisy."""
     a = triplet_cofactors(d, triplets)
-    r = np.hypot(d[..., 0], d[..., 1])[..., triplets]  # (..., T, 3)
-    V = r[..., None] ** np.arange(degree + 1)  # (..., T, 3, p)
+    rho = np.hypot(d[..., 0], d[..., 1])
+    powers = np.arange(degree + 1)
+    V = rho[..., triplets][..., None] ** powers  # (..., T, 3, p)
     A = np.einsum("...tm,...tmj->...tj", a, V)
-    _, s, Vt = np.linalg.svd(A, full_matrices=False)
-    mu = Vt[..., -1, :]
+    Vd = rho[..., None] ** powers
+    G = np.einsum("...mi,...mj->...ij", Vd, Vd) / rho.shape[-1]
+    L = np.linalg.cholesky(G + 1e-14 * np.eye(degree + 1))
+    Linv_T = np.swapaxes(np.linalg.inv(L), -1, -2)
+    _, s, Vt = np.linalg.svd(A @ Linv_T, full_matrices=False)
+    mu = np.einsum("...ij,...j->...i", Linv_T, Vt[..., -1, :])
     if np.any(np.abs(mu[..., 0]) < 1e-9 * np.linalg.norm(mu, axis=-1)):
         raise DegenerateError("the plumbline system gives f(0) = 0: the lines do not determine f near the centre")
     return mu / mu[..., :1], s[..., -1]
@@ -113,8 +123,9 @@ def _second_difference(K: int) -> scipy.sparse.csr_matrix:
 
 def solve_discrete(d: np.ndarray, triplets: np.ndarray, step: float, smoothness: float) -> np.ndarray:
     """Eq. (2) + (4): samples ``v`` of ``f`` at radii ``0, step, 2 step, ...`` (normalised) covering the data:
-    the unit vector minimising ``|A v|^2 + w |D2 v|^2`` (``w`` is ``smoothness`` times the mean diagonal of
-    ``A^T A``, ``D2`` second differences), then scaled so that ``v_0 = 1`` (the paper fixes one ``f_r``)."""
+    minimising ``|A v|^2 + w |D2 v|^2`` (``w`` is ``smoothness`` times the mean diagonal of ``A^T A``, ``D2``
+    second differences) for a unit mean square of ``f`` over the data points, then scaled so that ``v_0 = 1``
+    (the paper fixes one ``f_r``)."""
     r = np.hypot(d[:, 0], d[:, 1])
     K = int(np.floor(r.max() / step)) + 2
     pos = r / step
@@ -130,16 +141,22 @@ def solve_discrete(d: np.ndarray, triplets: np.ndarray, step: float, smoothness:
     D = _second_difference(K)
     weight = smoothness * np.trace(N) / K
     N += weight * (D.T @ D).toarray()
-    # Smallest eigenvector by inverse iteration on a Cholesky factor: far cheaper than a dense eigh here.
+    # Same normalisation as solve_polynomial: the mean square of f over the data points (G) is fixed, and the
+    # smallest generalised eigenvector of (N, G) is found by inverse iteration on a Cholesky factor of N.
+    Wd = scipy.sparse.csr_matrix(
+        (np.stack([1 - w, w], axis=1).ravel(), (np.repeat(np.arange(r.size), 2), np.stack([i, i + 1], 1).ravel())),
+        shape=(r.size, K),
+    )
+    G = (Wd.T @ Wd).toarray() / r.size
     shift = 1e-13 * np.trace(N)
     try:
         factor = scipy.linalg.cho_factor(N + shift * np.eye(K))
     except np.linalg.LinAlgError:
         raise DegenerateError("the plumbline system for the discrete f is singular (too few lines)") from None
     v = np.ones(K)
-    for _ in range(6):
-        v = scipy.linalg.cho_solve(factor, v)
-        v /= np.linalg.norm(v)
+    for _ in range(8):
+        v = scipy.linalg.cho_solve(factor, G @ v)
+        v /= np.sqrt(v @ G @ v)
     if abs(v[0]) < 1e-9 * np.abs(v).max():
         raise DegenerateError("the plumbline system gives f(0) = 0: the lines do not determine f near the centre")
     return v / v[0]

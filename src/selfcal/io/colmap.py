@@ -251,9 +251,12 @@ def _data_lines(path: Path) -> list[str]:
 
 def _numbers(tokens, where: str, kind=float) -> list:
     try:
-        return [kind(t) for t in tokens]
+        out = [kind(t) for t in tokens]
     except ValueError:
         raise InputError(f"{where}: expected numbers, got {' '.join(tokens)!r}") from None
+    if kind is float and not np.all(np.isfinite(out)):
+        raise InputError(f"{where}: non-finite number in {' '.join(tokens)!r}")
+    return out
 
 
 def read_colmap_model(directory) -> ColmapModel:

@@ -80,8 +80,9 @@ def write_opencv_yaml(result: CalibrationResult, path, *, force: bool = False) -
     >>> from selfcal.pipeline import CalibrationResult
     >>> r = CalibrationResult(Intrinsics(800, 790, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
     >>> p = write_opencv_yaml(r, pathlib.Path(tempfile.mkdtemp()) / "opencv.yaml")
-    >>> cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ).getNode("camera_matrix").mat()[1, 1]
-    np.float64(790.0)
+    >>> fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ)
+    >>> fs.getNode("camera_matrix").mat()[1, 1], fs.getNode("image_width").real()
+    (np.float64(790.0), 640.0)
     """
     return write_atomically({Path(path): opencv_writer(result)}, force=force)[0]
 

@@ -166,8 +166,10 @@ class Model:
     def intrinsics(self, p) -> Intrinsics:
         p = np.asarray(p, dtype=np.float64)
         if self.principal_point is not None:
-            return Intrinsics.from_paper(p[0], p[1], *self.principal_point)
-        return Intrinsics.from_paper(*p[:4], np.pi / 2 if self.zero_skew else p[4])
+            return Intrinsics(p[0], p[1], *self.principal_point)
+        if self.zero_skew:
+            return Intrinsics(*p[:4])  # exactly zero skew (from_paper would leave cos(pi/2) ~ 6e-17)
+        return Intrinsics.from_paper(*p)
 
     def normalized(self, norm: Normalization) -> Model:
         if self.principal_point is None:

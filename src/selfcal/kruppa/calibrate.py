@@ -128,7 +128,7 @@ def calibrate(
     >>> from selfcal.kruppa import calibrate
     >>> Fs = [s.F for s in displacements(np.random.default_rng(1), 4)]
     >>> res = calibrate(Fs, image_size=(512, 512))
-    >>> res.method, [round(v, 3) for v in res.intrinsics.params[:4]]
+    >>> res.method, [round(float(v), 3) for v in res.intrinsics.params[:4]]
     ('continuation+optimize', [640.125, 943.695, 246.096, 255.648])
     """
     if method not in METHODS:

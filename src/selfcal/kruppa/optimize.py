@@ -21,6 +21,9 @@ from .equations import proportionality_error
 
 __all__ = ["OptimizeResult", "solve_optimize"]
 
+# Tight: exact data must give the parameters to ~1e-9 (the cost is a few more iterations).
+_TOLERANCES = dict(ftol=1e-14, xtol=1e-14, gtol=1e-14)
+
 
 @dataclass(frozen=True)
 class OptimizeResult:
@@ -154,14 +157,20 @@ def solve_optimize(
                 for F, C in zip(Fn, Cn, strict=True)
             ]
         res = least_squares(
-            stacked_errors, p, args=(Fn, mn, weights), bounds=_bounds(mn), x_scale="jac", method="trf"
+            stacked_errors,
+            p,
+            args=(Fn, mn, weights),
+            bounds=_bounds(mn),
+            x_scale="jac",
+            method="trf",
+            **_TOLERANCES,
         )
         p = res.x
     cam = norm.to_pixels(mn.intrinsics(p))
     if zero_skew or principal_point is not None:
         cam = Intrinsics(cam.fx, cam.fy, cam.cx, cam.cy, 0.0)
     J = res.jac
-    n_eq = 2 * len(Fs) + (1 if model.size == 4 else 0)
+    n_eq = 2 * len(Fs)  # independent proportionality equations (eq. 15 is built into the zero-skew model)
     cov = None
     JTJ_inv = np.linalg.pinv(J.T @ J)
     if weighted:

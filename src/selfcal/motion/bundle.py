@@ -62,6 +62,60 @@ def _project(Kp, rvecs, ts, X, cam, pt):
     return np.column_stack([u, v])
 
 
+def _skews(v):
+    """``(M, 3, 3)`` cross-product matrices of ``(M, 3)`` vectors."""
+    z = np.zeros(len(v))
+    return np.stack(
+        [
+            np.stack([z, -v[:, 2], v[:, 1]], 1),
+            np.stack([v[:, 2], z, -v[:, 0]], 1),
+            np.stack([-v[:, 1], v[:, 0], z], 1),
+        ],
+        axis=1,
+    )
+
+
+def _right_jacobians(w):
+    """``(V, 3, 3)`` right Jacobians of SO(3): ``exp([w + d]_x) ~ exp([w]_x) exp([J_r(w) d]_x)``."""
+    th = np.linalg.norm(w, axis=1)
+    W = _skews(w)
+    small = th < 1e-6
+    ths = np.where(small, 1.0, th)
+    a = np.where(small, 0.5, (1 - np.cos(ths)) / ths**2)
+    b = np.where(small, 1.0 / 6.0, (ths - np.sin(ths)) / ths**3)
+    return np.eye(3) - a[:, None, None] * W + b[:, None, None] * (W @ W)
+
+
+def _project_jacobian(Kp, idx, rvecs, ts, X, cam, pt):
+    """``(M, 2, k + 9)`` derivatives of each projection by the free intrinsics ``idx``, the view's rotation
+    vector and translation, and the point."""
+    R = Rotation.from_rotvec(rvecs).as_matrix()
+    Ro = R[cam]
+    Xw = X[pt]
+    Xc = np.einsum("oij,oj->oi", Ro, Xw) + ts[cam]
+    z = Xc[:, 2]
+    xn, yn = Xc[:, 0] / z, Xc[:, 1] / z
+    one, zero = np.ones_like(z), np.zeros_like(z)
+    dk = {
+        0: (xn, zero),
+        1: (zero, yn),
+        2: (one, zero),
+        3: (zero, one),
+        4: (yn, zero),
+    }
+    Jk = np.stack([np.stack(dk[i], axis=1) for i in idx], axis=2) if idx else np.zeros((len(z), 2, 0))
+    fx, fy, s = Kp[0], Kp[1], Kp[4]
+    A = np.stack(
+        [
+            np.stack([fx / z, s / z, -(fx * xn + s * yn) / z], axis=1),
+            np.stack([zero, fy / z, -fy * yn / z], axis=1),
+        ],
+        axis=1,
+    )  # (M, 2, 3) d(u, v) / d Xc
+    dw = -np.einsum("oij,ojk,okl->oil", Ro, _skews(Xw), _right_jacobians(rvecs)[cam])
+    return np.concatenate([Jk, A @ dw, A, A @ Ro], axis=2)
+
+
 def bundle_adjust(
     observations,
     K: Intrinsics,
@@ -204,26 +258,28 @@ def _solve(obs, mask, q, idx, cams0, cam_free, X0, loss, loss_scale, max_nfev):
         qq, cams, X = unpack(p)
         return (_project(qq, cams[:, :3], cams[:, 3:], X, cam, pt) - uv).ravel()
 
-    # Sparsity: each observation's two residuals depend on the intrinsics, its view's free entries, its point.
+    # Each observation's two residuals depend on the intrinsics, its view's free entries and its point.
     col_cam = -np.ones((V, 6), dtype=int)
     col_cam[cam_free] = k + np.arange(n_cam)
     cc = col_cam[cam]
     pc = k + n_cam + 3 * col_of_pt[pt][:, None] + np.arange(3)
     cols_per_obs = np.hstack([np.tile(np.arange(k), (len(cam), 1)), cc, pc])  # (m, k + 6 + 3), -1 = none
-    rows, cols = [], []
-    for r2 in (0, 1):
-        r = np.repeat((2 * np.arange(len(cam)) + r2)[:, None], cols_per_obs.shape[1], axis=1)
-        ok = cols_per_obs >= 0
-        rows.append(r[ok])
-        cols.append(cols_per_obs[ok])
-    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    m, w = cols_per_obs.shape
+    keep = np.broadcast_to((cols_per_obs >= 0)[:, None, :], (m, 2, w))
+    rows = np.broadcast_to((2 * np.arange(m))[:, None, None] + np.arange(2)[None, :, None], (m, 2, w))[keep]
+    cols = np.broadcast_to(cols_per_obs[:, None, :], (m, 2, w))[keep]
     n_par = k + n_cam + 3 * len(pts)
-    pattern = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(2 * len(cam), n_par))
+
+    def jac(p):
+        qq, cams, X = unpack(p)
+        vals = _project_jacobian(qq, idx, cams[:, :3], cams[:, 3:], X, cam, pt)[keep]
+        return sp.csr_matrix((vals, (rows, cols)), shape=(2 * m, n_par))
+
     p0 = np.concatenate([q[idx], cams0[cam_free], X0[pts].ravel()])
     res = least_squares(
         fun,
         p0,
-        jac_sparsity=pattern.tocsr(),
+        jac=jac,
         method="trf",
         x_scale="jac",
         loss=loss,

@@ -185,6 +185,26 @@ def pair_fundamentals(observations, *, min_matches: int = 8, threshold: float = 
     return out, skipped
 
 
+def _without_outliers(obs, found):
+    """``obs`` with NaN at the observations that the pairs' robust F estimation rejected more often than kept
+    (both observations of a rejected match with two views): the start of the reconstruction must be clean, the
+    robust bundle adjustment then revisits every observation."""
+    seen = np.isfinite(obs).all(axis=2)
+    good = np.zeros(seen.shape, dtype=int)
+    bad = np.zeros(seen.shape, dtype=int)
+    inlier = np.zeros(seen.shape[1], dtype=bool)
+    for i, j, _, idx in found:
+        common = seen[i] & seen[j]
+        inlier[:] = False
+        inlier[idx] = True
+        for v in (i, j):
+            good[v] += common & inlier
+            bad[v] += common & ~inlier
+    out = obs.copy()
+    out[bad > good] = np.nan
+    return out
+
+
 def describe_configuration(rotations, translations) -> str:
     """Classify camera centres and rotation axes (see :class:`GlobalCalibration.configuration`)."""
     Rs = np.asarray(rotations)
@@ -400,10 +420,11 @@ def calibrate_global(
 
     best = int(np.argmax([len(a) for a, _ in pairs]))
     first = used[best]
+    obs_init = _without_outliers(obs, found)
 
     def configuration_of(K, R, t):
         try:
-            return describe_configuration(*incremental_poses(obs, K, first, R, t)[:2])
+            return describe_configuration(*incremental_poses(obs_init, K, first, R, t)[:2])
         except DegenerateError:
             return "general"
 
@@ -411,7 +432,7 @@ def calibrate_global(
     configuration = configuration_of(K0, *motions[best])
     why = why_translation or _WHY[configuration]
     fit = refine_epipolar(pairs, K0, motions, free=free, criterion="min-dist", why=why)
-    Rs, ts, X = incremental_poses(obs, fit.intrinsics, first, fit.motions[best].R, fit.motions[best].t)
+    Rs, ts, X = incremental_poses(obs_init, fit.intrinsics, first, fit.motions[best].R, fit.motions[best].t)
     configuration = describe_configuration(Rs, ts)
     why = why_translation or _WHY[configuration]
     if not bundle:

@@ -104,11 +104,20 @@ def reprojection_errors(observations, P, X) -> np.ndarray:
 
 
 def incremental_poses(
-    observations, K: Intrinsics, first_pair: tuple[int, int], R01, t01, *, min_points: int = 6
+    observations,
+    K: Intrinsics,
+    first_pair: tuple[int, int],
+    R01,
+    t01,
+    *,
+    min_points: int = 6,
+    pnp_threshold: float = 4.0,
 ):
     """Coherent poses of all views: ``first_pair = (a, b)`` at ``(I, 0)`` and ``(R01, t01)``, the points they
-    share triangulated, then every other view registered by PnP (``cv2.solvePnP``) on the points already
-    triangulated, most-connected view first, its new points triangulated.
+    share triangulated, then every other view registered by PnP (``cv2.solvePnPRansac`` with a
+    ``pnp_threshold`` pixel threshold, then iterative refinement on its inliers) on the points already
+    triangulated, most-connected view first, its new points triangulated. Outlying observations should be NaN:
+    the linear triangulation uses every observation it is given.
 
     Returns ``(rotations (V,3,3), translations (V,3), points (N,3))`` re-expressed so that view 0 is at
     ``(I, 0)`` and the distance between the first pair's centres is 1.
@@ -141,8 +150,22 @@ def incremental_poses(
                 f"view {v} sees only {counts[v]} of the triangulated points (at least {min_points} are needed "
                 "to place it): it is not connected to the other views"
             )
-        use = seen[v] & known
-        ok, rvec, tvec = cv2.solvePnP(X[use], obs[v, use], K.K, dist, flags=cv2.SOLVEPNP_EPNP)
+        use = np.flatnonzero(seen[v] & known)
+        cv2.setRNGSeed(v)  # reproducible RANSAC
+        ok, rvec, tvec, inl = cv2.solvePnPRansac(
+            X[use],
+            obs[v, use],
+            K.K,
+            dist,
+            iterationsCount=500,
+            reprojectionError=pnp_threshold,
+            flags=cv2.SOLVEPNP_EPNP,
+        )
+        if ok and inl is not None and len(inl) >= min_points:
+            use = use[inl.ravel()]
+        else:
+            # No consensus at this threshold (e.g. intrinsics still far off): every point, EPnP.
+            ok, rvec, tvec = cv2.solvePnP(X[use], obs[v, use], K.K, dist, flags=cv2.SOLVEPNP_EPNP)
         if ok:
             ok, rvec, tvec = cv2.solvePnP(
                 X[use],

@@ -424,16 +424,26 @@ def _homographies_from_first(pairs, n_views):
 PLANAR_RMS = 2.0
 
 
-#: Matches per homography given to the rotating maximum-likelihood refinement.
-MAX_ML_MATCHES = 150
+#: Scene points given to the rotating maximum-likelihood refinement (its cost grows with them).
+MAX_ML_POINTS = 200
 
 
-def _subset(m, n, rng):
-    x0, xk = m
-    if len(x0) <= n:
-        return m
-    keep = np.sort(rng.choice(len(x0), size=n, replace=False))
-    return x0[keep], xk[keep]
+def _shared_subset(matches, n, rng):
+    """Keep the matches of the ``n`` frame-0 keypoints seen in the most pairs (ties broken at random): the
+    refinement takes identical ``x0`` rows as one scene point, so shared points constrain several frames."""
+    x0_all = np.concatenate([m[0] for m in matches])
+    uniq, inv, count = np.unique(x0_all, axis=0, return_inverse=True, return_counts=True)
+    if len(uniq) <= n:
+        return matches
+    order = np.lexsort((rng.random(len(uniq)), -count))
+    chosen = np.zeros(len(uniq), bool)
+    chosen[order[:n]] = True
+    out, start = [], 0
+    for x0, xk in matches:
+        sel = chosen[inv.ravel()[start : start + len(x0)]]
+        start += len(x0)
+        out.append((x0[sel], xk[sel]))
+    return out
 
 
 def _first_frame_stddev(sd: dict) -> dict:
@@ -489,7 +499,7 @@ def _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag):
     kw = {}
     if all(m is not None for m in matches):
         # the maximum-likelihood refinement costs grow with the matches: a seeded subset per pair is enough
-        kw["matches"] = [_subset(m, MAX_ML_MATCHES, rng) for m in matches]
+        kw["matches"] = _shared_subset(matches, MAX_ML_POINTS, rng)
     rr = rotating.calibrate(Hs, model=model, image_size=size, aspect=1.0 if aspect is None else aspect, **kw)
     if decision.configuration == "PLANAR" and kw and rr.rms > PLANAR_RMS * threshold:
         raise DegenerateError(

@@ -12,10 +12,11 @@ number: with probability one no path meets a singularity for ``t`` in ``[0, 1)``
 ``x_i = +-1``.
 
 Tracking: a fourth-order Runge–Kutta predictor on the Davidenko equation ``H_z dz/dt = -H_t``, two Newton
-corrector steps, and an adaptive step per path (halved on a rejected step, doubled after two accepted ones).
+corrector steps, and an adaptive step per path from the size of the first correction (RK4's error ~ h^5).
+Only the paths still moving are evaluated, so the batch shrinks as paths finish.
 End game: from ``t = 1 - s0`` the paths are sampled at ``s_k = 1 - t = s0 q^k``; at each sample Newton's method on
-the target system is tried, and a path whose Newton iterates converge quadratically to a well-conditioned root
-is finished. A path that never does (a singular endpoint: a multiple root, or a positive-dimensional solution
+the target system is tried from the tangent's extrapolation to ``t = 1``, and a path whose Newton iterates
+converge quadratically is finished. A path that never does (a singular endpoint: a multiple root, or a positive-dimensional solution
 set) gets the geometric-series extrapolation of its samples, valid for any winding number ``c`` since
 ``z(s) - z(0) ~ s^(1/c)``, and is flagged ``SINGULAR``.
 """
@@ -39,7 +40,6 @@ MAX_UNKNOWNS = 12  # 4096 paths: beyond this total-degree homotopy is the wrong 
 # against path jumping), the second below _CONTRACTION times the first (quadratic convergence).
 _PREDICTOR_TOL = 3e-3
 _CONTRACTION = 0.1
-_GROW_AFTER = 2
 _HMAX = 0.5
 
 
@@ -168,7 +168,6 @@ class _Homotopy:
 def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, counter):
     """Advance the ``pending`` paths to ``t_end`` (adaptive RK4 + Newton), in place on the flat arrays
     ``z (B, n+1)``, ``t``, ``h``; returns the mask of paths that failed and the iteration count."""
-    succ = np.zeros(t.shape, dtype=np.int64)
     failed = np.zeros(t.shape, dtype=bool)
     active = pending & (t < t_end)
     while np.any(active) and counter < max_steps:
@@ -189,10 +188,12 @@ def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, count
         ok = np.isfinite(nz) & (d1 <= _PREDICTOR_TOL * nz) & ((d2 <= _CONTRACTION * d1) | (d1 <= 1e-9 * nz))
         z[a[ok]] = z_new[ok]
         t[a[ok]] = t_new[ok]
-        sa = np.where(ok, succ[a] + 1, 0)
-        grow = ok & (sa >= _GROW_AFTER)
-        h[a] = np.where(grow, np.minimum(2.0 * h[a], hmax), np.where(ok, h[a], 0.5 * h[a]))
-        succ[a] = np.where(grow, 0, sa)
+        # RK4's error grows like h^5: aim the next predictor error at a fraction of the tolerance.
+        ratio = 0.8 * (_PREDICTOR_TOL * nz / np.maximum(d1, 1e-300)) ** 0.2
+        ratio = np.where(np.isfinite(ratio), ratio, 0.5)
+        h[a] = np.where(
+            ok, np.minimum(step * np.clip(ratio, 1.0, 3.0), hmax), step * np.clip(ratio, 0.1, 0.5)
+        )
         failed[a] = h[a] < hmin
         active = pending & (t < t_end) & ~failed
     failed |= active  # out of steps
@@ -280,7 +281,11 @@ def solve(
             failed |= fail_k
             samples = (samples + [z.copy()])[-3:]
         a = np.flatnonzero(~(done | failed))
-        zn, norms = hom.newton(z[a], np.ones(len(a)), hom.rows(a), 4)
+        Qa = hom.rows(a)
+        # Newton on the target from the Euler extrapolation to t = 1 (error O(s^2) for a nonsingular root).
+        zn, norms = hom.newton(
+            z[a] + (1.0 - t[a])[:, None] * hom.tangent(z[a], t[a], Qa), np.ones(len(a)), Qa, 4
+        )
         nz = np.linalg.norm(zn, axis=-1)
         # Converged: the last correction is tiny and either contracted quadratically or was already at the
         # rounding floor one step earlier (a singular root only creeps linearly, so it passes neither).

@@ -373,6 +373,23 @@ def _residuals(result: CalibrationResult) -> str:
     )
 
 
+def _rectified_preview(result: CalibrationResult):
+    """``(image as taken, rectified)``: the pipeline's own, else the first thumbnail rectified by the model
+    (``RadialModel.rectify_image`` at the thumbnail's scale), else ``(None, None)``."""
+    d, m = result.diagnostics, result.distortion
+    if d.get("rectified") is not None:
+        return d.get("distorted"), d["rectified"]
+    thumbs = d.get("thumbnails")
+    if not thumbs or not all(hasattr(m, a) for a in ("rectify_image", "samples", "discrete")):
+        return None, None
+    img = np.asarray(thumbs[0])
+    s = img.shape[1] / result.image_size[0]
+    _, values = m.samples(1.0)
+    # The same lens at the thumbnail's scale: x -> (x + 0.5) s - 0.5, and f(r) -> s f(r / s).
+    small = type(m).discrete((np.asarray(m.center) + 0.5) * s - 0.5, values * s, step=s)
+    return img, small.rectify_image(img)
+
+
 def _distortion(result: CalibrationResult) -> str:
     if result.distortion is None:
         return ""
@@ -443,9 +460,8 @@ def _distortion(result: CalibrationResult) -> str:
         f"{best.rms_px:.2g} px rms, {best.max_px:.2g} px worst.",
     )
     body += "</div>"
-    rect = result.diagnostics.get("rectified")
+    orig, rect = _rectified_preview(result)
     if rect is not None:
-        orig = result.diagnostics.get("distorted")
         pics = "".join(
             _figure(img_tag(im, alt, max_width=900), cap)
             for im, alt, cap in (

@@ -20,7 +20,7 @@ from .constant import constant_diac
 from .equations import conditioner, orthogonality_error
 from .params import MIN_HOMOGRAPHIES, MODELS, matrices_from_params, parameter_names, params_from_matrices
 from .refine import refine as _refine
-from .search import axis_row_weights, search_principal_points
+from .search import axis_row_weights, search_principal_points, solve_at
 
 __all__ = ["RotatingResult", "calibrate", "MODELS", "MIN_HOMOGRAPHIES"]
 
@@ -243,10 +243,13 @@ def calibrate(
         shared = model != "varying"
         opts = dict(shared_pp=shared, aspect=known_aspect, window=(window, window))
         weights = None
+        # The image-centre start: its rotations decide which rows of eq. (9) are valid (section 4) and reveal
+        # degenerate rotations before the search can slide into another explanation of them.
+        start = solve_at(Hn, np.zeros(2), aspect=known_aspect or 1.0)
+        R_start = np.array([project_to_so3(r) for r in start.R])
+        _check_degenerate(model, np.concatenate([np.eye(3)[None], R_start]))
         if model == "fixed-pp-known-aspect":
-            # Section 4: decide once, from the image-centre start, which rows of eq. (9) are valid.
-            start = search_principal_points(Hn, search="area", **{**opts, "window": (1e-9, 1e-9)})
-            weights = axis_row_weights(np.array([project_to_so3(r) for r in start.R]))
+            weights = axis_row_weights(R_start)
         sol = search_principal_points(Hn, search=search, row_weights=weights, **opts)
         Kn = np.zeros((n_frames, 3, 3))
         Kn[:, 0, 0], Kn[:, 1, 1], Kn[:, 2, 2] = sol.alpha, sol.beta, 1.0

@@ -76,10 +76,24 @@ def _whitener(H, C):
     return (evecs[:, keep] / np.sqrt(evals[keep])).T, u
 
 
-def _covariance(J, sigma2, n_keep):
-    JtJ = (J.T @ J).toarray() if hasattr(J, "toarray") else J.T @ J
-    cov = np.linalg.pinv(JtJ) * sigma2
-    return cov[:n_keep, :n_keep]
+def _covariance(J, sigma2, n_keep, n_cam=None):
+    """First-order covariance of the first ``n_keep`` parameters, ``sigma2 (J^T J)^-1``. With ``n_cam`` the
+    parameters after the first ``n_cam`` are per-point pairs, eliminated by the Schur complement of their 2x2
+    blocks (the dense normal matrix of every point would be large)."""
+    J = J.tocsc() if hasattr(J, "tocsc") else np.asarray(J)
+    if n_cam is None:
+        JtJ = (J.T @ J).toarray() if hasattr(J, "toarray") else J.T @ J
+        return (np.linalg.pinv(JtJ) * sigma2)[:n_keep, :n_keep]
+    Jc, Jp = J[:, :n_cam], J[:, n_cam:]
+    A = (Jc.T @ Jc).toarray()
+    B = (Jc.T @ Jp).toarray()  # (n_cam, 2 M)
+    D = (Jp.T @ Jp).toarray()
+    m = D.shape[0] // 2
+    Dblk = np.stack([D[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(m)])
+    Dinv = np.linalg.inv(Dblk)
+    Bb = B.reshape(n_cam, m, 2)
+    S = A - np.einsum("cmi,mij,dmj->cd", Bb, Dinv, Bb)
+    return (np.linalg.pinv(S) * sigma2)[:n_keep, :n_keep]
 
 
 def refine(
@@ -159,7 +173,7 @@ def refine(
     dof = max(r.size - sol.x.size, 1)
     cov = None
     if kind == "ml":
-        cov = _covariance(sol.jac, float(r @ r) / dof, n_p)
+        cov = _covariance(sol.jac, float(r @ r) / dof, n_p, n_cam=n_p + n_w)
     else:  # whitened residuals; for "transfer" the covariance a unit (conditioned) noise would give
         cov = _covariance(sol.jac, 1.0, n_p)
     return Refined(sol.x[:n_p].copy(), R, float(np.sqrt(np.mean(r**2))), cov, bool(sol.success))

@@ -16,7 +16,7 @@ from scipy.optimize import least_squares
 from ..linalg import rotvec_from_rotation
 from .equations import orthogonality_error, principal_point_free, rotations_eq7, scale_factors
 
-__all__ = ["Eq8Solution", "search_principal_points", "axis_row_weights"]
+__all__ = ["Eq8Solution", "solve_at", "search_principal_points", "axis_row_weights"]
 
 # Section 4: a rotation whose axis is within this angle of the x (or y) axis counts as a rotation about it.
 AXIS_TOL_DEG = 3.0
@@ -99,6 +99,16 @@ def _area(problem: _Problem, center: np.ndarray, half: np.ndarray, steps: int = 
     return best
 
 
+def _solution(problem: _Problem, q) -> Eq8Solution:
+    alpha, beta, R = problem.solve(q, clip=True)
+    return Eq8Solution(problem.pp(q).copy(), alpha, beta, R, float((orthogonality_error(R) ** 2).sum()))
+
+
+def solve_at(Hn: np.ndarray, pp, *, aspect: float | None = None, row_weights=None) -> Eq8Solution:
+    """Eqs. (4)–(8) at one shared principal point ``pp`` (2,) (conditioned), without any search."""
+    return _solution(_Problem(Hn, True, aspect, row_weights), np.asarray(pp, dtype=np.float64))
+
+
 def search_principal_points(
     Hn: np.ndarray,
     *,
@@ -115,8 +125,9 @@ def search_principal_points(
     Hn : (N, 3, 3) conditioned homographies frame 0 -> k.
     shared_pp : one principal point for all frames (sections 4, 5) or one per frame (section 3).
     aspect : known ``alpha / beta`` (section 4) or ``None`` (unknown, per-frame scale factors).
-    search : ``"area"`` (grid of the shared principal point over ``window``, then, for per-frame principal
-        points, Levenberg–Marquardt from it) or ``"lm"`` (Levenberg–Marquardt from the image centre).
+    search : ``"area"`` (grid of the shared principal point over ``window``, then Levenberg–Marquardt from the
+        best cell, which only polishes it below the grid's resolution for a shared principal point and frees the
+        per-frame principal points otherwise) or ``"lm"`` (Levenberg–Marquardt from the image centre).
     window : half-size (conditioned units) of the area searched around the image centre.
     """
     problem = _Problem(Hn, shared_pp, aspect, row_weights)
@@ -127,9 +138,7 @@ def search_principal_points(
         c = _area(shared, np.zeros(2), np.asarray(window, dtype=np.float64))
         if c is not None:
             q0 = c if shared_pp else np.tile(c, problem.n)
-    if search == "lm" or not shared_pp:
-        method = "lm" if problem.residuals(q0).size >= n_par else "trf"
-        q0 = least_squares(problem.residuals, q0, method=method, xtol=1e-12, ftol=1e-12, gtol=1e-12).x
-    alpha, beta, R = problem.solve(q0, clip=True)
-    E = float((orthogonality_error(R) ** 2).sum())
-    return Eq8Solution(problem.pp(q0).copy(), alpha, beta, R, E)
+    # LM from the centre ("lm"), or a polish of the best grid cell ("area"), or from the shared grid optimum.
+    method = "lm" if problem.residuals(q0).size >= n_par else "trf"
+    q0 = least_squares(problem.residuals, q0, method=method, xtol=1e-12, ftol=1e-12, gtol=1e-12).x
+    return _solution(problem, q0)

@@ -8,15 +8,15 @@ import numpy as np
 from .._validate import as_point_pairs
 from ..errors import DegenerateError
 
-# Relative size of the second principal axis of a point set below which it is taken as a line: far above
-# rounding (1e-16) yet far below any real spread of matches.
-_COLLINEAR_RTOL = 1e-9
+# Relative size of the second principal axis of a point set below which it is taken as a line: above the
+# rounding of the Gram-matrix route (sqrt(eps) ~ 1.5e-8) yet far below any real spread of matches.
+_COLLINEAR_RTOL = 1e-7
 
 
 def check_spread(x: np.ndarray, what: str) -> None:
     """Raise ``DegenerateError`` if the ``(N, 2)`` points ``x`` coincide or lie on one line."""
     c = x - x.mean(axis=0)
-    s = np.linalg.svd(c, compute_uv=False)
+    s = np.sqrt(np.maximum(np.linalg.eigvalsh(c.T @ c)[::-1], 0.0))  # singular values of c
     scale = max(1.0, float(np.abs(x).max()))
     if s[0] <= _COLLINEAR_RTOL * scale:
         raise DegenerateError(f"all points in {what} coincide")

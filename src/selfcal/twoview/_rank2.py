@@ -14,6 +14,8 @@ import numpy as np
 
 from ..linalg import skew_matrix
 
+_STEP = 1e-6
+
 
 def rodrigues(w: np.ndarray) -> np.ndarray:
     """``exp([w]_x)``: a rotation from a rotation vector (cheaper than scipy for one small vector)."""
@@ -50,6 +52,17 @@ class Rank2Chart:
 
     def pixel_raw(self, p: np.ndarray) -> np.ndarray:
         return self.T2.T @ self.normalized(p) @ self.T1
+
+    def jacobian(self, p: np.ndarray, *, raw: bool = True) -> np.ndarray:
+        """``(9, 7)`` derivative of ``pixel_raw(p).ravel()`` (or ``normalized(p).ravel()`` when ``raw`` is
+        false) by central differences on these 3x3 maps: cheap, and accurate to ~1e-10 relative."""
+        f = self.pixel_raw if raw else self.normalized
+        cols = []
+        for k in range(7):
+            d = np.zeros(7)
+            d[k] = _STEP
+            cols.append((f(p + d) - f(p - d)).ravel() / (2 * _STEP))
+        return np.stack(cols, axis=1)
 
     def pixel(self, p: np.ndarray) -> np.ndarray:
         F = self.pixel_raw(p)

@@ -117,10 +117,13 @@ def is_rotation_homography(H, *, covariance=None, tol: float = ROTATION_TOL) -> 
         # First-order standard deviation of the spread, by central differences along H's entries.
         h = H.ravel()
         eps = 1e-7 * np.linalg.norm(h)
-        g = np.array([
-            (_log_spread((h + eps * e).reshape(3, 3)) - _log_spread((h - eps * e).reshape(3, 3))) / (2 * eps)
-            for e in np.eye(9)
-        ])
+        g = np.array(
+            [
+                (_log_spread((h + eps * e).reshape(3, 3)) - _log_spread((h - eps * e).reshape(3, 3)))
+                / (2 * eps)
+                for e in np.eye(9)
+            ]
+        )
         limit = max(3.0 * float(np.sqrt(max(g @ covariance @ g, 0.0))), 1e-9)
     else:
         limit = np.log1p(tol)
@@ -140,6 +143,7 @@ def select_model(
     *,
     threshold: float,
     sigma: float | None = None,
+    h_covariance: np.ndarray | None = None,
 ) -> ModelSelection:
     """Decide the :class:`Configuration` of validated ``(N, 2)`` matches from fitted ``F`` and ``H``.
 
@@ -157,6 +161,9 @@ def select_model(
         Pixel noise (standard deviation per coordinate). Default ``threshold / 2``: the threshold is read
         as the usual 2-sigma (95 %) inlier gate. A threshold far from 2 sigma makes the decision less
         reliable.
+
+    h_covariance : ndarray (9, 9), optional
+        Covariance of ``H.ravel()`` for the rotation test; computed from H's inliers when not given.
 
     Returns
     -------
@@ -181,10 +188,12 @@ def select_model(
     inliers = eH < thr2
     rot, spread = False, float("inf")
     if H is not None and gH < gF:
-        try:
-            cov = homography_covariance(H, x1[inliers], x2[inliers])  # noise of H itself: H is the model here
-        except (DegenerateError, InputError):
-            cov = None
+        cov = h_covariance
+        if cov is None:
+            try:
+                cov = homography_covariance(H, x1[inliers], x2[inliers])  # H's own noise: H is the model here
+            except (DegenerateError, InputError):
+                cov = None
         rot, spread = is_rotation_homography(H, covariance=cov)
     moved = np.median(np.linalg.norm(x2[inliers] - x1[inliers], axis=1)) if inliers.any() else np.inf
     if gH < gF and moved < threshold:

@@ -26,10 +26,14 @@ from .transfer import _sampson_h, transfer_errors
 __all__ = ["FundamentalResult", "HomographyResult", "fundamental", "homography"]
 
 _RECHECKS = 3  # refit rounds while the final model changes its support (it settles in one or two)
-# The refinement uses the matches within SUPPORT * threshold: with the threshold a 2-sigma gate that is
-# 3 sigma, so the inliers' noise is not truncated (a truncated sample biases the fit toward the noise's
-# core); the reported inliers are those within the threshold itself.
-SUPPORT = 1.0
+# The refinement uses the matches within SUPPORT * threshold: with the threshold read as a 2-sigma gate
+# that is 4 sigma, so the inliers' noise is hardly truncated (fitting to a truncated sample discards the
+# information in its tails; measured: held-out error down by 5-10 %); the reported inliers are those
+# within the threshold itself.
+SUPPORT = 2.0
+# The second model, fitted only to decide the configuration, gets fewer samples (any model supported by
+# >= 24 % of the matches is still found with 99.9 % confidence) and a single support re-check.
+_QUICK = {"rechecks": 1, "iters": 2000}
 
 
 @dataclass(frozen=True)
@@ -119,7 +123,9 @@ def _check_threshold(threshold) -> float:
     return t
 
 
-def _fit(a, b, *, fit, error, init_robust, robust, threshold, rng, min_count, what):
+def _fit(
+    a, b, *, fit, error, init_robust, robust, threshold, rng, min_count, what, rechecks=_RECHECKS, iters=None
+):
     """Shared robust loop: USAC inliers, ``fit(inliers, init)``, then refit on the matches the current model
     puts within ``SUPPORT * threshold`` until that set settles.
 
@@ -129,14 +135,17 @@ def _fit(a, b, *, fit, error, init_robust, robust, threshold, rng, min_count, wh
     if not robust:
         inl = np.ones(len(a), bool)
         return fit(a, b, None), inl, inl
-    inl, M_cv = usac_inliers(a, b, model=what, threshold=threshold, rng=rng)
+    kw = {} if iters is None else {"max_iters": iters}
+    inl, M_cv = usac_inliers(a, b, model=what, threshold=threshold, rng=rng, **kw)
     if inl.sum() < min_count:
-        raise DegenerateError(f"robust {what} estimation kept {inl.sum()} inliers, at least {min_count} are needed")
+        raise DegenerateError(
+            f"robust {what} estimation kept {inl.sum()} inliers, at least {min_count} are needed"
+        )
     check_spread(a[inl], f"x1 ({what} inliers)")
     check_spread(b[inl], f"x2 ({what} inliers)")
     support = inl
     M = fit(a[support], b[support], M_cv if init_robust else None)
-    for _ in range(_RECHECKS):
+    for _ in range(rechecks):
         new = error(M, a, b) < SUPPORT * threshold
         if new.sum() < min_count or np.array_equal(new, support):
             break
@@ -144,7 +153,9 @@ def _fit(a, b, *, fit, error, init_robust, robust, threshold, rng, min_count, wh
         M = fit(a[support], b[support], M)
     inl = error(M, a, b) < threshold
     if inl.sum() < min_count:
-        raise DegenerateError(f"the refined {what} keeps {inl.sum()} inliers, at least {min_count} are needed")
+        raise DegenerateError(
+            f"the refined {what} keeps {inl.sum()} inliers, at least {min_count} are needed"
+        )
     return M, inl, support
 
 
@@ -154,31 +165,55 @@ def _cost(method: str, F: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float((_sampson(F, a, b) ** 2).sum())
 
 
-def _fit_f(a, b, method, robust, threshold, rng):
+def _fit_f(a, b, method, robust, threshold, rng, *, quick=False):
     def fit(x1, x2, init):
         F = _eight_point(x1, x2)
         if method == "8point":
             return F
         # Start from the better of our 8-point and the given model (OpenCV's, or the previous round's).
-        if init is not None and np.linalg.matrix_rank(init) >= 2 and _cost(method, init, x1, x2) < _cost(
-            method, F, x1, x2
+        if (
+            init is not None
+            and np.linalg.matrix_rank(init) >= 2
+            and _cost(method, init, x1, x2) < _cost(method, F, x1, x2)
         ):
             F = init
         return _refine(x1, x2, F, method)
 
     err = lambda F, x1, x2: np.abs(_sampson(F, x1, x2))
-    return _fit(a, b, fit=fit, error=err, init_robust=True, robust=robust, threshold=threshold, rng=rng,
-                min_count=8, what="F")
+    return _fit(
+        a,
+        b,
+        fit=fit,
+        error=err,
+        init_robust=True,
+        robust=robust,
+        threshold=threshold,
+        rng=rng,
+        min_count=8,
+        what="F",
+        **(_QUICK if quick else {}),
+    )
 
 
-def _fit_h(a, b, method, robust, threshold, rng):
+def _fit_h(a, b, method, robust, threshold, rng, *, quick=False):
     def fit(x1, x2, init):
         H = _dlt(x1, x2)
         return H if method == "dlt" else _refine_h(x1, x2, H, method)
 
     err = lambda H, x1, x2: np.linalg.norm(_sampson_h(H, x1, x2), axis=1)
-    return _fit(a, b, fit=fit, error=err, init_robust=False, robust=robust, threshold=threshold, rng=rng,
-                min_count=4, what="H")
+    return _fit(
+        a,
+        b,
+        fit=fit,
+        error=err,
+        init_robust=False,
+        robust=robust,
+        threshold=threshold,
+        rng=rng,
+        min_count=4,
+        what="H",
+        **(_QUICK if quick else {}),
+    )
 
 
 def fundamental(
@@ -244,7 +279,7 @@ def fundamental(
     rng = as_rng(rng)
     F, inl, sup = _fit_f(a, b, method, robust, threshold, rng)
     try:
-        H = _fit_h(a, b, "sampson", robust, threshold, rng)[0]
+        H = _fit_h(a, b, "sampson", robust, threshold, rng, quick=True)[0]
     except DegenerateError:
         H = None
     sel = select_model(a, b, F, H, threshold=threshold)
@@ -288,7 +323,8 @@ def homography(
     method : {"sampson", "gold", "dlt"}, default "sampson"
         Refinement criterion (see :func:`selfcal.twoview.refine_homography`); ``"dlt"``: none.
     classify : bool, default True
-        Also fit F (8-point on its robust inliers) and decide the configuration by GRIC (needs 8 matches).
+        Also fit F (a quicker robust fit, Sampson criterion) and decide the configuration by GRIC (needs 8
+        matches).
 
     Returns
     -------
@@ -315,16 +351,16 @@ def homography(
     a, b = point_pairs(x1, x2, 4)
     rng = as_rng(rng)
     H, inl, sup = _fit_h(a, b, method, robust, threshold, rng)
-    sel = None
-    if classify and len(a) >= 8:
-        try:
-            F = _fit_f(a, b, "8point", robust, threshold, rng)[0]
-            sel = select_model(a, b, F, H, threshold=threshold)
-        except DegenerateError:
-            sel = None
     try:
         cov = homography_covariance(H, a[sup], b[sup])
     except DegenerateError:
         cov = None
+    sel = None
+    if classify and len(a) >= 8:
+        try:
+            F = _fit_f(a, b, "sampson", robust, threshold, rng, quick=True)[0]
+            sel = select_model(a, b, F, H, threshold=threshold, h_covariance=cov)
+        except DegenerateError:
+            sel = None
     rms = float(np.sqrt(np.mean(transfer_errors(H, a[inl], b[inl]) ** 2)))
     return HomographyResult(H, inl, rms, cov, sel.configuration if sel else None, method, sel)

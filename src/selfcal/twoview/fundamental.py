@@ -19,7 +19,7 @@ from ..errors import DegenerateError, InputError
 from ..linalg import hartley_normalization, homogeneous
 from ._checks import point_pairs
 from ._rank2 import Rank2Chart
-from .epipolar import _algebraic, _distances, _sampson
+from .epipolar import _algebraic, _residual_jacobians
 
 __all__ = ["METHODS", "eight_point", "seven_point", "refine_fundamental"]
 
@@ -39,11 +39,12 @@ def _design(x1n: np.ndarray, x2n: np.ndarray) -> np.ndarray:
 
 
 def _right_singular(A: np.ndarray) -> np.ndarray:
-    """All 9 right singular vectors (rows, by decreasing singular value) of an ``(N, 9)`` matrix, without
-    the ``N x N`` left factor; zero rows pad ``N < 9`` so that the null space is returned too."""
-    if A.shape[0] < A.shape[1]:
-        A = np.vstack([A, np.zeros((A.shape[1] - A.shape[0], A.shape[1]))])
-    return np.linalg.svd(A, full_matrices=False)[2]
+    """All right singular vectors (rows, by decreasing singular value) of an ``(N, k)`` matrix.
+
+    From the eigenvectors of the ``k x k`` Gram matrix: a tall LAPACK SVD is far slower (and spawns BLAS
+    threads) for the same null vector, whose accuracy depends only on the gap to the next singular value.
+    """
+    return np.linalg.eigh(A.T @ A)[1][:, ::-1].T
 
 
 def _normalized(x1: np.ndarray, x2: np.ndarray):
@@ -133,7 +134,9 @@ def seven_point(x1, x2) -> list[np.ndarray]:
     cands = []
     scale = np.abs(coef).max()
     if scale == 0:
-        raise DegenerateError("the 7 matches leave a pencil of rank-2 fundamental matrices (no unique solution)")
+        raise DegenerateError(
+            "the 7 matches leave a pencil of rank-2 fundamental matrices (no unique solution)"
+        )
     if abs(coef[3]) < 1e-12 * scale:
         cands.append(F2)
     for t in np.roots(coef[::-1]):
@@ -145,15 +148,19 @@ def seven_point(x1, x2) -> list[np.ndarray]:
 
 
 def _objective(method: str, chart: Rank2Chart, a: np.ndarray, b: np.ndarray):
-    """Residual function of ``p`` for the dense criteria (chart parameters only)."""
+    """Residual function of ``p`` for the dense criteria and its analytic Jacobian (``dr/dF`` in closed form
+    times the chart's 9x7 derivative)."""
     if method == "min-lin":
         x1n, x2n = homogeneous(a) @ chart.T1.T, homogeneous(b) @ chart.T2.T
-        return lambda p: np.einsum("ij,jk,ik->i", x2n, chart.normalized(p), x1n)
-    if method == "min-dist":
-        return lambda p: _distances(chart.pixel_raw(p), a, b).ravel()
-    if method == "sampson":
-        return lambda p: _sampson(chart.pixel_raw(p), a, b)
-    raise InputError(f"unknown criterion {method!r}")  # pragma: no cover - guarded by callers
+        D = _design(x1n, x2n)
+        return (lambda p: D @ chart.normalized(p).ravel()), (lambda p: D @ chart.jacobian(p, raw=False))
+    kind = {"min-dist": "distances", "sampson": "sampson"}[method]
+    fun = lambda p: _residual_jacobians(chart.pixel_raw(p), a, b, kind)[0]
+
+    def jac(p):
+        return _residual_jacobians(chart.pixel_raw(p), a, b, kind)[1] @ chart.jacobian(p)
+
+    return fun, jac
 
 
 def _gold_residuals(chart: Rank2Chart, a: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -230,7 +237,9 @@ def refine_fundamental(x1, x2, F0, *, method: str = "min-dist", max_nfev: int | 
     return _refine(a, b, F0, method, max_nfev)
 
 
-def _refine(a: np.ndarray, b: np.ndarray, F0: np.ndarray, method: str, max_nfev: int | None = None) -> np.ndarray:
+def _refine(
+    a: np.ndarray, b: np.ndarray, F0: np.ndarray, method: str, max_nfev: int | None = None
+) -> np.ndarray:
     chart = Rank2Chart(F0, hartley_normalization(a), hartley_normalization(b))
     if method == "gold":
         q0 = np.concatenate([np.zeros(7), _sampson_corrected(chart.pixel_raw(np.zeros(7)), a, b).ravel()])
@@ -245,6 +254,6 @@ def _refine(a: np.ndarray, b: np.ndarray, F0: np.ndarray, method: str, max_nfev:
         )
         p = res.x[:7]
     else:
-        fun = _objective(method, chart, a, b)
-        p = least_squares(fun, np.zeros(7), method="lm", x_scale="jac", max_nfev=max_nfev).x
+        fun, jac = _objective(method, chart, a, b)
+        p = least_squares(fun, np.zeros(7), jac=jac, method="lm", x_scale="jac", max_nfev=max_nfev).x
     return unit_signed(chart.pixel(p))

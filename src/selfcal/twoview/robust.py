@@ -15,20 +15,27 @@ CONFIDENCE = 0.999
 
 
 def usac_inliers(
-    x1: np.ndarray, x2: np.ndarray, *, model: str, threshold: float, rng: np.random.Generator
+    x1: np.ndarray,
+    x2: np.ndarray,
+    *,
+    model: str,
+    threshold: float,
+    rng: np.random.Generator,
+    max_iters: int = MAX_ITERS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """MAGSAC inliers of ``model`` (``"F"`` or ``"H"``) and OpenCV's matrix, for validated ``(N, 2)`` pairs.
 
     ``threshold`` is in pixels (OpenCV's Sampson distance for F, transfer error for H). The sampler's seed
     is drawn from ``rng`` (``cv2.UsacParams.randomGeneratorState``: the flag interface ignores
-    ``cv2.setRNGSeed``), so a seeded generator gives reproducible inliers.
+    ``cv2.setRNGSeed``), so a seeded generator gives reproducible inliers. ``max_iters`` caps the samples
+    (USAC stops earlier once ``CONFIDENCE`` is reached).
     """
     p = cv2.UsacParams()
     p.score = cv2.SCORE_METHOD_MAGSAC
     p.loMethod = cv2.LOCAL_OPTIM_SIGMA
     p.threshold = float(threshold)
     p.confidence = CONFIDENCE
-    p.maxIterations = MAX_ITERS
+    p.maxIterations = int(max_iters)
     p.randomGeneratorState = int(rng.integers(0, 2**31 - 1))
     a = np.ascontiguousarray(x1, dtype=np.float64)
     b = np.ascontiguousarray(x2, dtype=np.float64)

@@ -1,0 +1,99 @@
+"""Tests of plumbline calibration (eq. 4) with distortion-centre search (eq. 6, grid)."""
+
+import numpy as np
+import pytest
+
+from selfcal.distortion import plumbline
+from selfcal.errors import DegenerateError, InputError
+from selfcal.simulate import RadialCamera, radial_camera, random_lines
+
+
+def _f_error(cam, m, lines):
+    """Largest error of f (best scale) over the radii covered by the lines, relative to max |f|."""
+    r = np.hypot(*(np.concatenate(lines) - cam.center).T)
+    r = np.linspace(r.min(), r.max(), 200)
+    ft, fm = cam.f(r), m.f(r)
+    k = (ft @ fm) / (fm @ fm)
+    return np.abs(k * fm - ft).max() / np.abs(ft).max()
+
+
+@pytest.mark.parametrize("name", ["8mm", "3.5mm-fisheye", "kb-fisheye", "hyper-catadioptric", "para-catadioptric"])
+def test_noise_free_recovery_each_family(name):
+    cam = radial_camera(name)
+    s = random_lines(cam, 11, 50, rng=11)
+    m = plumbline(s.lines, model="polynomial", center=np.array(cam.center) + [20.0, -15.0])
+    assert np.hypot(*(m.center - cam.center)) < 0.05
+    assert _f_error(cam, m, s.clean) < 1e-3
+    assert m.cost < 1e-6 and len(m.line_residuals) == 11
+    assert m.center_path.shape[1] == 2 and np.allclose(m.center_path[0], np.array(cam.center) + [20, -15])
+    assert m.cost_history[-1] <= m.cost_history[0]
+
+
+def test_noise_free_discrete_model_and_principal_circle():
+    cam = radial_camera("para-catadioptric")
+    s = random_lines(cam, 11, 60, rng=3)
+    m = plumbline(s.lines, center=np.array(cam.center) + [10.0, 10.0])
+    assert m.kind == "discrete"
+    assert np.hypot(*(m.center - cam.center)) < 1.5
+    assert _f_error(cam, m, s.clean) < 0.01
+    assert abs(m.principal_circle_radius - cam.principal_circle_radius) < 3.0
+
+
+def test_fixed_centre_is_exact_and_returned():
+    cam = radial_camera("3.5mm-fisheye")
+    s = random_lines(cam, 4, 40, rng=2)
+    m = plumbline(s.lines, model="polynomial", center=cam.center, center_search="none")
+    assert np.allclose(m.center, cam.center) and m.configuration == "fixed centre"
+    assert _f_error(cam, m, s.clean) < 1e-3
+
+
+def test_noisy_quantised_accuracy():
+    cam = radial_camera("3.5mm-fisheye")
+    s = random_lines(cam, 11, 100, noise=1.0, quantize=True, rng=4)
+    m = plumbline(s.lines, image_size=(1000, 1000))
+    assert np.hypot(*(m.center - cam.center)) < 15.0
+    assert _f_error(cam, m, s.clean) < 0.05
+    # mean angle residual of the order of the noise over the focal length
+    assert np.sqrt(m.cost / 1100) < 3 * 1.0 / cam.focal
+
+
+def test_grid_search_from_far():
+    cam = radial_camera("equisolid-fisheye")
+    s = random_lines(cam, 11, 40, rng=5)
+    m = plumbline(s.lines, model="polynomial", center=np.array(cam.center) + [50.0, 40.0], center_search="grid")
+    assert np.hypot(*(m.center - cam.center)) < 0.05
+    assert m.configuration.startswith("grid")
+
+
+def test_radial_lines_are_degenerate():
+    c = np.array([500.0, 500.0])
+    t = np.linspace(20, 400, 30)[:, None]
+    lines = [c + t * [np.cos(a), np.sin(a)] for a in (0.1, 0.9, 2.0, 3.0)]
+    with pytest.raises(DegenerateError, match="radial"):
+        plumbline(lines, center=c, center_search="none")
+    # from another start the search walks onto their common point, where they are radial again
+    with pytest.raises(DegenerateError, match="radial"):
+        plumbline(lines, model="polynomial", center=c + [30.0, 20.0])
+
+
+def test_straight_lines_leave_centre_undetermined():
+    pin = RadialCamera("pinhole", "pinhole", 800.0, (), (500.0, 500.0), np.deg2rad(50))
+    s = random_lines(pin, 6, 30, rng=1)
+    with pytest.raises(DegenerateError, match="undetermined"):
+        plumbline(s.lines, model="polynomial", image_size=(1000, 1000))
+
+
+def test_bad_input():
+    good = [np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.5], [3.0, 4.0]])] * 3
+    with pytest.raises(InputError, match="at least 3"):
+        plumbline([np.zeros((2, 2))] + good)
+    with pytest.raises(InputError, match="NaN"):
+        plumbline([np.array([[0.0, np.nan], [1, 1], [2, 2]])] + good)
+    with pytest.raises(InputError, match="line"):
+        plumbline(good[:2])
+    with pytest.raises(InputError, match="non-empty"):
+        plumbline([])
+    with pytest.raises(InputError, match="model"):
+        plumbline(good, model="spline")
+    with pytest.raises(InputError, match="triplets"):
+        plumbline([np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.5]])] * 3, model="polynomial")
