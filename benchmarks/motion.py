@@ -387,112 +387,76 @@ def show(title, header, rows):
     return f"### {title}\n\n" + md_table(header, rows) + "\n"
 
 
-def main(argv=None):
-    import pycolmap
-
-    pycolmap.logging.minloglevel = 2
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer trials (under ~2 minutes)")
-    ap.add_argument("--json", type=Path, help="write all figures as JSON here")
-    args = ap.parse_args(argv)
-    q = args.quick
-    noises = [0.2, 1.0, 1.8] if q else [0.2, 0.6, 1.0, 1.4, 1.8]
-    t_start = time.perf_counter()
-    with Progress(console=console, transient=True) as progress:
-        f47 = figs_4_7(10 if q else 100, noises, progress)
-        f8, f9 = figs_8_11(
-            6 if q else 30,
-            [20, 100, 200] if q else [20, 50, 100, 150, 200],
-            [2.5, 10, 25] if q else [2.5, 5, 10, 15, 20, 25],
-            [0.2, 1.8] if q else [0.2, 1.0, 1.8],
-            progress,
+def _goal_lines(pr):
+    """The issue's goals, each with the measured figure and whether it is met."""
+    lines = []
+    for V, v in pr.items():
+        e = v["errors"]
+        f = e["ours"]["median"]
+        pp = e["ours_pp"]["median"]
+        cov = v["coverage_fx"]
+        checks = [
+            (f"median focal error {pct(f)} % < 1 %", f < 0.01),
+            (f"ours / best peer = {v['ratio_to_best_peer']:.2f} < 1/3", v["ratio_to_best_peer"] < 1 / 3),
+            (f"principal point error {pct(pp)} % of the width < 1 %", pp < 0.01),
+            (f"coverage of the 95 % focal interval {100 * cov:.0f} % in 90–99 %", 0.90 <= cov <= 0.99),
+        ]
+        lines.append(
+            f"- {V} views: " + "; ".join(f"{t} — {'met' if ok else '**not met**'}" for t, ok in checks)
         )
-        f12 = fig_12(5 if q else 30, [0.2, 1.0] if q else [0.2, 0.6, 1.0, 1.4, 1.8], 3, progress)
-        pr = peers(8 if q else 40, [5] if q else [5, 8], progress)
-    elapsed = time.perf_counter() - t_start
+    return lines
 
+
+def render(res, quick):
+    """Markdown (and rich tables) of the results dict ``res``."""
+    f47, f8, f9, f12, pr = res["figs_4_7"], res["fig_8"], res["fig_9_11"], res["fig_12"], res["peers"]
     md = [
-        "## Motion, global self-calibration (`benchmarks/motion.py" + (" --quick" if q else "") + "`)\n",
-        f"Run time {elapsed:.0f} s. Errors in %, mean [median] unless stated; seeds pinned. The paper gives Figs. "
-        "4–12 as plots only (no numbers), so its column is its stated finding, checked against ours.\n",
+        "## Motion, global self-calibration (`benchmarks/motion.py" + (" --quick" if quick else "") + "`)\n",
+        f"Run time {res['seconds']:.0f} s (a loaded 2-core machine). Errors in %, mean [median] unless stated; "
+        "seeds pinned. The paper gives Figs. 4–12 as plots without numbers, so each table is followed by the "
+        "paper's stated finding, to compare with ours.\n",
     ]
     methods = ["FACTOR", "MIN-LIN-1", "MIN-DIST-1", "MIN-LIN-2", "MIN-DIST-2", "MIN-LIN-3", "MIN-DIST-3"]
     for part, fig in (("rotation", "Figs. 4, 6"), ("translation", "Figs. 5, 7")):
         rows = [
-            [n] + [f"{pct(f47[n_][m][part]['mean'])} [{pct(f47[n_][m][part]['median'])}]" for m in methods]
-            for n_ in noises
-            for n in [n_]
+            [n] + [f"{pct(f47[n][m][part]['mean'])} [{pct(f47[n][m][part]['median'])}]" for m in methods]
+            for n in f47
         ]
-        md.append(
-            show(
-                f"{fig}: relative {part} error vs noise (exact intrinsics; 1 exact, 2 FACTOR, 3 arbitrary start)",
-                ["noise px"] + methods,
-                rows,
-            )
+        title = (
+            f"{fig}: relative {part} error vs noise (exact intrinsics; start 1 exact, 2 FACTOR, 3 arbitrary)"
         )
+        md.append(show(title, ["noise px"] + methods, rows))
     md.append(
         "Paper (4.2): rotation more precise than translation; MIN-DIST the most precise but the most sensitive to "
         "its start; MIN-DIST-2 and FACTOR very close.\n"
     )
-    rows = []
-    for (noise, shift), v in f8.items():
-        rows.append(
-            [noise, shift]
-            + [f"{pct(v[m][p]['mean'])}" for m in ("FACTOR", "MIN-DIST") for p in ("rotation", "translation")]
-        )
-    md.append(
-        show(
-            "Fig. 8: motion error (%) with the principal point shifted",
-            ["noise", "shift px", "FACTOR rot", "FACTOR trans", "MIN-DIST rot", "MIN-DIST trans"],
-            rows,
-        )
-    )
-    rows = []
-    for (noise, scale), v in f9.items():
-        rows.append(
-            [noise, scale]
-            + [
-                f"{pct(v[m][p]['mean'])}"
-                for m in ("FACTOR", "MIN-DIST", "JOINT")
-                for p in ("rotation", "translation")
-            ]
-            + [pct(v["JOINT-scale"]["rotation"]["mean"])]
-        )
-    md.append(
-        show(
-            "Figs. 9–11: motion error (%) with scale factors off; JOINT = single displacement with alpha_u, alpha_v (Fig. 10) and its final scale error (Fig. 11)",
-            [
-                "noise",
-                "scale err %",
-                "FACTOR rot",
-                "FACTOR trans",
-                "MIN-DIST rot",
-                "MIN-DIST trans",
-                "JOINT rot",
-                "JOINT trans",
-                "JOINT scale err",
-            ],
-            rows,
-        )
-    )
+    rows = [
+        list(k) + [pct(v[m][p]["mean"]) for m in ("FACTOR", "MIN-DIST") for p in ("rotation", "translation")]
+        for k, v in f8.items()
+    ]
+    header = ["noise", "shift px", "FACTOR rot", "FACTOR trans", "MIN-DIST rot", "MIN-DIST trans"]
+    md.append(show("Fig. 8: mean motion error (%) with the principal point shifted", header, rows))
+    rows = [
+        list(k)
+        + [pct(v[m][p]["mean"]) for m in ("FACTOR", "MIN-DIST", "JOINT") for p in ("rotation", "translation")]
+        + [pct(v["JOINT-scale"]["rotation"]["mean"])]
+        for k, v in f9.items()
+    ]
+    header = ["noise", "scale err %", "FACTOR rot", "FACTOR trans", "MIN-DIST rot", "MIN-DIST trans"]
+    header += ["JOINT rot", "JOINT trans", "JOINT final scale err"]
+    title = "Figs. 9–11: mean motion error (%) with scale factors off; JOINT = one displacement with alpha_u, alpha_v"
+    md.append(show(title, header, rows))
     md.append(
         "Paper (4.2–4.3): FACTOR is less sensitive than MIN-DIST to wrong intrinsics; the scale factors matter more "
         "than the principal point; re-estimating alpha_u, alpha_v makes the motion much less sensitive to their "
-        "initial error, and the final scale error depends mainly on the noise.\n"
+        "initial error (Fig. 10) and the final scale error depends mainly on the noise (Fig. 11).\n"
     )
-    rows = []
-    for (n_par, noise), v in f12.items():
-        rows.append(
-            [n_par, noise]
-            + [f"{pct(v[m]['mean'])} [{pct(v[m]['median'])}]" for m in ("KRUPPA", "MOUV", "MOUV-KRUPPA")]
-        )
-    md.append(
-        show(
-            "Fig. 12: mean scale-factor error (%), 3 displacements",
-            ["params", "noise", "KRUPPA", "MOUV", "MOUV-KRUPPA"],
-            rows,
-        )
-    )
+    rows = [
+        list(k) + [f"{pct(v[m]['mean'])} [{pct(v[m]['median'])}]" for m in ("KRUPPA", "MOUV", "MOUV-KRUPPA")]
+        for k, v in f12.items()
+    ]
+    title = "Fig. 12: scale-factor error (%), 3 displacements"
+    md.append(show(title, ["params", "noise", "KRUPPA", "MOUV", "MOUV-KRUPPA"], rows))
     md.append("Paper (4.3): the global method (MOUV, MOUV-KRUPPA) significantly improves on KRUPPA.\n")
     rows = []
     for V, v in pr.items():
@@ -512,51 +476,85 @@ def main(argv=None):
                 f"{v['seconds']['ours']:.1f} / {v['seconds']['poselib']:.2f} / {v['seconds']['colmap']:.2f}",
             ]
         )
+    header = ["views", "ours fx (IQR)", "ours fy", "ours pp / w", "PoseLib pair 0-1 / median of pairs"]
+    header += ["COLMAP BA (pp fixed)", "COLMAP BA (pp refined)", "ours / best peer", "95% coverage fx / fy"]
+    header += ["failures", "s: ours / PoseLib / COLMAP"]
+    title = "Peers: median focal error (%) at 1 px noise; 640x480 square-pixel camera, f = 800, pp (331, 228)"
+    md.append(show(title, header, rows))
     md.append(
-        show(
-            "Peers: median focal error (%) at 1 px noise, 640x480 square-pixel camera f = 800, pp off-centre (11, -11.5) px",
-            [
-                "views",
-                "ours fx (IQR)",
-                "ours fy",
-                "ours pp / w",
-                "PoseLib pair 0-1 / median of pairs",
-                "COLMAP BA (pp fixed)",
-                "COLMAP BA (pp refined)",
-                "ours / best peer",
-                "95% coverage fx / fy",
-                "failures",
-                "s: ours / PoseLib / COLMAP",
-            ],
-            rows,
-        )
+        "Same scenes for all (`multi_view`, 200 points, translations 1.5–3 m around a cloud 8 m away). Ours: "
+        "`calibrate_global` with its defaults (Kruppa start, eq. 23, bundle adjustment; fx and fy free, zero skew). "
+        "PoseLib: `estimate_shared_focal_relative_pose` with the principal point at the image centre, on pair 0-1 "
+        "and the median over all pairs. COLMAP: pycolmap `bundle_adjustment` of a SIMPLE_PINHOLE camera (fx = fy) "
+        "from f = 1.2 max(w, h), principal point at the centre, poses from the essential matrix of the best pair "
+        "and PnP; COLMAP keeps the principal point fixed by default, the last column refines it. 'Best peer' is the "
+        "lowest median among the peer columns.\n"
     )
-    md.append(
-        "Goal: median focal error < 1 % and < 1/3 of the best peer's, principal point within 1 % of the width, "
-        "coverage of the 95 % interval in 90–99 %.\n"
+    md.append("Goals of the issue:\n")
+    md += _goal_lines(pr)
+    return "\n".join(md) + "\n"
+
+
+def _unkey(d):
+    import ast
+
+    out = {}
+    for k, v in d.items():
+        try:
+            out[ast.literal_eval(k)] = v
+        except (ValueError, SyntaxError):
+            out[k] = v
+    return out
+
+
+def main(argv=None):
+    import pycolmap
+
+    pycolmap.logging.minloglevel = 2
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer trials (under ~2 minutes)")
+    ap.add_argument("--json", type=Path, help="write all figures as JSON here")
+    ap.add_argument(
+        "--render", type=Path, help="only re-render README.motion.md from a JSON written by --json"
     )
-    text = "\n".join(md)
+    args = ap.parse_args(argv)
     out = Path(__file__).with_name("README.motion.md")
-    out.write_text(text)
-    console.print(f"wrote {out} in {elapsed:.0f} s")
-    if args.json:
-
-        def keyed(d):
-            return {str(k): v for k, v in d.items()}
-
-        args.json.write_text(
-            json.dumps(
-                {
-                    "figs_4_7": keyed(f47),
-                    "fig_8": keyed(f8),
-                    "fig_9_11": keyed(f9),
-                    "fig_12": keyed(f12),
-                    "peers": keyed(pr),
-                    "seconds": elapsed,
-                },
-                indent=1,
-            )
+    if args.render:
+        raw = json.loads(args.render.read_text())
+        res = {k: (_unkey(v) if isinstance(v, dict) else v) for k, v in raw.items()}
+        out.write_text(render(res, bool(raw.get("quick", False))))
+        console.print(f"wrote {out}")
+        return 0
+    q = args.quick
+    noises = [0.2, 1.0, 1.8] if q else [0.2, 0.6, 1.0, 1.4, 1.8]
+    t_start = time.perf_counter()
+    with Progress(console=console, transient=True) as progress:
+        f47 = figs_4_7(8 if q else 100, noises, progress)
+        f8, f9 = figs_8_11(
+            6 if q else 30,
+            [20, 100, 200] if q else [20, 50, 100, 150, 200],
+            [2.5, 10, 25] if q else [2.5, 5, 10, 15, 20, 25],
+            [0.2, 1.8] if q else [0.2, 1.0, 1.8],
+            progress,
         )
+        f12 = fig_12(5 if q else 30, [0.2, 1.0] if q else [0.2, 0.6, 1.0, 1.4, 1.8], 3, progress)
+        pr = peers(6 if q else 40, [5] if q else [5, 8], progress)
+    res = {
+        "figs_4_7": f47,
+        "fig_8": f8,
+        "fig_9_11": f9,
+        "fig_12": f12,
+        "peers": pr,
+        "seconds": time.perf_counter() - t_start,
+        "quick": q,
+    }
+    out.write_text(render(res, q))
+    console.print(f"wrote {out} in {res['seconds']:.0f} s")
+    if args.json:
+        keyed = {
+            k: ({str(kk): vv for kk, vv in v.items()} if isinstance(v, dict) else v) for k, v in res.items()
+        }
+        args.json.write_text(json.dumps(keyed, indent=1))
     return 0
 
 

@@ -18,6 +18,7 @@ import argparse
 import json
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -33,10 +34,18 @@ METHODS = ("min-dist", "gold", "min-lin", "8point")
 
 
 def _scene(seed: int, planar: bool):
-    rng = np.random.default_rng(seed)
-    s = two_view(rng, n_points=N_MATCHES, noise=NOISE, outliers=OUTLIERS, planar=planar)
-    held = two_view(rng, n_points=N_HELD_OUT, R=s.R, t=s.t, planar=planar)
-    return s, held
+    """Estimation matches (noisy, with outliers) and held-out noise-free matches of one displacement: one
+    draw, so both share it; outliers fall on random matches (30 % of the estimation set on average)."""
+    s = two_view(
+        np.random.default_rng(seed),
+        n_points=N_MATCHES + N_HELD_OUT,
+        noise=NOISE,
+        outliers=OUTLIERS,
+        planar=planar,
+    )
+    est = SimpleNamespace(x1=s.x1[:N_MATCHES], x2=s.x2[:N_MATCHES])
+    held = SimpleNamespace(x1_true=s.x1_true[N_MATCHES:], x2_true=s.x2_true[N_MATCHES:])
+    return est, held
 
 
 def _rms_f(F, held) -> float:
@@ -47,9 +56,9 @@ def _rms_h(H, held) -> float:
     return float(np.sqrt(np.mean(transfer_errors(H, held.x1_true, held.x2_true) ** 2)))
 
 
-def _timed(fn):
+def _timed(fn, *args, **kwargs):
     t = time.perf_counter()
-    out = fn()
+    out = fn(*args, **kwargs)
     return out, time.perf_counter() - t
 
 
@@ -57,12 +66,10 @@ def run_f(seeds) -> dict:
     rows = []
     for seed in track(seeds, description="F scenes"):
         s, held = _scene(seed, planar=False)
-        (Fcv, _), t_cv = _timed(
-            lambda s=s: cv2.findFundamentalMat(s.x1, s.x2, cv2.USAC_MAGSAC, THRESHOLD, 0.999, 10000)
-        )
+        (Fcv, _), t_cv = _timed(cv2.findFundamentalMat, s.x1, s.x2, cv2.USAC_MAGSAC, THRESHOLD, 0.999, 10000)
         row = {"seed": seed, "opencv": _rms_f(Fcv, held), "t_opencv": t_cv}
         for m in METHODS:
-            r, t = _timed(lambda s=s, m=m: fundamental(s.x1, s.x2, method=m, threshold=THRESHOLD, rng=seed))
+            r, t = _timed(fundamental, s.x1, s.x2, method=m, threshold=THRESHOLD, rng=seed)
             row[m], row[f"t_{m}"], row[f"config_{m}"] = _rms_f(r.F, held), t, r.configuration.name
         rows.append(row)
     return {"rows": rows}
@@ -73,12 +80,10 @@ def run_h(seeds) -> dict:
     for seed in track(seeds, description="H scenes"):
         s, held = _scene(seed, planar=True)
         (Hcv, _), t_cv = _timed(
-            lambda s=s: cv2.findHomography(
-                s.x1, s.x2, cv2.USAC_MAGSAC, THRESHOLD, maxIters=10000, confidence=0.999
-            )
+            cv2.findHomography, s.x1, s.x2, cv2.USAC_MAGSAC, THRESHOLD, maxIters=10000, confidence=0.999
         )
-        r, t = _timed(lambda s=s: homography(s.x1, s.x2, threshold=THRESHOLD, rng=seed))
-        r_nc, t_nc = _timed(lambda s=s: homography(s.x1, s.x2, threshold=THRESHOLD, rng=seed, classify=False))
+        r, t = _timed(homography, s.x1, s.x2, threshold=THRESHOLD, rng=seed)
+        r_nc, t_nc = _timed(homography, s.x1, s.x2, threshold=THRESHOLD, rng=seed, classify=False)
         rows.append(
             {
                 "seed": seed,
@@ -108,7 +113,11 @@ def run_config(seeds) -> dict:
         for seed in track(seeds, description=f"configuration: {name}"):
             s = two_view(np.random.default_rng(seed), n_points=300, noise=NOISE, outliers=OUTLIERS, **kw)
             got.append(fundamental(s.x1, s.x2, threshold=THRESHOLD, rng=seed).configuration.name)
-        out[name] = {"expected": expected.name, "got": got, "rate": float(np.mean([g == expected.name for g in got]))}
+        out[name] = {
+            "expected": expected.name,
+            "got": got,
+            "rate": float(np.mean([g == expected.name for g in got])),
+        }
     return out
 
 
@@ -146,7 +155,12 @@ def _fmt(st: dict, digits: int = 3) -> str:
 def tables(s: dict, n_scenes: int) -> list[tuple[str, list[str], list[list[str]]]]:
     f, h = s["f"], s["h"]
     acc = [
-        ["F: ours (min-dist, default)", _fmt(f["min-dist_px"]), _fmt(f["opencv_px"]), _fmt(f["min-dist_ratio"])],
+        [
+            "F: ours (min-dist, default)",
+            _fmt(f["min-dist_px"]),
+            _fmt(f["opencv_px"]),
+            _fmt(f["min-dist_ratio"]),
+        ],
         ["F: ours (gold)", _fmt(f["gold_px"]), _fmt(f["opencv_px"]), _fmt(f["gold_ratio"])],
         ["F: ours (min-lin)", _fmt(f["min-lin_px"]), _fmt(f["opencv_px"]), _fmt(f["min-lin_ratio"])],
         ["F: ours (8point)", _fmt(f["8point_px"]), _fmt(f["opencv_px"]), _fmt(f["8point_ratio"])],
@@ -176,6 +190,26 @@ def tables(s: dict, n_scenes: int) -> list[tuple[str, list[str], list[list[str]]
         ("Criteria of Luong-Faugeras 4.1 (held-out px)", ["criterion", "ours", "paper (qualitative)"], order),
         ("Configuration recognised (300 matches, 30 % outliers)", ["scene", "rate"], conf),
     ]
+
+
+NOTES = [
+    "## Notes",
+    "",
+    "- Ours: `fundamental()` / `homography()` with their defaults (USAC/MAGSAC start, our refinement on the "
+    "matches within 2x the threshold of it, inliers re-derived from the final model). OpenCV: "
+    "`findFundamentalMat(USAC_MAGSAC, 1.0, 0.999, 10000)` and `findHomography(USAC_MAGSAC, 1.0, "
+    "maxIters=10000, confidence=0.999)` on the same matches.",
+    "- The ratio is per scene (ours / OpenCV), then its median and quartiles over the scenes.",
+    "- Both are near the noise floor: with ~700 inliers the held-out error is ~0.08 px for 0.5 px noise, so "
+    "the ratios are close to 1 and their quartiles straddle it; the per-scene spread is the scene, not the "
+    "estimator.",
+    "- Times are wall-clock on a shared 2-core machine under load (spread is large). `fundamental()` also fits "
+    "a homography (2000 USAC samples) and the covariance for the configuration; `homography()` also fits an F "
+    "unless `classify=False`. OpenCV's calls do neither.",
+    "- Paper: Luong-Faugeras 1997 section 4.2 reports, qualitatively, MIN-DIST most precise and even MIN-LIN "
+    "more precise than linear (8-point) estimates; the table above shows that ordering on held-out matches.",
+    "",
+]
 
 
 def main(argv=None) -> int:
@@ -212,6 +246,7 @@ def main(argv=None) -> int:
         md += [f"## {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         md += ["| " + " | ".join(r) + " |" for r in rows]
         md.append("")
+    md += NOTES
     if args.json:
         args.json.write_text(json.dumps({"summary": summary, "raw": res}, indent=1))
     if args.markdown:

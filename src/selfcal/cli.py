@@ -8,6 +8,7 @@ import sys
 
 from . import __version__
 from .errors import SelfCalError
+from .pipeline.command import add_parser as add_calibrate_parser
 
 
 def _cmd_demo(args) -> int:
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--seed", type=int, default=0, help="random seed of the simulated scene (default 0)")
     d.add_argument("--quiet", action="store_true", help="print only the summary")
     d.set_defaults(func=_cmd_demo)
+    add_calibrate_parser(sub)
     return p
 
 

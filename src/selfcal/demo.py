@@ -27,6 +27,9 @@ from .simulate.render import fisheye_sequence, moving_sequence, rotating_sequenc
 __all__ = ["run_demo", "STAGES"]
 
 _PAIRS = ((0, 1), (1, 2), (0, 2), (0, 3))
+# Features per image given to selfcal.calibrate: enough for sub-percent focal on these 640x480 views, few
+# enough that bundle adjustment keeps the whole demo within a minute.
+_MAX_FEATURES = 2000
 
 
 @dataclass
@@ -137,7 +140,10 @@ def _two_view(seq, Fs, console, quiet, rng) -> list:
     if not quiet:
         console.print(table)
         console.print(
-            f"  F estimated by {estimator}; rotation from E = K^T F K with the true K (cv2.recoverPose)."
+            f"  F by {estimator}. correct: inliers that the true depth carries to within 2 px of their match; "
+            "rms: symmetric epipolar distance (px) of the inliers to the estimated and to the true F; rotation: "
+            "estimated / true angle (deg) and t dir.: translation direction error (deg), both from "
+            "E = K^T F K with the true K."
         )
     worst = f"{max(rms_true):.2f} px" if rms_true else ""
     return [(f"F of {len(rms_true)} pairs, {estimator}", "", "", "", f"inliers to true F <= {worst}")]
@@ -167,7 +173,7 @@ def _pipeline():
 def _moving(seq, Fs, seed):
     calibrate = _pipeline()
     if calibrate is not None:
-        res = calibrate(list(seq.images), progress=False, rng=seed)
+        res = calibrate(list(seq.images), progress=False, rng=seed, max_features=_MAX_FEATURES)
         return [_row(res.method, res.intrinsics, seq.K)]
     from . import kruppa
 
@@ -180,7 +186,7 @@ def _moving(seq, Fs, seed):
 def _rotating(seq, seed):
     calibrate = _pipeline()
     if calibrate is not None:
-        res = calibrate(list(seq.images), progress=False, rng=seed)
+        res = calibrate(list(seq.images), progress=False, rng=seed, max_features=_MAX_FEATURES)
         frames = res.frames or (res.intrinsics,) * seq.n_views
     else:
         from . import rotating, twoview
@@ -200,7 +206,7 @@ def _fisheye(seq, seed):
     calibrate = _pipeline()
     if calibrate is None:
         return [_row("pipeline (not available yet)", None, seq.K)]
-    res = calibrate(list(seq.images), progress=False, rng=seed)
+    res = calibrate(list(seq.images), progress=False, rng=seed, max_features=_MAX_FEATURES)
     rows = [_row(res.method, res.intrinsics, seq.K)]
     model = res.distortion
     if model is not None and hasattr(model, "center"):
@@ -239,10 +245,11 @@ STAGES = ("two-view", "moving", "rotating", "fisheye")
 def _scenes(seed: int):
     """The three rendered sequences, each from its own stream of ``seed`` (a stage's scene does not depend on
     which other stages run), made on first use."""
+    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3)]
     makers = {
-        "moving": lambda: moving_sequence(np.random.default_rng([seed, 0]), n_views=5),
-        "rotating": lambda: rotating_sequence(np.random.default_rng([seed, 1]), n_views=5),
-        "fisheye": lambda: fisheye_sequence(np.random.default_rng([seed, 2]), n_views=3),
+        "moving": lambda: moving_sequence(streams[0], n_views=5),
+        "rotating": lambda: rotating_sequence(streams[1], n_views=5),
+        "fisheye": lambda: fisheye_sequence(streams[2], n_views=3),
     }
     cache: dict = {}
 

@@ -127,3 +127,14 @@ def test_read_only_directory(tmp_path):
 def test_same_target_twice(tmp_path):
     with pytest.raises(InputError, match="twice"):
         write_atomically({str(tmp_path / "a.txt"): "x", f"{tmp_path}/./a.txt": "y"})
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX permissions")
+def test_files_get_the_usual_permissions(tmp_path):
+    old = os.umask(0o027)
+    try:
+        write_atomically({tmp_path / "a.txt": "x", tmp_path / "b.yaml": lambda p: p.write_text("y")})
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o640
+    assert (tmp_path / "b.yaml").stat().st_mode & 0o777 == 0o640

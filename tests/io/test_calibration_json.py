@@ -29,9 +29,9 @@ def test_full_roundtrip(moving_result, tmp_path):
         np.testing.assert_array_equal(t, t0)
     for name in ("method", "configuration", "reasons", "warnings", "input", "rms", "image_size"):
         assert getattr(back, name) == getattr(moving_result, name), name
-    s = sample_radial(moving_result.distortion, moving_result.image_size)
-    np.testing.assert_array_equal(back.distortion.center, s.center)
-    np.testing.assert_allclose(back.distortion.f(s.radii), s.values, rtol=1e-15)
+    radii, values = sample_radial(moving_result.distortion, moving_result.image_size)
+    np.testing.assert_array_equal(back.distortion.center, moving_result.distortion.center)
+    np.testing.assert_array_equal(back.distortion.f(radii), values)
     assert back.frames is None and back.points is None and back.diagnostics == {}
 
 
@@ -176,3 +176,13 @@ def test_radial_model_comes_back_as_itself(minimal_result, tmp_path, kind):
     np.testing.assert_array_equal(back.distortion.center, m.center)
     doc = calibration_to_dict(r)["distortion"]
     assert doc["radii"][-1] == pytest.approx(min(m.max_radius, np.hypot(330, 250)))  # sampled where trusted
+
+
+def test_distortion_from_samples_when_native_is_absent(moving_result, tmp_path):
+    doc = calibration_to_dict(moving_result)
+    del doc["distortion"]["native"]
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps(doc))
+    back = read_calibration(p).distortion
+    r = np.linspace(0, 390, 50)
+    assert np.abs(back.f(r) - moving_result.distortion.f(r)).max() < 0.05

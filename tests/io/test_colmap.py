@@ -3,15 +3,23 @@ reader reads what pycolmap writes; matches come out of a COLMAP database."""
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
-import pycolmap
 import pytest
 
 from selfcal import Intrinsics
 from selfcal.errors import InputError
 from selfcal.io import colmap_camera, read_colmap_matches, read_colmap_model, write_colmap
-from selfcal.io.radial_fit import RadialSamples, sample_radial
+from selfcal.io.radial_fit import model_from_samples
 from selfcal.pipeline import CalibrationResult
+
+if importlib.util.find_spec("pycolmap"):
+    import pycolmap
+# COLMAP itself is the judge of what we write; it is the "bench" extra (pip install -e ".[test,bench]").
+needs_pycolmap = pytest.mark.skipif(
+    importlib.util.find_spec("pycolmap") is None, reason="pycolmap is not installed (pip install pycolmap)"
+)
 
 
 def _exact_pinhole(result):
@@ -21,6 +29,7 @@ def _exact_pinhole(result):
     )
 
 
+@needs_pycolmap
 def test_pycolmap_reads_cameras_poses_points(moving_result, tmp_path):
     r = _exact_pinhole(moving_result)
     write_colmap(r, tmp_path)
@@ -51,6 +60,7 @@ def test_pycolmap_reads_cameras_poses_points(moving_result, tmp_path):
     assert np.array_equal(rec.points3D[1].color, r.diagnostics["colors"][0])
 
 
+@needs_pycolmap
 def test_one_camera_per_zoom_frame(zoom_result, tmp_path):
     write_colmap(zoom_result, tmp_path)
     rec = pycolmap.Reconstruction(str(tmp_path))
@@ -61,6 +71,7 @@ def test_one_camera_per_zoom_frame(zoom_result, tmp_path):
     assert rec.num_points3D() == 0
 
 
+@needs_pycolmap
 def test_minimal_result_is_a_valid_model(minimal_result, tmp_path):
     write_colmap(minimal_result, tmp_path)
     rec = pycolmap.Reconstruction(str(tmp_path))
@@ -71,37 +82,51 @@ def test_minimal_result_is_a_valid_model(minimal_result, tmp_path):
 def _radial(k1, k2=0.0, fx=800.0, c=(320.0, 240.0)):
     ru = np.linspace(1e-6, 1.0, 2000)
     r = fx * ru * (1 + k1 * ru**2 + k2 * ru**4)
-    return RadialSamples(np.array(c), r, r / ru)
+    return model_from_samples(np.array(c), np.r_[0.0, r], np.r_[fx, r / ru])
 
 
+@needs_pycolmap
 @pytest.mark.parametrize(
-    ("intr", "dist", "model"),
+    ("intr", "dist", "model", "tol"),
     [
-        (Intrinsics(800, 800, 320, 240), None, "PINHOLE"),
-        (Intrinsics(800, 800, 320, 240), _radial(-0.1), "SIMPLE_RADIAL"),
-        (Intrinsics(800, 800, 320, 240), _radial(-0.1, 0.02), "RADIAL"),
+        (Intrinsics(800, 800, 320, 240), None, "PINHOLE", 1e-9),
+        (Intrinsics(800, 800, 320, 240), _radial(-0.1, 0.02), "FULL_OPENCV", 1e-3),
         # OpenCV distorts in (x / fx, y / fy), the radial model in square pixels: alike for fy/fx = 0.9975
-        (Intrinsics(800, 798, 320, 240), _radial(-0.1, 0.02), "OPENCV"),
+        (Intrinsics(800, 798, 320, 240), _radial(-0.1, 0.02), "FULL_OPENCV", 0.02),
     ],
 )
-def test_camera_model_choice_projects_like_the_model(intr, dist, model, tmp_path):
-    name, params = colmap_camera(intr, dist, (640, 480))
+def test_camera_model_projects_like_the_radial_model(intr, dist, model, tol):
+    name, params = colmap_camera(intr, dist)
     assert name == model
     cam = pycolmap.Camera(model=name, width=640, height=480, params=params)
-    # a camera-frame point: our model puts it at radius r with r / f(r) * f(0)/fx = |undistorted| (fx units)
     rng = np.random.default_rng(1)
     Xc = np.column_stack([rng.uniform(-0.35, 0.35, (50, 2)), np.ones(50)])
     ours = intr.project(Xc)
     if dist is not None:
-        s = sample_radial(dist, (640, 480))
-        g = s.values * intr.fx / s.values[0]
-        d = ours - s.center
-        ru_px = np.hypot(*d.T)  # undistorted radius, pixels
-        r = np.interp(ru_px, intr.fx * s.radii / g, s.radii)
-        ours = s.center + d * (r / ru_px)[:, None]
-    np.testing.assert_allclose(cam.img_from_cam(Xc) - 0.5, ours, atol=0.02 if model == "OPENCV" else 1e-3)
+        # the pixel at radius r sees the ray of undistorted radius fx r / f(r) (f scaled to f(0) = fx)
+        r = np.linspace(0, 420, 4000)
+        rho = intr.fx * r / (dist.f(r) * intr.fx / dist.focal)
+        d = ours - dist.center
+        ours = dist.center + d * (np.interp(np.hypot(*d.T), rho, r) / np.hypot(*d.T))[:, None]
+    np.testing.assert_allclose(cam.img_from_cam(Xc) - 0.5, ours, atol=tol)
 
 
+@needs_pycolmap
+def test_fisheye_camera_model(tmp_path, minimal_result):
+    th = np.linspace(1e-6, 1.5, 2000)
+    fish = model_from_samples(
+        np.array([320.0, 240.0]), np.r_[0.0, 260 * th], np.r_[260.0, 260 * th / np.tan(th)]
+    )
+    name, params = colmap_camera(Intrinsics(260, 260, 320, 240), fish)
+    assert name == "OPENCV_FISHEYE" and len(params) == 8
+    r = CalibrationResult(
+        **{**minimal_result.__dict__, "intrinsics": Intrinsics(260, 260, 320, 240), "distortion": fish}
+    )
+    write_colmap(r, tmp_path)
+    assert pycolmap.Reconstruction(str(tmp_path)).cameras[1].model_name == "OPENCV_FISHEYE"
+
+
+@needs_pycolmap
 def test_our_reader_reads_pycolmaps_own_text(moving_result, tmp_path):
     r = moving_result
     a, b = tmp_path / "ours", tmp_path / "theirs"
@@ -110,7 +135,7 @@ def test_our_reader_reads_pycolmaps_own_text(moving_result, tmp_path):
     pycolmap.Reconstruction(str(a)).write_text(str(b))  # COLMAP 4's layout, with rigs.txt and frames.txt
     m = read_colmap_model(b)
     assert m.cameras[1].intrinsics == r.intrinsics
-    assert m.cameras[1].model == colmap_camera(r.intrinsics, r.distortion, r.image_size)[0]
+    assert m.cameras[1].model == colmap_camera(r.intrinsics, r.distortion)[0]
     order = [r.input["used"].index(im.name) for im in m.images]
     for im, v in zip(m.images, order, strict=True):
         np.testing.assert_allclose(im.R, r.poses[v][0], atol=1e-12)
@@ -180,6 +205,7 @@ def _database(path, verified):
     return path
 
 
+@needs_pycolmap
 def test_database_matches(tmp_path):
     db = _database(tmp_path / "database.db", verified=False)
     (pair,) = read_colmap_matches(db)
@@ -188,6 +214,7 @@ def test_database_matches(tmp_path):
     np.testing.assert_array_equal(pair["x2"], [[30, 40], [10, 20]])
 
 
+@needs_pycolmap
 def test_database_verified_matches(tmp_path):
     db = _database(tmp_path / "database.db", verified=True)
     (pair,) = read_colmap_matches(db)

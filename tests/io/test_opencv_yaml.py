@@ -8,7 +8,6 @@ import pytest
 
 from selfcal.errors import InputError
 from selfcal.io import read_opencv_yaml, write_opencv_yaml
-from selfcal.io.radial_fit import sample_radial
 
 
 def _fs(path):
@@ -34,10 +33,10 @@ def test_distortion_coefficients_undistort_like_the_model(moving_result, tmp_pat
     K, d = back["intrinsics"].K, back["distortion_coefficients"]
     rng = np.random.default_rng(0)
     x = rng.uniform([0, 0], moving_result.image_size, (300, 2))
-    s = sample_radial(moving_result.distortion, moving_result.image_size)
+    m = moving_result.distortion
     # The example's distortion centre is its principal point, so OpenCV's model can hold it exactly.
-    c = s.center
-    g = s.f(np.hypot(*(x - c).T)) * K[0, 0] / s.values[0]
+    c = m.center
+    g = m.f(np.hypot(*(x - c).T)) * K[0, 0] / m.focal
     ours = (x - c) / g[:, None]
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
     cv = cv2.undistortPoints(x.reshape(-1, 1, 2), K, d, criteria=crit).reshape(-1, 2)

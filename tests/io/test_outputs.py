@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 
 import cv2
-import pycolmap
+import numpy as np
 import pytest
 
 from selfcal.errors import InputError
 from selfcal.io import OUTPUT_FILES, outputs, read_calibration, write_outputs
+from selfcal.pipeline import CalibrationResult
 
 
 def _tree(d):
@@ -25,7 +26,7 @@ def test_writes_every_output(moving_result, tmp_path):
     fs = cv2.FileStorage(str(paths["opencv.yaml"]), cv2.FILE_STORAGE_READ)
     assert fs.getNode("camera_matrix").mat()[0, 0] == moving_result.intrinsics.fx
     fs.release()
-    assert pycolmap.Reconstruction(str(out / "colmap")).num_images() == len(moving_result.poses)
+    assert (out / "colmap" / "images.txt").read_text().count(".jpg") == len(moving_result.poses)
     assert paths["report.html"].read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
 
 
@@ -89,3 +90,19 @@ def test_unwritable_directory(minimal_result, tmp_path):
 def test_not_a_result(tmp_path):
     with pytest.raises(InputError, match="needs a CalibrationResult"):
         write_outputs({"fx": 1.0}, tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("pose", "match"),
+    [
+        ((np.full((3, 3), np.nan), np.zeros(3)), r"result\.poses\[1\]\.R contains non-finite"),
+        ((2 * np.eye(3), np.zeros(3)), r"result\.poses\[1\]\.R is not a rotation"),
+        ((np.eye(3), np.zeros(2)), r"result\.poses\[1\]\.t must have shape \(3,\)"),
+        ("R", "sequence of \\(R, t\\) pairs"),
+    ],
+)
+def test_bad_pose_is_named_and_nothing_written(minimal_result, tmp_path, pose, match):
+    bad = CalibrationResult(**{**minimal_result.__dict__, "poses": ((np.eye(3), np.zeros(3)), pose)})
+    with pytest.raises(InputError, match=match):
+        write_outputs(bad, tmp_path / "out")
+    assert not (tmp_path / "out").exists()

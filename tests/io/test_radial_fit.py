@@ -1,5 +1,5 @@
-"""Radial model -> OpenCV distortion coefficients: exact on models OpenCV can represent, checked against
-cv2.undistortPoints / cv2.fisheye.undistortPoints, honest residuals otherwise, InputError on bad models."""
+"""The distortion adapter of the outputs: sampling over the image, read-back from samples, and the OpenCV model
+written — checked against cv2.undistortPoints / cv2.fisheye.undistortPoints with the written coefficients."""
 
 from __future__ import annotations
 
@@ -7,127 +7,80 @@ import cv2
 import numpy as np
 import pytest
 
-from selfcal.errors import InputError
-from selfcal.io.radial_fit import RadialSamples, fit_opencv, sample_radial
+from selfcal.distortion import RadialModel
+from selfcal.errors import DegenerateError, InputError
+from selfcal.io.radial_fit import best_opencv, model_from_samples, radial_model, sample_radial
 
 FX = 500.0
 C = np.array([320.0, 240.0])
 SIZE = (640, 480)
+K = np.array([[FX, 0, C[0]], [0, FX, C[1]], [0, 0, 1.0]])
 
 
 def plumb_bob_model(k, scale=3.0):
-    """A radial model whose pixels follow OpenCV's polynomial: r = fx ru (1 + k1 ru^2 + k2 ru^4 + k3 ru^6)."""
+    """A lens whose pixels follow OpenCV's polynomial r = fx ru (1 + k1 ru^2 + k2 ru^4 + k3 ru^6); f up to scale."""
     ru = np.linspace(1e-6, 1.2, 3000)
     r = FX * ru * (1 + k[0] * ru**2 + k[1] * ru**4 + k[2] * ru**6)
-    return RadialSamples(C, r, scale * r / ru)
+    return model_from_samples(C, np.r_[0.0, r], scale * np.r_[FX, r / ru])
 
 
-def fisheye_model(k, theta_max=2.0, fx=FX):
-    """r = fx theta (1 + k1 theta^2 + ...), f(r) = r / tan(theta) (negative beyond 90 degrees), scaled f(0) = fx."""
+def equidistant_model(fx=FX, theta_max=1.7):
+    """r = fx theta, f(r) = r / tan(theta): negative beyond 90 degrees."""
     th = np.linspace(1e-6, theta_max, 3000)
-    r = fx * th * (1 + k[0] * th**2 + k[1] * th**4 + k[2] * th**6 + k[3] * th**8)
-    return RadialSamples(C, r, r / np.tan(th))
+    return model_from_samples(C, np.r_[0.0, fx * th], np.r_[fx, fx * th / np.tan(th)])
 
 
-def test_exact_plumb_bob_recovery_whatever_the_scale_of_f():
-    k = (-0.2, 0.05, -0.01)
-    fit = fit_opencv(sample_radial(plumb_bob_model(k, scale=7.5), SIZE), FX)
-    best = fit["best"]
-    assert best.model == "plumb_bob" and best.n_radial == 3
-    np.testing.assert_allclose(np.array(best.coefficients)[[0, 1, 4]], k, atol=2e-5)
-    assert best.coefficients[2:4] == (0.0, 0.0)
-    assert best.rms_px < 1e-4
+def _undistorted(model, x):
+    """Normalised undistorted coordinates of pixels x under the radial model scaled to f(0) = FX."""
+    r = np.hypot(*(x - model.center).T)
+    return (x - model.center) / (model.f(r) * FX / model.focal)[:, None]
 
 
-def test_fewest_terms_that_fit():
-    fit = fit_opencv(sample_radial(plumb_bob_model((-0.1, 0.0, 0.0)), SIZE), FX)["plumb_bob"]
-    assert fit.n_radial == 1
-    assert fit.coefficients[0] == pytest.approx(-0.1, abs=1e-6)
-    assert fit.coefficients[1] == 0.0 and fit.coefficients[4] == 0.0
-
-
-def test_exact_fisheye_recovery_beyond_180_degrees():
-    k = (0.03, -0.004, 0.0005, -0.00002)
-    s = sample_radial(fisheye_model(k, theta_max=2.2, fx=180.0), SIZE)
-    assert np.degrees(np.arctan2(s.radii[-1], s.values[-1])) > 95  # the corners see beyond 180 degrees
-    fit = fit_opencv(s, 180.0)
-    assert "plumb_bob" not in fit  # f(r) <= 0 past 90 degrees: no polynomial in ru
-    assert fit["best"].model == "fisheye" and fit["best"].rms_px <= 0.01  # fewest terms within 0.01 px
-    exact = fit_opencv(s, 180.0, tolerance_px=0.0)["best"]
-    assert exact.n_radial == 4
-    np.testing.assert_allclose(exact.coefficients, k, atol=1e-6)
-    assert exact.rms_px < 1e-4
-
-
-def test_agrees_with_cv2_undistort_points():
-    model = plumb_bob_model((-0.25, 0.06, -0.004))
-    best = fit_opencv(sample_radial(model, SIZE), FX)["best"]
-    rng = np.random.default_rng(3)
-    x = rng.uniform([0, 0], SIZE, (200, 2))
-    r = np.hypot(*(x - C).T)
-    g = model.f(r) * FX / model.f(0.0)
-    ours = (x - C) / g[:, None]
-    K = np.array([[FX, 0, C[0]], [0, FX, C[1]], [0, 0, 1.0]])
+def test_plumb_bob_lens_is_written_as_plumb_bob_and_undistorts_like_opencv():
+    model = plumb_bob_model((-0.25, 0.06, -0.004), scale=7.5)  # any scale of f: written with f(0) = fx
+    best = best_opencv(model, FX)
+    assert best.kind == "opencv" and best.rms < 0.01
+    np.testing.assert_allclose(np.array(best.coeffs)[[0, 1, 4]], (-0.25, 0.06, -0.004), atol=2e-3)
+    x = np.random.default_rng(3).uniform([0, 0], SIZE, (200, 2))
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
-    cv = cv2.undistortPoints(x.reshape(-1, 1, 2), K, np.array(best.coefficients), criteria=crit)
-    cv = cv.reshape(-1, 2)
-    assert np.abs(cv - ours).max() * FX < 0.01  # pixels
+    cv = cv2.undistortPoints(x.reshape(-1, 1, 2), K, np.asarray(best.coeffs), criteria=crit).reshape(-1, 2)
+    assert np.abs(cv - _undistorted(model, x)).max() * FX < 0.02  # pixels
 
 
-def test_agrees_with_cv2_fisheye_undistort_points():
-    model = fisheye_model((0.02, -0.003, 0.0, 0.0), theta_max=1.4)
-    best = fit_opencv(sample_radial(model, SIZE), FX)["best"]
-    assert best.model == "fisheye"
-    rng = np.random.default_rng(4)
-    x = rng.uniform([0, 0], SIZE, (200, 2))
+def test_wide_lens_is_written_as_fisheye_and_undistorts_like_opencv():
+    model = equidistant_model(fx=250.0, theta_max=1.55)
+    best = best_opencv(model, 250.0)
+    assert best.kind == "fisheye" and best.rms < 0.05
+    x = np.random.default_rng(4).uniform([100, 60], [540, 420], (200, 2))  # within the fitted angles
+    K2 = np.array([[250.0, 0, C[0]], [0, 250.0, C[1]], [0, 0, 1.0]])
+    cv = cv2.fisheye.undistortPoints(x.reshape(-1, 1, 2), K2, np.asarray(best.coeffs)).reshape(-1, 2)
     r = np.hypot(*(x - C).T)
-    ours = (x - C) / model.f(r)[:, None] * model.f(0.0) / FX
-    K = np.array([[FX, 0, C[0]], [0, FX, C[1]], [0, 0, 1.0]])
-    cv = cv2.fisheye.undistortPoints(x.reshape(-1, 1, 2), K, np.array(best.coefficients)).reshape(-1, 2)
-    assert np.abs(cv - ours).max() * FX < 0.05
+    ours = (x - C) / model.f(r)[:, None]
+    assert np.abs(cv - ours).max() * 250.0 < 0.1
 
 
-def test_noisy_function_fit_residual_is_reported_honestly():
-    rng = np.random.default_rng(5)
-    m = plumb_bob_model((-0.2, 0.05, 0.0))
-    noisy = RadialSamples(m.center, m.radii, m.values * (1 + rng.normal(0, 2e-4, m.values.shape)))
-    s = sample_radial(noisy, SIZE)
-    best = fit_opencv(s, FX)["best"]
-    np.testing.assert_allclose(np.array(best.coefficients)[[0, 1]], (-0.2, 0.05), atol=5e-3)
-    # the reported rms is the rms of the pixel residual over the samples
-    g = s.values * FX / s.values[0]
-    ru = s.radii / g
-    k = best.coefficients
-    pred = FX * ru * (1 + k[0] * ru**2 + k[1] * ru**4 + k[4] * ru**6)
-    assert best.rms_px == pytest.approx(np.sqrt(np.mean((pred - s.radii) ** 2)), rel=1e-6)
-    assert 0.005 < best.rms_px < 0.2
+def test_sampling_covers_the_image_or_the_trusted_radii():
+    radii, f = sample_radial(plumb_bob_model((0, 0, 0)), SIZE)
+    assert radii[0] == 0.0 and radii[-1] == pytest.approx(np.hypot(320, 240))
+    assert np.allclose(f, f[0])  # a pinhole
+    short = RadialModel.polynomial(C, [500.0, 0.0, -1e-4], max_radius=150)
+    assert sample_radial(short, SIZE)[0][-1] == 150.0
 
 
-def test_samples_span_the_farthest_corner():
-    s = sample_radial(plumb_bob_model((0, 0, 0)), SIZE)
-    assert s.radii[0] == 0.0
-    assert s.radii[-1] == pytest.approx(np.hypot(320, 240), abs=1e-9)  # corner (0, 0) from (320, 240)
+def test_model_from_samples_reproduces_the_function():
+    m = RadialModel.polynomial(C, [700.0, 0.0, -3e-4, 0.0, 2e-10], max_radius=400)
+    radii = np.linspace(0, 400, 129)
+    back = model_from_samples(C, radii, m.f(radii))
+    r = np.linspace(0, 399, 1000)
+    assert np.abs(back.f(r) - m.f(r)).max() < 0.01  # interpolation of a smooth function, pixels
 
 
-def test_accepts_the_json_dict_form():
-    d = {"center": [320, 240], "radii": [0, 500], "f": [500, 450], "model": "discrete"}
-    s = sample_radial(d, SIZE)
-    assert s.kind == "discrete" and s.values[0] == 500.0
+def test_not_a_model():
+    with pytest.raises(InputError, match="must be a selfcal.distortion.RadialModel, got dict"):
+        radial_model({"center": [0, 0]})
 
 
-@pytest.mark.parametrize(
-    ("model", "match"),
-    [
-        (RadialSamples(C, np.array([0.0, 500.0]), np.array([0.0, 100.0])), "positive at the centre"),
-        (RadialSamples(C, np.array([0.0, 500.0]), np.array([np.nan, 100.0])), "not finite"),
-        (
-            RadialSamples(np.array([1.0, 2.0, 3.0]), np.array([0.0, 1.0]), np.array([1.0, 1.0])),
-            "centre must be 2",
-        ),
-        (object(), "no numeric .center"),
-        ({"center": [0, 0]}, "must have center, radii and f"),
-    ],
-)
-def test_bad_models(model, match):
-    with pytest.raises(InputError, match=match):
-        sample_radial(model, SIZE)
+def test_no_opencv_model_holds_a_lens_that_is_all_periphery():
+    m = RadialModel.polynomial(C, [800.0, 0.0, -800.0], max_radius=400)  # f = 0 at r = 1 px
+    with pytest.raises(DegenerateError, match="no OpenCV distortion model holds this lens"):
+        best_opencv(m, 800.0)

@@ -52,7 +52,7 @@ def test_mouv_default_start_noisy(general_poses, observe):
         assert err < 4 * r.stddev[n]
     assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03
     assert r.rms_per_view.shape == (5,) and 0.9 < r.rms < 1.6
-    assert r.configuration == "general" and r.covariance.shape == (4, 4)
+    assert r.configuration == "general" and r.covariance.shape == (4, 4) and r.converged
     lo, hi = r.interval95("fx")
     assert hi - lo == pytest.approx(2 * 1.96 * r.stddev["fx"])
 
@@ -111,12 +111,12 @@ def test_pure_translation_with_kruppa_start_raises(noise, observe):
         calibrate_global(obs, image_size=(512, 512), init=START)
 
 
-@pytest.mark.parametrize("fix_pp", [False, True])
-def test_planar_motion_raises(ring, fix_pp, observe):
+def test_planar_motion_raises(ring, observe):
+    # Rotations about parallel axes, centres on a plane perpendicular to them: a critical motion.
     Rs, ts = ring
     obs, _ = observe(Rs, ts, n=60)
     with pytest.raises(DegenerateError, match="planar motion"):
-        calibrate_global(obs, image_size=(512, 512), init=START, fix_principal_point=fix_pp)
+        calibrate_global(obs, image_size=(512, 512), init=START)
 
 
 def test_planar_scene_raises():

@@ -104,6 +104,19 @@ class _Problem:
             out.append(np.sum(line_angles(d, _rescale(d, fv), self.ls.starts, self.line_of_point) ** 2, axis=-1))
         return np.concatenate(out)
 
+    def compass(self, c: np.ndarray, C: float, radius: float, stop: float):
+        """One compass move of the discrete-f cost: the best of 8 centres at ``radius`` px that beats ``C``,
+        halving the radius down to ``stop``; ``(None, C)`` if none does."""
+        ang = np.arange(8) * np.pi / 4
+        while radius >= stop:
+            for p in c + radius * np.column_stack([np.cos(ang), np.sin(ang)]):
+                params, fv = self.fit(p)
+                Cp = self.cost(p, fv)
+                if Cp < C:
+                    return (p, params, fv), Cp
+            radius /= 2
+        return None, C
+
     def polish(self, c: np.ndarray, tol: float, trust: float = 5.0) -> np.ndarray:
         """Compass search of the geometric cost of the polynomial fit (vectorised rings of 8 centres), kept
         within ``trust`` px of ``c``: far from it the odd powers let the polynomial absorb the offset."""
@@ -190,6 +203,10 @@ def search_center(
                                 break
                             best, C, t = cand2, C2, t2
                     break
+            if best is None:
+                # eq. (6) stalls in narrow valleys of the cost (e.g. tracks sharing one vanishing point): try a
+                # compass move of the centre before declaring convergence
+                best, C = pb.compass(c, C, radius=max(np.hypot(*delta), 1.0), stop=max(tol, 0.05))
             if best is None:
                 status = f"{search}: converged in {it} iterations (no step lowers the cost)"
                 break

@@ -104,6 +104,39 @@ class RadialModel:
         """Eq. (2): ``f(k step) = values[k]``, linear interpolation in between."""
         return cls(center=center, values=values, step=step, **kw)
 
+    # ------------------------------------------------------------------ conversions (see convert.py)
+    def to_opencv(self, **kw):
+        """Fitted OpenCV ``(K, k1, k2, p1=0, p2=0, k3)`` with its residual: :func:`~.convert.to_opencv`."""
+        from .convert import to_opencv
+
+        return to_opencv(self, **kw)
+
+    def to_fisheye(self, **kw):
+        """Fitted OpenCV fisheye / Kannala–Brandt model: :func:`~.convert.to_fisheye`."""
+        from .convert import to_fisheye
+
+        return to_fisheye(self, **kw)
+
+    def to_division(self, **kw):
+        """Fitted division model: :func:`~.convert.to_division`."""
+        from .convert import to_division
+
+        return to_division(self, **kw)
+
+    @classmethod
+    def from_opencv(cls, K, dist, **kw) -> RadialModel:
+        """Fit to an OpenCV pinhole + polynomial calibration: :func:`~.convert.from_opencv`."""
+        from .convert import from_opencv
+
+        return from_opencv(K, dist, **kw)
+
+    @classmethod
+    def from_fisheye(cls, K, D, **kw) -> RadialModel:
+        """Fit to an OpenCV fisheye / Kannala–Brandt calibration: :func:`~.convert.from_fisheye`."""
+        from .convert import from_fisheye
+
+        return from_fisheye(K, D, **kw)
+
     # ------------------------------------------------------------------ the function
     @property
     def kind(self) -> str:

@@ -172,7 +172,7 @@ def plumbline(
     center_search: str = "alternate",
     grid_radius: float = 60.0,
     grid_step: float = 10.0,
-    smoothness: float = 1e4,
+    smoothness: float = 1e2,
     max_iter: int = 50,
     tol: float = 1e-3,
     min_separation: float | None = None,
@@ -198,7 +198,7 @@ def plumbline(
         a grid of step ``grid_step`` px within ``grid_radius`` px of the initial centre (vectorised, polynomial
         f), then the alternation from the best node; ``"none"``: keep ``center``.
     smoothness : float
-        Weight of the second-difference term of the discrete model (relative to the data term). Default 1e4.
+        Weight of the second-difference term of the discrete model (relative to the data term). Default 1e2.
     max_iter, tol
         Alternation limits: at most ``max_iter`` centre updates, stop when one moves less than ``tol`` px.
     min_separation, max_triplets, rng

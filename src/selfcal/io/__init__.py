@@ -3,7 +3,7 @@
 Modules: :mod:`.atomic` (all-or-nothing writing), :mod:`.calibration_json` (``calibration.json``, schema
 ``selfcal.calibration/1``, writer and validating reader), :mod:`.opencv_yaml` (``opencv.yaml`` for
 ``cv2.FileStorage``), :mod:`.colmap` (COLMAP text model writer/reader, COLMAP database matches),
-:mod:`.radial_fit` (radial model -> OpenCV distortion coefficients), :mod:`.outputs` (``write_outputs``).
+:mod:`.radial_fit` (a ``RadialModel`` sampled, and its best OpenCV model), :mod:`.outputs` (``write_outputs``).
 """
 
 from .atomic import write_atomically
@@ -26,7 +26,7 @@ from .colmap import (
 )
 from .opencv_yaml import opencv_distortion, read_opencv_yaml, write_opencv_yaml
 from .outputs import OUTPUT_FILES, write_outputs
-from .radial_fit import OpenCVFit, RadialSamples, fit_opencv, sample_radial
+from .radial_fit import best_opencv, model_from_samples, sample_radial
 
 __all__ = [
     "SCHEMA",
@@ -48,8 +48,7 @@ __all__ = [
     "ColmapCamera",
     "ColmapImage",
     "ColmapModel",
-    "RadialSamples",
-    "OpenCVFit",
+    "best_opencv",
     "sample_radial",
-    "fit_opencv",
+    "model_from_samples",
 ]

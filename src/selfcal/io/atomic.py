@@ -18,6 +18,12 @@ __all__ = ["write_atomically"]
 Content = bytes | str | Callable[[Path], None]
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _make_dirs(directory: Path, created: list[Path]) -> None:
     """``mkdir -p`` that records what it created (deepest last) so that a failure can remove it again."""
     missing = []
@@ -117,6 +123,8 @@ def write_atomically(files: Mapping[str | os.PathLike, Content], *, force: bool 
                         fh.write(data)
                         fh.flush()
                         os.fsync(fh.fileno())
+                # mkstemp makes private files; outputs get the permissions any new file of the user's would
+                os.chmod(tmp, 0o666 & ~_umask())
             except OSError as exc:
                 raise InputError(f"cannot write {target}: {exc.strerror or exc}") from None
 

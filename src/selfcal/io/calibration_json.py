@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -31,9 +32,16 @@ from ..camera import Intrinsics
 from ..errors import InputError, SelfCalError
 from ..pipeline.result import PARAMETER_NAMES, CalibrationResult
 from .atomic import write_atomically
-from .radial_fit import RadialSamples, fit_opencv, sample_radial
+from .radial_fit import OPENCV_NAMES, best_opencv, model_from_samples, radial_model, sample_radial
 
-__all__ = ["SCHEMA", "calibration_to_dict", "calibration_to_json", "write_calibration", "read_calibration"]
+__all__ = [
+    "SCHEMA",
+    "calibration_to_dict",
+    "calibration_to_json",
+    "write_calibration",
+    "read_calibration",
+    "checked_poses",
+]
 
 SCHEMA = "selfcal.calibration/1"
 CONVENTIONS = {
@@ -77,19 +85,18 @@ def _jsonable(value, where: str):
 def _distortion_dict(result: CalibrationResult) -> dict | None:
     if result.distortion is None:
         return None
-    s = sample_radial(result.distortion, result.image_size)
-    out = {"model": s.kind, "center": s.center, "radii": s.radii, "f": s.values}
-    if s.coefficients:
-        out["coefficients"] = list(s.coefficients)
-    native = getattr(result.distortion, "to_dict", None)
-    if callable(native):
-        out["native"] = native()  # the model's own representation (RadialModel.to_dict), read back exactly
-    best = fit_opencv(s, result.intrinsics.fx)["best"]
+    m = radial_model(result.distortion)
+    radii, values = sample_radial(m, result.image_size)
+    out = {"model": m.kind, "center": m.center, "radii": radii, "f": values}
+    if m.coeffs is not None:
+        out["coefficients"] = m.coeffs
+    out["native"] = m.to_dict()  # the model's own representation, read back exactly
+    best = best_opencv(m, result.intrinsics.fx)
     out["opencv"] = {
-        "model": best.model,
-        "coefficients": best.coefficients,
-        "rms_px": best.rms_px,
-        "max_px": best.max_px,
+        "model": OPENCV_NAMES[best.kind],
+        "coefficients": best.coeffs,
+        "rms_px": best.rms,
+        "max_px": best.max_error,
     }
     return out
 
@@ -117,10 +124,7 @@ def calibration_to_dict(result: CalibrationResult) -> dict:
     poses = None
     if result.poses is not None:
         names = image_names(result, len(result.poses))
-        poses = [
-            {"image": n, "R": np.asarray(R, dtype=np.float64), "t": np.asarray(t, dtype=np.float64).ravel()}
-            for n, (R, t) in zip(names, result.poses, strict=True)
-        ]
+        poses = [{"image": n, "R": R, "t": t} for n, (R, t) in zip(names, checked_poses(result), strict=True)]
     doc = {
         "schema": SCHEMA,
         "selfcal_version": __version__,
@@ -143,9 +147,16 @@ def calibration_to_dict(result: CalibrationResult) -> dict:
     return _jsonable(doc, "result")
 
 
+_NUMBER_LIST = re.compile(r"\[\s+([-+0-9.eE]+(?:,\s+[-+0-9.eE]+)*)\s+\]")
+
+
 def calibration_to_json(result: CalibrationResult) -> str:
-    """``calibration_to_dict`` as indented JSON text."""
-    return json.dumps(calibration_to_dict(result), indent=2, allow_nan=False) + "\n"
+    """``calibration_to_dict`` as indented JSON text, each list of numbers on one line (matrix rows stay rows)."""
+    text = json.dumps(calibration_to_dict(result), indent=2, allow_nan=False)
+    return (
+        _NUMBER_LIST.sub(lambda m: "[" + ", ".join(v.strip() for v in m.group(1).split(",")) + "]", text)
+        + "\n"
+    )
 
 
 def write_calibration(result: CalibrationResult, path, *, force: bool = False) -> Path:
@@ -176,6 +187,24 @@ def _array(value, shape, where: str) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise InputError(f"{where} contains non-finite values")
     return a
+
+
+def _pose(R, t, where: str) -> tuple[np.ndarray, np.ndarray]:
+    R = _array(R, (3, 3), f"{where}.R")
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise InputError(f"{where}.R is not a rotation matrix")
+    return R, _array(np.ravel(t) if t is not None else t, (3,), f"{where}.t")
+
+
+def checked_poses(result: CalibrationResult) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``result.poses`` as float ``(R (3, 3), t (3,))``; ``InputError`` naming a pose that is not a finite
+    rigid motion (a view the pipeline could not register must be left out, not written as NaN)."""
+    try:
+        return [_pose(R, t, f"result.poses[{i}]") for i, (R, t) in enumerate(result.poses or ())]
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(f"result.poses must be a sequence of (R, t) pairs: {exc}") from None
 
 
 def _intrinsics(obj, where: str) -> Intrinsics:
@@ -215,20 +244,20 @@ def _distortion(obj, where: str):
     center = _array(_need(obj, "center", list, where), (2,), f"{where}.center")
     radii = _array(_need(obj, "radii", list, where), None, f"{where}.radii")
     f = _array(_need(obj, "f", list, where), radii.shape, f"{where}.f")
-    if radii.ndim != 1 or radii.size < 2 or np.any(np.diff(radii) <= 0):
-        raise InputError(f"{where}.radii must be at least 2 increasing numbers")
-    coeffs = tuple(
-        float(c) for c in _array(obj.get("coefficients") or [], None, f"{where}.coefficients").ravel()
-    )
-    return RadialSamples(center, radii, f, str(obj.get("model", "discrete")), coeffs)
+    if radii.ndim != 1 or radii.size < 2 or radii[0] != 0 or np.any(np.diff(radii) <= 0):
+        raise InputError(f"{where}.radii must be at least 2 increasing numbers from 0")
+    try:
+        return model_from_samples(center, radii, f)
+    except SelfCalError as exc:
+        raise InputError(f"{where}: {exc}") from None
 
 
 def read_calibration(path) -> CalibrationResult:
     """Read and validate a ``calibration.json``; every problem raises ``InputError`` naming the field.
 
     The distortion comes back as the ``selfcal.distortion.RadialModel`` it was written from (its ``native``
-    form), else as :class:`~selfcal.io.RadialSamples` (centre and sampled ``f(r)``); ``diagnostics`` and
-    ``points`` are not stored in the file.
+    form), else as the discrete model through the samples ``radii`` / ``f``; ``diagnostics`` and ``points`` are
+    not stored in the file.
 
     Examples
     --------
@@ -284,15 +313,9 @@ def read_calibration(path) -> CalibrationResult:
     if poses is not None:
         if not isinstance(poses, list):
             raise InputError(f"{where}: poses must be a list")
-        parsed = []
-        for i, p in enumerate(poses):
-            if not isinstance(p, dict):
-                raise InputError(f"{where}: poses[{i}] must be an object with R and t")
-            R = _array(p.get("R"), (3, 3), f"{where}: poses[{i}].R")
-            if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
-                raise InputError(f"{where}: poses[{i}].R is not a rotation matrix")
-            parsed.append((R, _array(p.get("t"), (3,), f"{where}: poses[{i}].t")))
-        poses = tuple(parsed)
+        if not all(isinstance(p, dict) for p in poses):
+            raise InputError(f"{where}: every pose must be an object with R and t")
+        poses = tuple(_pose(p.get("R"), p.get("t"), f"{where}: poses[{i}]") for i, p in enumerate(poses))
         names = [str(p.get("image", "")) for p in doc["poses"]]
     distortion = doc.get("distortion")
     if distortion is not None:

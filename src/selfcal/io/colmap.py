@@ -21,8 +21,8 @@ from ..camera import Intrinsics
 from ..errors import InputError
 from ..pipeline.result import CalibrationResult
 from .atomic import write_atomically
-from .calibration_json import image_names
-from .radial_fit import fit_opencv, sample_radial
+from .calibration_json import checked_poses, image_names
+from .radial_fit import best_opencv
 
 __all__ = [
     "COLMAP_FILES",
@@ -60,12 +60,12 @@ _FOCAL_LAYOUT = {
 }
 
 
-def colmap_camera(intr: Intrinsics, distortion=None, image_size=None) -> tuple[str, list[float]]:
-    """COLMAP model name and parameters (COLMAP pixel convention) for ``intr`` and a radial model.
+def colmap_camera(intr: Intrinsics, distortion=None) -> tuple[str, list[float]]:
+    """COLMAP model name and parameters (COLMAP pixel convention) for ``intr`` and a ``RadialModel``.
 
-    The fewest-parameter model that holds the best OpenCV fit (see :func:`selfcal.io.radial_fit.fit_opencv`):
-    ``PINHOLE`` without distortion; ``SIMPLE_RADIAL`` / ``RADIAL`` (fx = fy, 1 or 2 radial terms),
-    ``OPENCV`` (2 terms), ``FULL_OPENCV`` (3 terms); ``OPENCV_FISHEYE`` for the fisheye fit.
+    ``PINHOLE`` without distortion; with it, the best OpenCV fit (:func:`selfcal.io.radial_fit.best_opencv`)
+    as ``OPENCV`` (k1, k2, p1, p2 when k3 = 0), ``FULL_OPENCV`` (k3 and zero rational terms) or
+    ``OPENCV_FISHEYE`` (k1..k4).
 
     Examples
     --------
@@ -75,18 +75,13 @@ def colmap_camera(intr: Intrinsics, distortion=None, image_size=None) -> tuple[s
     fx, fy, cx, cy = intr.fx, intr.fy, intr.cx + _SHIFT, intr.cy + _SHIFT
     if distortion is None:
         return "PINHOLE", [fx, fy, cx, cy]
-    best = fit_opencv(sample_radial(distortion, image_size), fx)["best"]
-    k = best.coefficients
-    square = abs(fx - fy) <= 1e-9 * abs(fx)
-    if best.model == "fisheye":
+    best = best_opencv(distortion, fx)
+    k = [float(v) for v in best.coeffs]
+    if best.kind == "fisheye":
         return "OPENCV_FISHEYE", [fx, fy, cx, cy, *k]
-    if square and best.n_radial == 1:
-        return "SIMPLE_RADIAL", [fx, cx, cy, k[0]]
-    if square and best.n_radial == 2:
-        return "RADIAL", [fx, cx, cy, k[0], k[1]]
-    if best.n_radial <= 2:
-        return "OPENCV", [fx, fy, cx, cy, k[0], k[1], 0.0, 0.0]
-    return "FULL_OPENCV", [fx, fy, cx, cy, k[0], k[1], 0.0, 0.0, k[4], 0.0, 0.0, 0.0]
+    if k[4] == 0.0:
+        return "OPENCV", [fx, fy, cx, cy, *k[:4]]
+    return "FULL_OPENCV", [fx, fy, cx, cy, *k, 0.0, 0.0, 0.0]
 
 
 def _fmt(values) -> str:
@@ -111,10 +106,10 @@ def colmap_text(result: CalibrationResult) -> dict[str, str]:
         cams.append(f"# note: COLMAP has no skew; selfcal's skew {intr[0].skew:.6g} px is dropped")
     cams.append(f"# Number of cameras: {len(intr)}")
     for cid, i in enumerate(intr, start=1):
-        model, params = colmap_camera(i, result.distortion, (w, h))
+        model, params = colmap_camera(i, result.distortion)
         cams.append(f"{cid} {model} {w} {h} {_fmt(params)}")
 
-    poses = list(result.poses or ())
+    poses = checked_poses(result)
     V = len(poses)
     names = image_names(result, V)
     pts = None if result.points is None else np.asarray(result.points, dtype=np.float64).reshape(-1, 3)
@@ -133,8 +128,6 @@ def colmap_text(result: CalibrationResult) -> dict[str, str]:
     errors: dict[int, list[float]] = {j: [] for j in tracks}
     image_lines = []
     for v, ((R, t), name) in enumerate(zip(poses, names, strict=True)):
-        R = np.asarray(R, dtype=np.float64)
-        t = np.asarray(t, dtype=np.float64).ravel()
         qx, qy, qz, qw = Rotation.from_matrix(R).as_quat()
         q = np.array([qw, qx, qy, qz]) * (1 if qw >= 0 else -1)
         image_lines.append(f"{v + 1} {_fmt(q)} {_fmt(t)} {cam_of(v)} {name}")

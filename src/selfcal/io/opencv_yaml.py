@@ -20,27 +20,25 @@ from ..camera import Intrinsics
 from ..errors import InputError, SelfCalError
 from ..pipeline.result import CalibrationResult
 from .atomic import write_atomically
-from .radial_fit import fit_opencv, sample_radial
+from .radial_fit import OPENCV_NAMES, best_opencv, radial_model
 
 __all__ = ["opencv_distortion", "write_opencv_yaml", "read_opencv_yaml"]
 
 
 def opencv_distortion(result: CalibrationResult) -> tuple[str, np.ndarray, float | None]:
-    """``(model, coefficients, fit_rms_px)`` of the OpenCV model best fitting ``result.distortion``.
-
-    ``("none", zeros(5), None)`` without distortion. See :func:`selfcal.io.radial_fit.fit_opencv`.
-    """
+    """``(distortion_model, coefficients, fit_rms_px)`` of the OpenCV model best holding ``result.distortion``
+    (:func:`selfcal.io.radial_fit.best_opencv`); ``("none", zeros(5), None)`` without distortion."""
     if result.distortion is None:
         return "none", np.zeros(5), None
-    best = fit_opencv(sample_radial(result.distortion, result.image_size), result.intrinsics.fx)["best"]
-    return best.model, np.array(best.coefficients), best.rms_px
+    best = best_opencv(result.distortion, result.intrinsics.fx)
+    return OPENCV_NAMES[best.kind], np.asarray(best.coeffs, dtype=np.float64), best.rms
 
 
 def opencv_writer(result: CalibrationResult):
     """A function ``write(path)`` that writes ``opencv.yaml`` for ``result`` with ``cv2.FileStorage``."""
     model, coeffs, fit_rms = opencv_distortion(result)
     w, h = (int(v) for v in result.image_size)
-    center = None if result.distortion is None else sample_radial(result.distortion, result.image_size).center
+    center = None if result.distortion is None else radial_model(result.distortion).center
 
     def write(tmp: Path) -> None:
         fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)

@@ -31,6 +31,18 @@ def reduced_normal_matrix(J, n_points: int = 0) -> np.ndarray:
     return Hcc - Hcp @ (Hpp_inv @ Hcp.T)
 
 
+def _undetermined(Sn: np.ndarray, k: int, names: tuple[str, ...]) -> list[str]:
+    """Names of the leading ``k`` parameters along null directions of their marginal information
+    ``S_kk - S_km S_mm^+ S_mk`` (the other parameters eliminated)."""
+    if k == 0:
+        return []
+    Skk, Skm, Smm = Sn[:k, :k], Sn[:k, k:], Sn[k:, k:]
+    Sint = Skk - Skm @ np.linalg.pinv(Smm, rcond=1e-12, hermitian=True) @ Skm.T if Smm.size else Skk
+    wi, Vi = np.linalg.eigh(Sint)
+    null = Vi[:, wi <= 1e-7 * max(np.abs(Skk).max(), 1e-300)]
+    return [names[i] for i in range(k) if null.size and np.abs(null[i]).max() > 0.1]
+
+
 def parameter_covariance(
     J, residuals: np.ndarray, names: tuple[str, ...], *, n_points: int = 0, why: str = ""
 ) -> tuple[np.ndarray, float]:
@@ -47,9 +59,7 @@ def parameter_covariance(
     Sn = S / np.outer(d, d)
     w, V = np.linalg.eigh(Sn)
     if w[0] <= _RANK_TOL * w[-1]:
-        v = V[:, 0]
-        involved = [names[i] for i in range(k) if abs(v[i]) > 0.1]
-        what = ", ".join(involved) if involved else "the motion (not the intrinsics)"
+        what = ", ".join(_undetermined(Sn, k, names)) or "the motion (not the intrinsics)"
         raise DegenerateError(
             f"the views do not determine {what} (normal matrix rank-deficient, relative eigenvalue {w[0]:.1e})"
             + (f": {why}" if why else "")

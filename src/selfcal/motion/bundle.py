@@ -20,6 +20,7 @@ from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 from ._covariance import parameter_covariance
 from .refine import INTRINSIC_NAMES
+from .refine import LSMR_OPTIONS as _LSMR
 
 __all__ = ["BundleResult", "bundle_adjust"]
 
@@ -285,6 +286,7 @@ def _solve(obs, mask, q, idx, cams0, cam_free, X0, loss, loss_scale, max_nfev):
         loss=loss,
         f_scale=loss_scale,
         max_nfev=max_nfev,
+        tr_options=_LSMR,
     )
     qq, cams, X = unpack(res.x)
     return qq, cams, X, res

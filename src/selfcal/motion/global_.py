@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .._validate import as_rng
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 from ..linalg import null_vector, rotvec_from_rotation, skew_matrix
@@ -70,6 +71,8 @@ class GlobalCalibration:
         Observations kept.
     bundle : bool
         Whether bundle adjustment produced the final estimate (else eq. 23 did).
+    converged : bool
+        Whether the final optimiser met its tolerance within its evaluation budget.
     """
 
     intrinsics: Intrinsics
@@ -89,6 +92,7 @@ class GlobalCalibration:
     pairs: tuple
     inliers: np.ndarray
     bundle: bool
+    converged: bool
 
     @property
     def rotations(self) -> np.ndarray:
@@ -159,8 +163,6 @@ def pair_fundamentals(observations, *, min_matches: int = 8, threshold: float = 
     dict
         Count of the pairs left out, by reason.
     """
-    from .._validate import as_rng
-
     rng = as_rng(rng)
     obs = np.asarray(observations, dtype=np.float64)
     seen = np.isfinite(obs).all(axis=2)
@@ -203,6 +205,21 @@ def _without_outliers(obs, found):
     out = obs.copy()
     out[bad > good] = np.nan
     return out
+
+
+def _pairwise_planar_motion(motions, tol_deg: float = 3.0) -> str:
+    """``"planar-motion"`` when every relative rotation turns about one axis (each in its first camera's frame,
+    which is that axis for rotations about parallel world axes) and every translation is perpendicular to it."""
+    w = np.array([rotvec_from_rotation(R) for R, _ in motions])
+    ang = np.linalg.norm(w, axis=1)
+    if len(motions) < 2 or np.any(ang < np.deg2rad(1.0)):
+        return ""
+    axes = w / ang[:, None]
+    a0 = axes[np.argmax(ang)]
+    t = np.array([t / np.linalg.norm(t) for _, t in motions])
+    parallel = np.abs(axes @ a0) >= np.cos(np.deg2rad(tol_deg))
+    perpendicular = np.abs(t @ a0) <= np.sin(np.deg2rad(tol_deg))
+    return "planar-motion" if np.all(parallel & perpendicular) else ""
 
 
 def describe_configuration(rotations, translations) -> str:
@@ -372,8 +389,6 @@ def calibrate_global(
     >>> bool(abs(r.intrinsics.fx / s.K.fx - 1) < 0.03), r.parameters
     (True, ('fx', 'fy', 'cx', 'cy'))
     """
-    from .._validate import as_rng
-
     obs, size = _validate(observations, image_size)
     rng = as_rng(rng)
     free = tuple(
@@ -429,11 +444,13 @@ def calibrate_global(
             return "general"
 
     # Centres' collinearity/coplanarity survive a wrong start, so the start already names the configuration.
-    configuration = configuration_of(K0, *motions[best])
+    configuration = _pairwise_planar_motion(motions) or configuration_of(K0, *motions[best])
     why = why_translation or _WHY[configuration]
     fit = refine_epipolar(pairs, K0, motions, free=free, criterion="min-dist", why=why)
     Rs, ts, X = incremental_poses(obs_init, fit.intrinsics, first, fit.motions[best].R, fit.motions[best].t)
-    configuration = describe_configuration(Rs, ts)
+    configuration = _pairwise_planar_motion([(m.R, m.t) for m in fit.motions]) or describe_configuration(
+        Rs, ts
+    )
     why = why_translation or _WHY[configuration]
     if not bundle:
         k = len(free)
@@ -446,12 +463,13 @@ def calibrate_global(
         with np.errstate(invalid="ignore"):
             rms_v = np.sqrt(np.nanmean(err**2, axis=1))
         rms = float(np.sqrt(np.nanmean(err**2)))
+        converged = fit.success
     else:
         ba = bundle_adjust(obs, fit.intrinsics, Rs, ts, X, free=free, loss_scale=loss_scale, why=why)
         Kf, cov, stddev = ba.intrinsics, ba.covariance, ba.stddev
         _check_determined(stddev, Kf, size, why)
         Rs, ts, X = ba.rotations, ba.translations, ba.points
-        inliers, rms_v, rms = ba.inliers, ba.rms_per_view, ba.rms
+        inliers, rms_v, rms, converged = ba.inliers, ba.rms_per_view, ba.rms, ba.success
     return GlobalCalibration(
         intrinsics=Kf,
         stddev=stddev,
@@ -470,4 +488,5 @@ def calibrate_global(
         pairs=tuple(used),
         inliers=inliers,
         bundle=bool(bundle),
+        converged=bool(converged),
     )

@@ -36,6 +36,8 @@ __all__ = [
 
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "skew")
 CRITERIA = ("min-dist", "min-lin")
+# Tight LSMR tolerances: the default inexact steps slow trust-region convergence several-fold here.
+LSMR_OPTIONS = {"atol": 1e-12, "btol": 1e-12}
 
 
 def sphere_basis(t0: np.ndarray) -> np.ndarray:
@@ -206,6 +208,7 @@ def refine_epipolar(
         loss=loss,
         f_scale=loss_scale,
         max_nfev=100,
+        tr_options=LSMR_OPTIONS,
     )
     q, _, mots = unpack(res.x)
     r = res.fun

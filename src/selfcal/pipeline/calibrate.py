@@ -160,9 +160,9 @@ def calibrate(
         if decision.mode == "distortion":
             res = _distortion_only(model, size, decision, reasons, warnings)
         elif decision.mode == "rotating":
-            res = _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag)
+            res = _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar)
         else:
-            res = _moving(corr, matches, pairs, size, opts, reasons, warnings, diag)
+            res = _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar)
     _refuse_undetermined(res["stddev"], res["intrinsics"], size, fix_principal_point)
     diag["seconds"] = time.perf_counter() - t0
     return CalibrationResult(
@@ -316,10 +316,10 @@ def _refuse_undetermined(stddev: dict, intr: Intrinsics, size, fix_pp: bool) -> 
 #: Kruppa takes the fundamental matrices of the best-supported pairs, at most this many.
 MAX_KRUPPA_PAIRS = 30
 #: Bundle adjustment takes at most this many tracks (the longest ones).
-MAX_TRACKS = 4000
+MAX_TRACKS = 1500
 
 
-def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag):
+def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar):
     """Kruppa (all roots, then least squares) for a start, then global refinement / bundle adjustment."""
     from .. import kruppa, motion
 
@@ -332,27 +332,29 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag):
     use = general[:MAX_KRUPPA_PAIRS]
     init = _guess(opts.focal_guess, size, opts.aspect)
     covs = [p.F_covariance for p in use]
+    start_how = "kruppa"
     try:
-        kr = kruppa.calibrate(
-            [p.F for p in use],
-            zero_skew=zero_skew,
-            image_size=size,
-            init=init,
-            covariances=covs if all(c is not None for c in covs) else None,
-        )
+        with bar.stage("Kruppa equations"):
+            kr = kruppa.calibrate(
+                [p.F for p in use],
+                zero_skew=zero_skew,
+                image_size=size,
+                init=init,
+                covariances=covs if all(c is not None for c in covs) else None,
+                principal_point=_centre(size) if fix_pp else None,
+                rng=opts.rng,
+            )
         start = kr.intrinsics
-        diag["kruppa_candidates"] = getattr(kr, "candidates", None)
-        reasons.append(
-            f"Kruppa equations ({getattr(kr, 'method', 'auto')}) on {len(use)} fundamental matrices "
-            f"gave the starting intrinsics"
-        )
+        diag["kruppa_candidates"] = kr.candidates
+        diag["kruppa_residual"] = kr.residual
+        reasons.append(f"Kruppa equations ({kr.method}) on {len(use)} fundamental matrices gave the start")
     except DegenerateError as exc:
         if init is None:
             raise
         warnings.append(
             f"the Kruppa equations did not determine the intrinsics ({exc}); started from the focal guess"
         )
-        start = init
+        start, start_how = init, "focal guess"
     if fix_pp:
         cx, cy = _centre(size)
         start = Intrinsics(start.fx, start.fy, cx, cy, start.skew)
@@ -367,12 +369,19 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag):
         dropped = [corr.names[v] for v in np.nonzero(~seen)[0]]
         warnings.append(f"no track reaches {', '.join(dropped)}: left out of the refinement")
     obs_used = obs[seen]
-    gl = motion.calibrate_global(
-        obs_used, image_size=size, init=start, fix_principal_point=fix_pp, zero_skew=zero_skew
-    )
+    with bar.stage("global refinement"):
+        gl = motion.calibrate_global(
+            obs_used,
+            image_size=size,
+            init=start,
+            fix_principal_point=fix_pp,
+            zero_skew=zero_skew,
+            rng=opts.rng,
+        )
     reasons.append(f"global refinement over {obs_used.shape[0]} views and {obs_used.shape[1]} tracks")
     reasons.append(f"global configuration of the views: {gl.configuration}")
     diag["observations"] = obs_used
+    diag["pose_names"] = [corr.names[v] for v in np.nonzero(seen)[0]]
     diag["rms_per_view"] = np.asarray(gl.rms_per_view)
     return {
         "intrinsics": gl.intrinsics,
@@ -381,8 +390,7 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag):
         "poses": tuple((np.asarray(R), np.asarray(t)) for R, t in gl.poses),
         "points": gl.points,
         "rms": float(gl.rms),
-        "method": f"moving: {gl.init_method} start + global refinement"
-        + (" + bundle adjustment" if gl.bundle else ""),
+        "method": f"moving: {start_how} + global refinement" + (" + bundle adjustment" if gl.bundle else ""),
     }
 
 
@@ -399,7 +407,7 @@ def _cov_by_names(cov, names) -> np.ndarray | None:
 # ------------------------------------------------------------------------------------- rotating / zooming
 def _homographies_from_first(pairs, n_views):
     """``H_k`` with ``x_k ~ H_k x_0`` for every view reachable from view 0, by the fewest-hop chain of pairs with a
-    homography; the matches ``(x_0, x_k)`` where the pair (0, k) was fitted directly."""
+    homography; the covariance of ``H_k`` where the pair (0, k) was fitted directly."""
     graph: dict[int, list] = {v: [] for v in range(n_views)}
     for p in pairs:
         if p.H is not None and p.configuration != "DEGENERATE":
@@ -414,36 +422,14 @@ def _homographies_from_first(pairs, n_views):
             if v not in H0:
                 H0[v] = H @ H0[u]
                 H0[v] /= np.linalg.norm(H0[v])
-                if u == 0:
-                    direct[v] = (p.x1[p.H_inliers], p.x2[p.H_inliers]) if p.i == 0 else None
+                if u == 0 and p.i == 0:
+                    direct[v] = p.H_covariance
                 queue.append(v)
     return H0, direct
 
 
-#: A rotating fit on matches of a PLANAR-looking set with a reprojection RMS above this many thresholds is a plane.
-PLANAR_RMS = 2.0
-
-
-#: Scene points given to the rotating maximum-likelihood refinement (its cost grows with them).
-MAX_ML_POINTS = 200
-
-
-def _shared_subset(matches, n, rng):
-    """Keep the matches of the ``n`` frame-0 keypoints seen in the most pairs (ties broken at random): the
-    refinement takes identical ``x0`` rows as one scene point, so shared points constrain several frames."""
-    x0_all = np.concatenate([m[0] for m in matches])
-    uniq, inv, count = np.unique(x0_all, axis=0, return_inverse=True, return_counts=True)
-    if len(uniq) <= n:
-        return matches
-    order = np.lexsort((rng.random(len(uniq)), -count))
-    chosen = np.zeros(len(uniq), bool)
-    chosen[order[:n]] = True
-    out, start = [], 0
-    for x0, xk in matches:
-        sel = chosen[inv.ravel()[start : start + len(x0)]]
-        start += len(x0)
-        out.append((x0[sel], xk[sel]))
-    return out
+#: A weighted rotating fit of PLANAR-looking homographies whose whitened residual RMS exceeds this is a plane.
+PLANAR_RMS = 3.0
 
 
 def _first_frame_stddev(sd: dict) -> dict:
@@ -481,7 +467,7 @@ def _rotating_model(n_h, fix_pp, aspect, reasons):
     return model
 
 
-def _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag):
+def _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar):
     fix_pp, aspect, threshold, rng = opts.fix_principal_point, opts.aspect, opts.threshold, opts.rng
     from .. import rotating
 
@@ -495,22 +481,24 @@ def _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag):
         warnings.append(f"no homography chain reaches {', '.join(lost)}: left out")
     Hs = [H0[v] for v in views[1:]]
     model = _rotating_model(len(Hs), fix_pp, aspect, reasons)
-    matches = [direct.get(v) for v in views[1:]]
-    kw = {}
-    if all(m is not None for m in matches):
-        # the maximum-likelihood refinement costs grow with the matches: a seeded subset per pair is enough
-        kw["matches"] = _shared_subset(matches, MAX_ML_POINTS, rng)
-    rr = rotating.calibrate(Hs, model=model, image_size=size, aspect=1.0 if aspect is None else aspect, **kw)
-    if decision.configuration == "PLANAR" and kw and rr.rms > PLANAR_RMS * threshold:
+    # the homographies' covariances weight the fit (selfcal.rotating's "weighted" refinement); chained ones have
+    # none, and then the transfer error of a grid is refined instead
+    covs = [direct[v] for v in views[1:] if v in direct]
+    kw = {"covariances": covs} if len(covs) == len(Hs) and all(c is not None for c in covs) else {}
+    with bar.stage("rotating camera"):
+        rr = rotating.calibrate(
+            Hs, model=model, image_size=size, aspect=1.0 if aspect is None else aspect, **kw
+        )
+    if decision.configuration == "PLANAR" and kw and rr.rms > PLANAR_RMS:
         raise DegenerateError(
-            f"planar scene: the homographies between views do not come from one rotating camera (reprojection "
-            f"RMS {rr.rms:.2f} px); a moving camera looking at a plane leaves the Kruppa equations undetermined"
+            f"planar scene: the homographies between views do not come from one rotating camera (whitened "
+            f"residual RMS {rr.rms:.2f}); a moving camera looking at a plane leaves the Kruppa equations undetermined"
         )
     frames = tuple(rr.intrinsics)
     stddev = _first_frame_stddev(rr.stddev)
     rots = [np.asarray(R) for R in rr.rotations]
     diag["focals"] = [f.fx for f in frames]
-    diag["frame_names"] = [corr.names[v] for v in views]
+    diag["pose_names"] = [corr.names[v] for v in views]
     diag["homographies"] = Hs
     return {
         "intrinsics": frames[0],

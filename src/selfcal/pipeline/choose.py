@@ -17,6 +17,9 @@ from ..errors import DegenerateError, InputError
 __all__ = ["Decision", "choose_mode", "MODES", "is_pure_translation"]
 
 MODES = ("auto", "moving", "rotating", "distortion")
+#: A rotating camera gives no GENERAL pair but noise may flag a few; a moving one often sees a dominant plane in
+#: some pairs. So GENERAL pairs mean a moving camera unless PLANAR ones make up at least this fraction.
+HOMOGRAPHY_MAJORITY = 0.75
 
 
 @dataclass(frozen=True)
@@ -106,7 +109,7 @@ def choose_mode(pairs, *, mode: str = "auto", names=None) -> Decision:
                 ),
                 counts=dict(counts),
             )
-        if counts["GENERAL"] >= counts["PLANAR"] and general:
+        if general and counts["PLANAR"] < HOMOGRAPHY_MAJORITY * n:
             if len(translation) == len(general):
                 raise DegenerateError(
                     "pure translation: every fundamental matrix is skew-symmetric, the Kruppa equations are "

@@ -17,6 +17,8 @@ from ..errors import InputError
 __all__ = ["Features", "detect", "match", "klt_tracks", "METHODS"]
 
 METHODS = ("sift", "orb")
+#: SIFT matching uses FLANN kd-trees when both images have more keypoints than this, brute force otherwise.
+FLANN_ABOVE = 1000
 
 
 @dataclass(frozen=True)
@@ -102,7 +104,11 @@ def _knn(d1: np.ndarray, d2: np.ndarray, norm: int) -> tuple[np.ndarray, np.ndar
     """Best and second-best neighbour in ``d2`` of each row of ``d1``: (index, best distance, second distance)."""
     if norm == cv2.NORM_L2:
         d1, d2 = d1.astype(np.float32), d2.astype(np.float32)
-    matcher = cv2.BFMatcher(norm, crossCheck=False)
+    if norm == cv2.NORM_L2 and min(len(d1), len(d2)) > FLANN_ABOVE:
+        # kd-trees: several times faster than brute force on thousands of SIFT descriptors, nearly as exact
+        matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 64})
+    else:
+        matcher = cv2.BFMatcher(norm, crossCheck=False)
     knn = matcher.knnMatch(d1, d2, k=2)
     n = len(d1)
     idx = np.full(n, -1, np.int64)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 
 __all__ = ["Progress"]
 
@@ -48,3 +49,15 @@ class Progress:
             yield it
             self._bar.advance(task)
         self._bar.update(task, total=self._bar.tasks[task].completed)
+
+    @contextmanager
+    def stage(self, description: str):
+        """An indeterminate bar around one long call (a solver), completed when the block exits."""
+        if self._bar is None:
+            yield
+            return
+        task = self._bar.add_task(description, total=None)
+        try:
+            yield
+        finally:
+            self._bar.update(task, total=1, completed=1)

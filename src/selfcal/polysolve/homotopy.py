@@ -189,10 +189,10 @@ def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, count
         z[a[ok]] = z_new[ok]
         t[a[ok]] = t_new[ok]
         # RK4's error grows like h^5: aim the next predictor error at a fraction of the tolerance.
-        ratio = 0.8 * (_PREDICTOR_TOL * nz / np.maximum(d1, 1e-300)) ** 0.2
+        ratio = 0.6 * (_PREDICTOR_TOL * nz / np.maximum(d1, 1e-300)) ** 0.2
         ratio = np.where(np.isfinite(ratio), ratio, 0.5)
         h[a] = np.where(
-            ok, np.minimum(step * np.clip(ratio, 1.0, 3.0), hmax), step * np.clip(ratio, 0.1, 0.5)
+            ok, np.minimum(step * np.clip(ratio, 0.3, 2.0), hmax), step * np.clip(ratio, 0.1, 0.5)
         )
         failed[a] = h[a] < hmin
         active = pending & (t < t_end) & ~failed

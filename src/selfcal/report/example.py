@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 from .._validate import as_rng
 from ..camera import Intrinsics
 from ..errors import InputError
-from ..io.radial_fit import RadialSamples
+from ..io.radial_fit import model_from_samples
 from ..pipeline.result import CalibrationResult
 from ..simulate.luong_faugeras import fundamental_from_motion, multi_view
 
@@ -118,7 +118,7 @@ def example_result(kind: str = "moving", rng=None, *, noise: float = 0.5) -> Cal
     ]
     ru = np.linspace(1e-6, 0.75, 300)
     r = truth.fx * ru * (1 - 0.18 * ru**2 + 0.02 * ru**4)
-    dist = RadialSamples(np.array([est.cx, est.cy]), r, r / ru, "discrete")
+    dist = model_from_samples(np.array([est.cx, est.cy]), np.r_[0.0, r], np.r_[truth.fx, r / ru])
     # What the lens would have made of the first view: each output pixel (radius r) samples radius fx ru.
     xx, yy = np.meshgrid(np.arange(size[0], dtype=np.float32), np.arange(size[1], dtype=np.float32))
     rr = np.hypot(xx - truth.cx, yy - truth.cy)

@@ -7,14 +7,17 @@ What it reads from a ``CalibrationResult`` (every item optional except the intri
 ``stddev``, ``covariance``, ``frames``, ``poses``, ``points``, ``distortion``, ``reasons``, ``warnings``, ``input``,
 ``rms`` and ``diagnostics`` keys:
 
-- ``"pairs"``: list of dicts ``i, j, x1 (M, 2), x2 (M, 2)``, optional ``inliers`` (mask or indices), ``F``,
-  ``configuration``;
-- ``"thumbnails"``: list of images, one per view (any size: scaled to ``image_size``);
-- ``"kruppa_candidates"``: list of ``Intrinsics`` / dicts / ``(k, 4|5)`` array, with optional ``"kruppa_residuals"``;
+- ``"pairs"``: list of dicts ``i, j, x1 (M, 2), x2 (M, 2)``, optional ``inliers`` (or ``F_inliers`` /
+  ``H_inliers``; a mask or indices), ``F``, ``configuration``;
+- ``"thumbnails"``: list of images, one per view of ``"names"`` (any size: scaled to ``image_size``); they
+  also give the rectified preview (with a ``RadialModel``) and the mosaic of a rotating camera
+  (``selfcal.rotating.mosaic``, views of ``"frame_names"``) when the pipeline did not make them;
+- ``"kruppa_candidates"``: ``selfcal.kruppa`` candidates (``.intrinsics``, ``.score`` votes), ``Intrinsics``,
+  dicts or a ``(k, 4|5)`` array, with optional ``"kruppa_residuals"``;
 - ``"residuals"``: an array (or a dict name -> array; ``(N, 2)`` rows are reduced to their norm), pixels;
+  ``"rms_per_view"``: the reprojection rms of each view;
 - ``"frame_stddev"``: per-frame ``fx`` standard deviations; ``"focals"``: per-frame focal when ``frames`` is absent;
-- ``"rectified"``: the rectified image (and ``"distorted"``: the image before rectification);
-- ``"mosaic"``: an image;
+- ``"rectified"`` (and ``"distorted"``: the image before rectification), ``"mosaic"``: images;
 - ``"truth"`` (``Intrinsics``) and ``"truth_frames"``: known values, drawn against the estimate (the demo).
 """
 
@@ -28,7 +31,7 @@ import numpy as np
 from ..camera import Intrinsics
 from ..errors import SelfCalError
 from ..io.atomic import write_atomically
-from ..io.radial_fit import fit_opencv, sample_radial
+from ..io.radial_fit import OPENCV_NAMES, best_opencv, radial_model, sample_radial
 from ..pipeline.result import PARAMETER_NAMES, CalibrationResult
 from .images import img_tag, pair_figure
 from .svg import esc, histogram, interval_rows, line_chart
@@ -305,7 +308,8 @@ def _kruppa(result: CalibrationResult) -> str:
     chart = line_chart(
         series, xlabel="fx (px)", ylabel="fy (px)", width=460, height=320, title="Kruppa candidates"
     )
-    shown = [chosen] + [k for k in range(len(cams)) if k != chosen][:24]
+    rank = sorted(range(len(cams)), key=lambda k: -(votes[k] or 0)) if column == "votes" else range(len(cams))
+    shown = [chosen] + [k for k in rank if k != chosen][:11]  # the best supported first
     rows = "".join(
         f"<tr{_BOLD if k == chosen else ''}><td>{k + 1}{' ✓' if k == chosen else ''}</td>"
         f"<td>{cams[k].fx:.1f}</td><td>{cams[k].fy:.1f}</td><td>{cams[k].cx:.1f}</td><td>{cams[k].cy:.1f}</td>"
@@ -393,13 +397,14 @@ def _rectified_preview(result: CalibrationResult):
 def _distortion(result: CalibrationResult) -> str:
     if result.distortion is None:
         return ""
-    s = sample_radial(result.distortion, result.image_size)
+    m = radial_model(result.distortion)
+    radii, values = sample_radial(m, result.image_size)
     fx = result.intrinsics.fx
-    g = s.values / s.values[0]
+    g = values / values[0]
     pc = np.flatnonzero(np.diff(np.sign(g)) != 0)
-    vl = ((float(s.radii[pc[0]]), "principal circle (f = 0)"),) if pc.size else ()
+    vl = ((float(radii[pc[0]]), "principal circle (f = 0)"),) if pc.size else ()
     chart_f = line_chart(
-        [{"x": s.radii, "y": g, "label": f"f(r) / f(0), {s.kind}"}],
+        [{"x": radii, "y": g, "label": f"f(r) / f(0), {m.kind}"}],
         xlabel="distance from the distortion centre r (px)",
         ylabel="f(r) / f(0)",
         hlines=((1.0, "pinhole"),),
@@ -407,24 +412,24 @@ def _distortion(result: CalibrationResult) -> str:
         title="distortion function",
         legend="bl",
     )
-    fits = fit_opencv(s, fx)
-    best = fits["best"]
-    g = s.values * (fx / s.values[0])
-    theta = np.arctan2(s.radii, g)
-    k = np.array(best.coefficients)
-    if best.model == "fisheye":
+    best = best_opencv(m, fx)
+    g = values * (fx / values[0])
+    theta = np.arctan2(radii, g)
+    k = np.asarray(best.coeffs, dtype=np.float64)
+    if best.kind == "fisheye":
         th = np.linspace(0, theta.max(), 200)
         r_fit = fx * th * (1 + k[0] * th**2 + k[1] * th**4 + k[2] * th**6 + k[3] * th**8)
     else:
         th = np.arctan(np.linspace(0, np.tan(min(theta.max(), np.radians(89.0))), 200))
         ru = np.tan(th)
         r_fit = fx * ru * (1 + k[0] * ru**2 + k[1] * ru**4 + k[4] * ru**6)
-    keep = r_fit <= s.radii[-1] * 1.02
-    fit_label = f"OpenCV {best.model} fit"
+    keep = r_fit <= min(radii[-1], best.max_radius) * 1.02  # where the fit was made
+    name = OPENCV_NAMES[best.kind]
+    fit_label = f"OpenCV {name} fit"
     if theta.max() < np.radians(60):
         # A moderate lens: how far rectification moves a pixel says more than the view angle.
         series = [
-            {"x": s.radii, "y": fx * s.radii / g - s.radii, "label": "selfcal model"},
+            {"x": radii, "y": fx * radii / g - radii, "label": "selfcal model"},
             {
                 "x": r_fit[keep],
                 "y": fx * np.tan(th[keep]) - r_fit[keep],
@@ -441,23 +446,23 @@ def _distortion(result: CalibrationResult) -> str:
         )
     else:
         series = [
-            {"x": s.radii, "y": np.degrees(theta), "label": "selfcal model"},
+            {"x": radii, "y": np.degrees(theta), "label": "selfcal model"},
             {"x": r_fit[keep], "y": np.degrees(th[keep]), "cls": "s1 dash", "label": fit_label},
-            {"x": s.radii, "y": np.degrees(np.arctan2(s.radii, fx)), "cls": "s3", "label": "pinhole"},
+            {"x": radii, "y": np.degrees(np.arctan2(radii, fx)), "cls": "s3", "label": "pinhole"},
         ]
         chart_a = line_chart(
             series, xlabel="r (px)", ylabel="angle from the optical axis (°)", title="view angle", legend="tl"
         )
-    coeffs = ", ".join(f"{c:.4g}" for c in best.coefficients)
+    coeffs = ", ".join(f"{c:.4g}" for c in best.coeffs)
     body = '<div class="row">' + _figure(
         chart_f,
-        f"The focal length as a function of the distance to the centre ({s.center[0]:.1f}, {s.center[1]:.1f}); "
+        f"The focal length as a function of the distance to the centre ({m.center[0]:.1f}, {m.center[1]:.1f}); "
         "a pinhole is the flat line.",
     )
     body += _figure(
         chart_a,
-        f"The OpenCV {esc(best.model)} model written to opencv.yaml ({esc(coeffs)}) fits it to "
-        f"{best.rms_px:.2g} px rms, {best.max_px:.2g} px worst.",
+        f"The OpenCV {name} model written to opencv.yaml ({esc(coeffs)}) fits it to "
+        f"{best.rms:.2g} px rms, {best.max_error:.2g} px worst, up to r = {best.max_radius:.0f} px.",
     )
     body += "</div>"
     orig, rect = _rectified_preview(result)

@@ -44,7 +44,8 @@ class RotatingResult:
     intrinsics : tuple of :class:`~selfcal.Intrinsics`, one per frame (N + 1).
     rotations : (N + 1, 3, 3) ``R_k`` (frame 0 -> frame k camera coordinates), ``R_0 = I``, in SO(3).
     error : the orthogonality error ``E`` of eq. (8) at the final estimate (conditioned coordinates).
-    rms : residual RMS in pixels of the refinement (reprojection for ``"ml"``, grid transfer for
+    rms : residual RMS in pixels of the refinement (for ``"ml"`` the pixel-noise estimate
+        ``sqrt(SSR / (m - n))`` of the reprojection residuals; grid transfer for
         ``"transfer"``, whitened units for ``"weighted"``), ``nan``-free: 0.0 when ``refinement == "none"``.
     covariance : (P, P) first-order covariance of the model parameters (pixels), ordered as
         ``parameter_names``; ``None`` when the refinement gives none (``"none"``, ``"transfer"``).

@@ -44,7 +44,8 @@ def mosaic(
     projection: str = "cylindrical",
     reference: int = 0,
     max_size: int = 4000,
-) -> tuple[np.ndarray, np.ndarray]:
+    layers: bool = False,
+):
     """Warp ``images`` onto one cylinder or plane with their ``intrinsics`` and ``rotations``.
 
     Parameters
@@ -56,11 +57,14 @@ def mosaic(
         (the reference image plane; needs every frame within 90 degrees of the reference).
     reference : frame whose camera defines the mosaic's axes and scale.
     max_size : the larger side of the canvas is at most this (the scale is reduced to fit).
+    layers : also return every frame warped alone onto the canvas, ``(F, H, W[, C])`` float64, NaN where the
+        frame does not reach (to inspect the overlaps; memory grows with F).
 
     Returns
     -------
-    (canvas, coverage) : the mosaic (same dtype and channels as the images) and a ``(H, W)`` int array counting
-        the frames that cover each pixel (0 outside every frame).
+    (canvas, coverage) or (canvas, coverage, stack) : the mosaic (same dtype and channels as the images), a
+        ``(H, W)`` int array counting the frames that cover each pixel (0 outside every frame) and, with
+        ``layers=True``, the warped frames.
 
     Examples
     --------
@@ -113,6 +117,7 @@ def mosaic(
     rays = _rays(projection, u, v, f) @ Rref  # reference frame -> frame 0
     acc = np.zeros((Hh, W) + imgs[0].shape[2:], dtype=np.float64)
     cover = np.zeros((Hh, W), dtype=int)
+    stack = []
     for im, K, Rk in zip(imgs, Ks, R, strict=True):
         x = rays @ (K @ Rk).T
         front = x[..., 2] > 1e-9
@@ -123,7 +128,11 @@ def mosaic(
         warped = cv2.remap(im.astype(np.float32), mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
         acc[inside] += warped[inside]
         cover += inside
+        if layers:
+            stack.append(np.where(inside.reshape(inside.shape + (1,) * (acc.ndim - 2)), warped, np.nan))
     out = acc / np.maximum(cover, 1).reshape(cover.shape + (1,) * (acc.ndim - 2))
     if np.issubdtype(imgs[0].dtype, np.integer):
         out = np.clip(np.rint(out), np.iinfo(imgs[0].dtype).min, np.iinfo(imgs[0].dtype).max)
+    if layers:
+        return out.astype(imgs[0].dtype), cover, np.array(stack, dtype=np.float64)
     return out.astype(imgs[0].dtype), cover

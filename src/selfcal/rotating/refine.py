@@ -24,11 +24,14 @@ from .params import matrices_from_params
 
 __all__ = ["Refined", "refine"]
 
+# A well-posed refinement converges in a few tens of iterations; a degenerate one would wander far longer.
+MAX_NFEV = 200
+
 
 @dataclass(frozen=True)
 class Refined:
     """Refined model parameters ``p``, rotations ``R`` (N+1, 3, 3), residual RMS (conditioned units, per
-    coordinate), the covariance of ``p`` and the solver's success flag. For ``"transfer"`` the covariance is that
+    coordinate; for ``"ml"`` the noise estimate ``sqrt(SSR / (m - n))``), the covariance of ``p`` and the solver's success flag. For ``"transfer"`` the covariance is that
     of unit noise (conditioned units) on the grid points: a sensitivity, not an estimate."""
 
     p: np.ndarray
@@ -45,8 +48,26 @@ class _Model:
     def homographies(self, p, w):
         """``H_k = K_k R_k K_0^-1`` for k = 0..N, from model parameters ``p`` and rotation vectors ``w`` (N, 3)."""
         K = matrices_from_params(self.model, p, self.n, self.aspect)
-        R = np.concatenate([np.eye(3)[None], Rotation.from_rotvec(w).as_matrix()])
-        return K @ R @ np.linalg.inv(K[0])[None], R
+        R = np.concatenate([np.eye(3)[None], _rodrigues(w)])
+        (a, s, cx), (_, b, cy) = K[0, 0], K[0, 1]
+        K0i = np.array([[1 / a, -s / (a * b), (s * cy - b * cx) / (a * b)], [0, 1 / b, -cy / b], [0, 0, 1.0]])
+        return K @ R @ K0i, R
+
+
+def _rodrigues(w):
+    """Rotation matrices (N, 3, 3) of rotation vectors (N, 3); called in every residual evaluation, so numpy
+    instead of scipy's per-call overhead."""
+    theta = np.linalg.norm(w, axis=1)[:, None, None]
+    small = theta < 1e-8
+    t = np.where(small, 1.0, theta)
+    k = w[:, :, None] / t[..., 0:1]
+    Kx = np.zeros((len(w), 3, 3))
+    Kx[:, 0, 1], Kx[:, 0, 2], Kx[:, 1, 2] = -k[:, 2, 0], k[:, 1, 0], -k[:, 0, 0]
+    Kx = Kx - np.swapaxes(Kx, 1, 2)
+    R = np.eye(3) + np.sin(t) * Kx + (1 - np.cos(t)) * Kx @ Kx
+    # Below 1e-8 rad: first order, I + [w]_x.
+    Wx = Kx * t
+    return np.where(small, np.eye(3) + Wx, R)
 
 
 def _project(H, x):
@@ -142,7 +163,14 @@ def refine(
             S[r[:, None], (n_p + 3 * (frame - 1))[:, None] + np.arange(3)[None, :]] = 1
             S[r[:, None], (n_p + n_w + 2 * point_of)[:, None] + np.arange(2)[None, :]] = 1
         sol = least_squares(
-            fun, x0, jac_sparsity=S.tocsr(), x_scale="jac", method="trf", xtol=1e-10, ftol=1e-10
+            fun,
+            x0,
+            jac_sparsity=S.tocsr(),
+            x_scale="jac",
+            method="trf",
+            xtol=1e-10,
+            ftol=1e-10,
+            max_nfev=MAX_NFEV,
         )
     else:
         x0 = np.concatenate([p0, w0])
@@ -158,15 +186,24 @@ def refine(
                 return np.concatenate(out)
         else:
             grids = _transfer_grid(Hn, *bounds)
-            targets = [_project(H, g) for H, g in zip(Hn, grids, strict=True)]
+            which = np.concatenate([np.full(len(g), k) for k, g in enumerate(grids)])
+            g_all = np.concatenate(grids)
+            targets = _project(Hn[which], g_all)
 
             def fun(x):
                 H, _ = mdl.homographies(x[:n_p], x[n_p:].reshape(-1, 3))
-                return np.concatenate(
-                    [(_project(Hk, g) - t).ravel() for Hk, g, t in zip(H[1:], grids, targets, strict=True)]
-                )
+                return (_project(H[1:][which], g_all) - targets).ravel()
 
-        sol = least_squares(fun, x0, x_scale="jac", method="trf", xtol=1e-12, ftol=1e-12)
+        # MINPACK's LM: small dense problems, and no LAPACK call that a loaded machine's BLAS threads would slow.
+        sol = least_squares(
+            fun,
+            x0,
+            x_scale="jac",
+            method="lm",
+            xtol=1e-12,
+            ftol=1e-12,
+            max_nfev=MAX_NFEV // 4,
+        )
 
     _, R = mdl.homographies(sol.x[:n_p], sol.x[n_p : n_p + n_w].reshape(-1, 3))
     r = sol.fun
@@ -176,4 +213,6 @@ def refine(
         cov = _covariance(sol.jac, float(r @ r) / dof, n_p, n_cam=n_p + n_w)
     else:  # whitened residuals; for "transfer" the covariance a unit (conditioned) noise would give
         cov = _covariance(sol.jac, 1.0, n_p)
-    return Refined(sol.x[:n_p].copy(), R, float(np.sqrt(np.mean(r**2))), cov, bool(sol.success))
+    # ML: the noise estimate sqrt(SSR / dof) (the point parameters absorb part of the raw residual).
+    rms = float(np.sqrt(r @ r / dof)) if kind == "ml" else float(np.sqrt(np.mean(r**2)))
+    return Refined(sol.x[:n_p].copy(), R, rms, cov, bool(sol.success))

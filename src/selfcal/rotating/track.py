@@ -87,7 +87,7 @@ class _Features:
         return a[0][i], b[0][j]
 
 
-def _link(x1, x2, *, threshold, min_inliers, max_rms, rng, homography):
+def _link(x1, x2, *, threshold, min_inliers, min_inlier_ratio, max_rms, rng, homography):
     """Frame-to-frame homography ``x2 ~ H x1`` and ``(H, n_inliers, reason)``; reason is "" when reliable."""
     if len(x1) < max(min_inliers, 4):
         return None, len(x1), f"{len(x1)} matches, at least {max(min_inliers, 4)} needed"
@@ -107,8 +107,12 @@ def _link(x1, x2, *, threshold, min_inliers, max_rms, rng, homography):
             return None, 0, f"homography failed: {exc}"
         H, inl, rms = r.H, r.inliers, r.rms
     n = int(inl.sum())
-    if n < min_inliers:
-        return None, n, f"{n} homography inliers, at least {min_inliers} needed"
+    if n < min_inliers or n < min_inlier_ratio * len(x1):
+        return (
+            None,
+            n,
+            f"{n} homography inliers of {len(x1)} matches, at least {min_inliers} and {min_inlier_ratio:.0%} needed",
+        )
     if not rms <= max_rms:
         return None, n, f"homography transfer RMS {rms:.2f} px exceeds {max_rms} px"
     return H / np.linalg.norm(H), n, ""
@@ -122,9 +126,10 @@ def track(
     aspect: float = 1.0,
     window: int = 5,
     min_inliers: int = 20,
+    min_inlier_ratio: float = 0.5,
     max_rms: float = 2.0,
     threshold: float = 1.5,
-    homography: str = "selfcal",
+    homography: str = "opencv",
     n_features: int = 2000,
     rng=None,
 ) -> TrackResult:
@@ -139,10 +144,12 @@ def track(
         ``"fixed-pp-known-aspect"``, the broadcast zoom lens; ``"varying"`` frees the principal point per frame).
     aspect : ``fx / fy`` for ``"fixed-pp-known-aspect"``.
     window : homographies per calibration window (default 5; at least what the model needs).
-    min_inliers, max_rms : a link with fewer inliers or a larger transfer RMS (pixels) is unreliable.
+    min_inliers, min_inlier_ratio, max_rms : a link with fewer inliers (or a smaller fraction of its matches
+        inliers) or a larger transfer RMS (pixels) is unreliable.
     threshold : inlier threshold of the robust homography fit, pixels.
-    homography : ``"selfcal"`` (:func:`selfcal.twoview.homography`, default) or ``"opencv"``
-        (``cv2.findHomography`` with USAC_MAGSAC, faster).
+    homography : ``"opencv"`` (default: ``cv2.findHomography`` with USAC_MAGSAC, fast enough for video rate) or
+        ``"selfcal"`` (:func:`selfcal.twoview.homography`, Sampson-refined; the same per-frame focal accuracy
+        on the benchmark's zoom at about a third of the speed).
     n_features : ORB features per frame when frames are given.
     rng : seed of the robust sampler.
 
@@ -168,7 +175,10 @@ def track(
     if int(window) < need:
         raise InputError(f"window must hold at least {need} homographies for model {model!r}, got {window}")
     rng = as_rng(rng)
-    opts = dict(threshold=threshold, min_inliers=min_inliers, max_rms=max_rms, rng=rng, homography=homography)
+    opts = dict(
+        threshold=threshold, min_inliers=min_inliers, min_inlier_ratio=min_inlier_ratio, max_rms=max_rms
+    )
+    opts.update(rng=rng, homography=homography)
     focal, pp, rots, reason, seg, inl = [], [], [], [], [], []
 
     # The current window: frame indices and chained homographies from its anchor (frame indices[0]).

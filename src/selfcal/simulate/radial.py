@@ -290,7 +290,7 @@ def translation_tracks(
     """
     cam = radial_camera(camera) if isinstance(camera, str) else camera
     rng = as_rng(rng)
-    d = np.array([0.3, 0.2, 1.0]) if direction is None else np.asarray(direction, dtype=np.float64)
+    d = np.array([1.0, 0.3, 0.4]) if direction is None else np.asarray(direction, dtype=np.float64)
     if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
         raise InputError(f"direction must be a non-zero 3-vector, got {direction!r}")
     d = d / np.linalg.norm(d)

@@ -351,26 +351,25 @@ class TexturedScene:
         d_norm = np.sqrt(np.einsum("ij,ij->j", dT, dT))
         centres, radii, groups = self._spheres
         for g in dict.fromkeys(groups[planes]):
-            members = planes[groups[planes] == g]
             cand = _in_cone(C, centres[g], radii[g], dT, d_norm)
-            for p in members:
-                idx = cand if len(members) == 1 else _in_cone(C, centres[p], radii[p], dT, d_norm, cand)
-                if idx.size == 0:
-                    continue
-                dp = dT[:, idx]
+            if cand.size == 0:
+                continue
+            # The group's candidate rays are gathered once; its faces update them with masks, not indices.
+            dp = dT[:, cand]
+            lam_c, plane_c, a_c, b_c = best[cand], plane[cand], a_best[cand], b_best[cand]
+            for p in planes[groups[planes] == g]:
                 with np.errstate(divide="ignore", invalid="ignore"):
                     lam = ((self.origins[p] - C) @ normals[p]) / (normals[p] @ dp)
-                ok = (lam > 1e-9) & (lam < best[idx])
-                idx, lam, dp = idx[ok], lam[ok], dp[:, ok]
-                rel = (C - self.origins[p])[:, None] + lam * dp
-                a = self.axes_u[p] @ rel
-                b = self.axes_v[p] @ rel
-                inside = (a >= 0) & (a <= self.sizes[p, 0]) & (b >= 0) & (b <= self.sizes[p, 1])
-                idx = idx[inside]
-                best[idx] = lam[inside]
-                plane[idx] = p
-                a_best[idx] = a[inside]
-                b_best[idx] = b[inside]
+                    rel = (C - self.origins[p])[:, None] + lam * dp
+                    a = self.axes_u[p] @ rel
+                    b = self.axes_v[p] @ rel
+                    ok = (lam > 1e-9) & (lam < lam_c) & (a >= 0) & (a <= self.sizes[p, 0])
+                    ok &= (b >= 0) & (b <= self.sizes[p, 1])
+                lam_c = np.where(ok, lam, lam_c)
+                plane_c = np.where(ok, p, plane_c)
+                a_c = np.where(ok, a, a_c)
+                b_c = np.where(ok, b, b_c)
+            best[cand], plane[cand], a_best[cand], b_best[cand] = lam_c, plane_c, a_c, b_c
         return np.where(plane >= 0, best, np.inf), plane, a_best, b_best
 
 

@@ -24,7 +24,10 @@ __all__ = [
     "RotatingScene",
     "rotating_scene",
     "table1_scene",
+    "ZoomProfile",
+    "VIDEO_ZOOM",
     "zoom_sequence",
+    "zoom_stream",
 ]
 
 SH_IMAGE_SIZE = (640, 480)
@@ -172,50 +175,96 @@ def table1_scene(rng=None, *, noise: float = 0.5, n_points: int = 100) -> Rotati
     return rotating_scene(rng, intrinsics=[K0, K1], rotations=[np.eye(3), R1], n_points=n_points, noise=noise)
 
 
-def zoom_sequence(
-    rng=None,
-    *,
-    n_frames: int = 12,
-    f_start: float = 800.0,
-    zoom: float = 2.0,
-    aspect: float = 1.0,
-    pp_drift: float = 3.0,
-    pan_deg: float = 4.0,
-    tilt_deg: float = 2.0,
-    roll_deg: float = 0.3,
-    n_points: int = 150,
-    noise: float = 0.5,
-    image_size: tuple[int, int] = (1280, 720),
-) -> RotatingScene:
-    """A broadcast-style zoom: focal from ``f_start`` to ``zoom * f_start`` (geometric steps), principal point
-    on a random walk of ``pp_drift`` px per frame from the image centre, a steady pan of ``pan_deg`` per frame,
-    a tilt oscillating by ``tilt_deg`` and a small random roll; ``n_points`` directions born in every frame.
+@dataclass(frozen=True)
+class ZoomProfile:
+    """The schedule of a broadcast-style zoom: focal from ``f_start`` to ``zoom * f_start`` in geometric steps
+    (``fx = aspect * fy``), principal point on a random walk of ``pp_drift`` px per frame from the image centre,
+    a steady pan of ``pan_deg`` per frame, a tilt oscillating by ``tilt_deg`` and a random roll of
+    ``roll_deg`` (standard deviation)."""
+
+    n_frames: int = 12
+    f_start: float = 800.0
+    zoom: float = 2.0
+    aspect: float = 1.0
+    pp_drift: float = 3.0
+    pan_deg: float = 4.0
+    tilt_deg: float = 2.0
+    roll_deg: float = 0.3
+    image_size: tuple[int, int] = (1280, 720)
+
+    def __post_init__(self):
+        if self.n_frames < 2:
+            raise InputError(f"n_frames must be at least 2, got {self.n_frames}")
+
+    def frames(self, rng):
+        """Per-frame ``(Intrinsics, R)``, one frame at a time (frame 0: image centre, ``R = I``)."""
+        w, h = self.image_size
+        pp = np.array([(w - 1) / 2, (h - 1) / 2])
+        for i in range(self.n_frames):
+            if i:
+                pp = pp + rng.normal(scale=self.pp_drift, size=2)
+            fk = self.f_start * self.zoom ** (i / (self.n_frames - 1))
+            roll = self.roll_deg * rng.normal() if i else 0.0
+            R = rotation_from_pan_tilt_roll(self.pan_deg * i, self.tilt_deg * np.sin(0.7 * i), roll)
+            yield Intrinsics(self.aspect * fk, fk, *pp), R
+
+
+# A video-rate zoom: small steps between frames.
+VIDEO_ZOOM = {
+    "n_frames": 300,
+    "f_start": 1000.0,
+    "pp_drift": 0.5,
+    "pan_deg": 0.5,
+    "tilt_deg": 0.5,
+    "roll_deg": 0.05,
+}
+
+
+def zoom_sequence(rng=None, *, n_points: int = 150, noise: float = 0.5, **profile) -> RotatingScene:
+    """A zoom sequence (:class:`ZoomProfile`; ``profile`` overrides its fields, default 12 frames, 1280x720,
+    focal 800 -> 1600) with ``n_points`` directions born in every frame, Gaussian pixel ``noise``.
+
+    Examples
+    --------
+    >>> from selfcal.simulate import zoom_sequence
+    >>> z = zoom_sequence(0, n_frames=10, zoom=2.0)
+    >>> round(z.intrinsics[-1].fy / z.intrinsics[0].fy, 6)
+    2.0
     """
     rng = as_rng(rng)
-    if n_frames < 2:
-        raise InputError(f"n_frames must be at least 2, got {n_frames}")
-    w, h = image_size
-    f = f_start * zoom ** (np.arange(n_frames) / (n_frames - 1))
-    pp = np.array([(w - 1) / 2, (h - 1) / 2]) + np.cumsum(
-        rng.normal(scale=pp_drift, size=(n_frames, 2)), axis=0
-    )
-    pp -= pp[0] - [(w - 1) / 2, (h - 1) / 2]
-    intr = [Intrinsics(aspect * fk, fk, *c) for fk, c in zip(f, pp, strict=True)]
-    k = np.arange(n_frames)
-    R = np.array(
-        [
-            rotation_from_pan_tilt_roll(
-                pan_deg * i, tilt_deg * np.sin(0.7 * i), roll_deg * rng.normal() * (i > 0)
-            )
-            for i in k
-        ]
-    )
+    prof = ZoomProfile(**profile)
+    sched = list(prof.frames(rng))
     return rotating_scene(
         rng,
-        intrinsics=intr,
-        rotations=R,
+        intrinsics=[k for k, _ in sched],
+        rotations=[r for _, r in sched],
         n_points=n_points,
         noise=noise,
-        image_size=image_size,
+        image_size=prof.image_size,
         visible_in="sequence",
     )
+
+
+def zoom_stream(rng=None, *, n_points: int = 300, noise: float = 0.5, **profile):
+    """A long zoom as a stream (constant memory): yields ``(K_k, R_k, x_prev, x_cur)`` for k = 1..n_frames-1,
+    ``n_points`` frame-to-frame matches drawn over frame k-1 (kept where frame k sees them), noisy.
+
+    ``profile`` overrides :data:`VIDEO_ZOOM` (300 frames, 0.5 degree steps, focal 1000 -> 2000) and then the
+    :class:`ZoomProfile` defaults. Frame 0 (not yielded) has focal ``f_start``, the image centre, ``R = I``.
+    """
+    rng = as_rng(rng)
+    prof = ZoomProfile(**{**VIDEO_ZOOM, **profile})
+    w, h = prof.image_size
+    sched = prof.frames(rng)
+    K_prev, R_prev = next(sched)
+    for K, R in sched:
+        px = rng.uniform([0, 0], [w - 1, h - 1], size=(n_points, 2))
+        d = np.hstack([K_prev.normalize(px), np.ones((n_points, 1))]) @ R_prev  # rows R_prev^T ray
+        x = _project(K, R, d, prof.image_size)
+        ok = np.isfinite(x[:, 0])
+        a, b = px[ok], x[ok]
+        if noise > 0:
+            a = a + rng.normal(scale=noise, size=a.shape)
+            b = b + rng.normal(scale=noise, size=b.shape)
+        yield K, R, a, b
+        K_prev, R_prev = K, R

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DegenerateError, InputError
+from ._charts import central_jacobian
 from .covariance import homography_covariance
 from .epipolar import _sampson
 from .transfer import _sampson_h
@@ -83,20 +84,30 @@ def _log_spread(H: np.ndarray) -> float:
     return float(np.log(mod.max() / mod.min()))
 
 
+def _log_real_modulus(H: np.ndarray) -> float:
+    """``log |lambda_r|`` of ``H / det(H)^(1/3)`` whose other two eigenvalues are a complex pair (0 for a
+    rotation; smooth in ``H``, unlike the spread, whose max/min has a kink there); NaN if all are real."""
+    lam = np.linalg.eigvals(H / np.cbrt(np.linalg.det(H)))
+    im = np.abs(lam.imag)
+    if im.max() <= 1e-12 * np.abs(lam).max():
+        return float("nan")
+    return float(np.log(abs(lam[np.argmin(im)].real)))
+
+
 def is_rotation_homography(H, *, covariance=None, tol: float = ROTATION_TOL) -> tuple[bool, float]:
     """Whether ``H`` is conjugate to a rotation, ``H ~ K R K^-1`` (a camera turning about its centre).
 
     A real matrix whose eigenvalues, after scaling to ``det = 1``, are ``1, exp(+-i theta)`` with
-    ``theta != 0`` is similar to a rotation, and with ``P = K Q`` (RQ) that is ``K R' K^-1``: the test is
-    the spread ``s = log(max|lambda| / min|lambda|)`` being zero. With ``covariance`` (9x9 of ``H.ravel()``)
-    ``s`` must be within 3 first-order standard deviations of zero, otherwise within ``tol``. Unit
-    eigenvalues without a turn (``theta ~ 0``) but ``H`` not the identity is an elation (a plane under a
-    translation parallel to it), not a rotation.
+    ``theta != 0`` is similar to a rotation, and with ``P = K Q`` (RQ) that is ``K R' K^-1``. As the two
+    complex eigenvalues share their modulus, the test is on ``t = log |lambda_r|`` of the real one: with
+    ``covariance`` (9x9 of ``H.ravel()``) ``|t|`` must be within 3 first-order standard deviations, without
+    it the spread ``max|lambda| / min|lambda| - 1`` within ``tol``. Three real eigenvalues (no turn) with
+    ``H`` not the identity is an elation (a plane under a translation parallel to it), not a rotation.
 
     Returns
     -------
     (bool, float)
-        The decision and ``exp(s) - 1`` (the relative spread of the eigenvalue moduli).
+        The decision and the relative spread of the eigenvalue moduli, ``max|lambda| / min|lambda| - 1``.
 
     Examples
     --------
@@ -112,27 +123,17 @@ def is_rotation_homography(H, *, covariance=None, tol: float = ROTATION_TOL) -> 
     if det == 0 or not np.isfinite(det):
         return False, float("inf")
     Hn = H / np.cbrt(det)
-    spread = _log_spread(Hn)
-    if covariance is not None:
-        # First-order standard deviation of the spread, by central differences along H's entries.
-        h = H.ravel()
-        eps = 1e-7 * np.linalg.norm(h)
-        g = np.array(
-            [
-                (_log_spread((h + eps * e).reshape(3, 3)) - _log_spread((h - eps * e).reshape(3, 3)))
-                / (2 * eps)
-                for e in np.eye(9)
-            ]
-        )
-        limit = max(3.0 * float(np.sqrt(max(g @ covariance @ g, 0.0))), 1e-9)
-    else:
-        limit = np.log1p(tol)
-    if spread > limit:
-        return False, float(np.expm1(spread))
-    angle = float(np.abs(np.angle(np.linalg.eigvals(Hn))).max())
-    if angle < np.deg2rad(0.5) and np.linalg.norm(Hn - np.eye(3)) > tol:
-        return False, float(np.expm1(spread))  # unit eigenvalues without a turn: an elation
-    return True, float(np.expm1(spread))
+    spread = float(np.expm1(_log_spread(Hn)))
+    t = _log_real_modulus(Hn)
+    if np.isnan(t):  # no turn: a rotation only if H is the identity
+        return bool(np.linalg.norm(Hn - np.eye(3)) <= tol), spread
+    if covariance is None:
+        return bool(spread <= tol), spread
+    # First-order standard deviation of t, by central differences along H's entries.
+    h = H.ravel()
+    g = central_jacobian(lambda q: _log_real_modulus(q.reshape(3, 3)), h, step=1e-7 * np.linalg.norm(h))
+    std = float(np.sqrt(max(float(g.ravel() @ covariance @ g.ravel()), 0.0)))
+    return bool(abs(t) <= max(3.0 * std, 1e-9)), spread
 
 
 def select_model(

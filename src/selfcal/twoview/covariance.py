@@ -2,11 +2,13 @@
 
 At the estimate, the Sampson residuals ``r(p)`` (first-order equal to the reprojection errors of the
 maximum-likelihood estimate, so each is ``N(0, sigma^2)``) are differentiated with respect to the minimal
-chart ``p`` (7 parameters for F, :mod:`._rank2`; 8 for H), giving ``C_p = sigma^2 (J^T J)^-1``. It is
+chart ``p`` (7 parameters for F, :mod:`._charts`; 8 for H), giving ``C_p = sigma^2 (J^T J)^-1``. It is
 mapped to the 9 entries of the unit-Frobenius-norm matrix by the chart's Jacobian ``G = d vec(M) / dp``:
 ``C = G C_p G^T`` (9x9, rank 7 for F, 8 for H; ``vec`` is row-major, ``M.ravel()``). This is the
-covariance of the maximum-likelihood (``"gold"``, and to first order ``"min-dist"``) estimate; for the
-8-point and MIN-LIN estimates it is the lower bound their spread approaches.
+covariance of the maximum-likelihood (``"gold"``, and to first order ``"min-dist"``) estimate; the 8-point
+and MIN-LIN estimates are not maximum likelihood and spread more. The Sampson Jacobian is used whatever
+the criterion, rather than the criterion's own: the two residuals per match of MIN-DIST (eq. 22) are the
+same algebraic error scaled twice, fully correlated, and their ``J^T J`` would halve the variance.
 """
 
 from __future__ import annotations
@@ -16,43 +18,32 @@ import numpy as np
 from .._validate import as_matrix
 from ..errors import DegenerateError
 from ..linalg import hartley_normalization
+from ._charts import Rank2Chart, UnitChart
 from ._checks import point_pairs
-from ._rank2 import Rank2Chart
-from .epipolar import _sampson
-from .homography import UnitChart
+from .epipolar import _residual_jacobians
 from .transfer import _sampson_h
 
 __all__ = ["fundamental_covariance", "homography_covariance"]
 
-_STEP = 1e-6  # central differences in chart units (radians, Hartley-normalised entries): error ~1e-12
 
-
-def _jacobian(fun, n: int) -> np.ndarray:
-    cols = []
-    for i in range(n):
-        d = np.zeros(n)
-        d[i] = _STEP
-        cols.append((fun(d) - fun(-d)) / (2 * _STEP))
-    return np.stack(cols, axis=-1)
-
-
-def _propagate(residual, matrix, n_params: int, dof_per_match: int, n: int, sigma, what: str) -> np.ndarray:
-    r0 = residual(np.zeros(n_params))
-    dof = dof_per_match * n - n_params
+def _propagate(r0: np.ndarray, J: np.ndarray, M: np.ndarray, dM: np.ndarray, dof: int, sigma, what: str):
+    """``C = G (sigma^2 (J^T J)^-1) G^T`` for residuals ``r0`` with Jacobian ``J`` by the chart, and
+    ``G = d(M / |M|) / dp = (I - m m^T) dM / |M|`` from the chart derivative ``dM`` of the matrix ``M``."""
     if sigma is None:
         if dof <= 0:
-            raise DegenerateError(f"{n} matches leave no redundancy to estimate the noise of {what}")
+            raise DegenerateError(
+                f"{J.shape[0]} residuals leave no redundancy to estimate the noise of {what}"
+            )
         sigma2 = float(r0 @ r0) / dof
     else:
         sigma2 = float(sigma) ** 2
-    J = _jacobian(residual, n_params)
-    JtJ = J.T @ J
-    w, V = np.linalg.eigh(JtJ)
+    w, V = np.linalg.eigh(J.T @ J)
     if w[0] <= 1e-13 * w[-1]:
         raise DegenerateError(f"the matches do not determine {what} (its information matrix is singular)")
-    G = _jacobian(lambda p: matrix(p).ravel(), n_params)
-    Cp = (V / w) @ V.T * sigma2
-    C = G @ Cp @ G.T
+    nm = np.linalg.norm(M)
+    m = M.ravel() / nm
+    G = (dM - np.outer(m, m @ dM)) / nm
+    C = G @ ((V / w) @ V.T * sigma2) @ G.T
     return 0.5 * (C + C.T)
 
 
@@ -93,7 +84,10 @@ def fundamental_covariance(F, x1, x2, *, sigma: float | None = None) -> np.ndarr
     F = as_matrix(F, "F")
     a, b = point_pairs(x1, x2, 8)
     chart = Rank2Chart(F / np.linalg.norm(F), hartley_normalization(a), hartley_normalization(b))
-    return _propagate(lambda p: _sampson(chart.pixel_raw(p), a, b), chart.pixel, 7, 1, len(a), sigma, "F")
+    p0 = np.zeros(7)
+    F_raw, dF = chart.pixel_raw(p0), chart.jacobian(p0)
+    r0, dr = _residual_jacobians(F_raw, a, b, "sampson")
+    return _propagate(r0, dr @ dF, F_raw, dF, len(a) - 7, sigma, "F")
 
 
 def homography_covariance(H, x1, x2, *, sigma: float | None = None) -> np.ndarray:
@@ -128,8 +122,7 @@ def homography_covariance(H, x1, x2, *, sigma: float | None = None) -> np.ndarra
     a, b = point_pairs(x1, x2, 4)
     chart = UnitChart(H, hartley_normalization(a), hartley_normalization(b))
 
-    def unit(p):
-        M = chart.pixel(p)
-        return M / np.linalg.norm(M)
-
-    return _propagate(lambda p: _sampson_h(chart.pixel(p), a, b).ravel(), unit, 8, 2, len(a), sigma, "H")
+    p0 = np.zeros(8)
+    H_pix, dH = chart.pixel(p0), chart.jacobian(p0)
+    r0, dr = _sampson_h(H_pix, a, b, jacobian=True)
+    return _propagate(r0.ravel(), dr.reshape(-1, 9) @ dH, H_pix, dH, 2 * len(a) - 8, sigma, "H")

@@ -1,6 +1,7 @@
 """The public two-view estimators :func:`fundamental` and :func:`homography`: robust inlier selection
-(OpenCV USAC/MAGSAC), our refinement on the inliers, a re-check of the inliers by the final model, the
-first-order covariance and the configuration (GRIC, F against H), returned as frozen result dataclasses.
+(OpenCV USAC/MAGSAC), our refinement on the support of that model, refits while the refined model changes
+its support, the inliers of the final model, the first-order covariance and the configuration (GRIC, F
+against H), returned as frozen result dataclasses.
 
 Conventions: ``x2^T F x1 = 0`` and ``x2 ~ H x1`` for ``(N, 2)`` pixel matches ``x1`` (first image),
 ``x2`` (second image); pixels as OpenCV (centre of the top-left pixel is ``(0, 0)``).
@@ -25,15 +26,15 @@ from .transfer import _sampson_h, transfer_errors
 
 __all__ = ["FundamentalResult", "HomographyResult", "fundamental", "homography"]
 
-_RECHECKS = 3  # refit rounds while the final model changes its support (it settles in one or two)
+_RECHECKS = 2  # refit rounds while the refined model changes its support (it usually settles at once)
 # The refinement uses the matches within SUPPORT * threshold: with the threshold read as a 2-sigma gate
 # that is 4 sigma, so the inliers' noise is hardly truncated (fitting to a truncated sample discards the
 # information in its tails; measured: held-out error down by 5-10 %); the reported inliers are those
 # within the threshold itself.
 SUPPORT = 2.0
 # The second model, fitted only to decide the configuration, gets fewer samples (any model supported by
-# >= 24 % of the matches is still found with 99.9 % confidence) and a single support re-check.
-_QUICK = {"rechecks": 1, "iters": 2000}
+# >= 24 % of the matches is still found with 99.9 % confidence) and no support re-check.
+_QUICK = {"rechecks": 0, "iters": 2000}
 
 
 @dataclass(frozen=True)
@@ -126,8 +127,8 @@ def _check_threshold(threshold) -> float:
 def _fit(
     a, b, *, fit, error, init_robust, robust, threshold, rng, min_count, what, rechecks=_RECHECKS, iters=None
 ):
-    """Shared robust loop: USAC inliers, ``fit(inliers, init)``, then refit on the matches the current model
-    puts within ``SUPPORT * threshold`` until that set settles.
+    """Shared robust loop: USAC's model, ``fit(support, init)`` on the matches it puts within ``SUPPORT *
+    threshold``, then refit while the refined model changes that support.
 
     Returns the model, the inliers (``error < threshold``) and the support it was fitted to (all matches
     when not robust).
@@ -141,9 +142,11 @@ def _fit(
         raise DegenerateError(
             f"robust {what} estimation kept {inl.sum()} inliers, at least {min_count} are needed"
         )
-    check_spread(a[inl], f"x1 ({what} inliers)")
-    check_spread(b[inl], f"x2 ({what} inliers)")
-    support = inl
+    support = error(M_cv, a, b) < SUPPORT * threshold
+    if support.sum() < min_count:
+        support = inl
+    check_spread(a[support], f"x1 ({what} inliers)")
+    check_spread(b[support], f"x2 ({what} inliers)")
     M = fit(a[support], b[support], M_cv if init_robust else None)
     for _ in range(rechecks):
         new = error(M, a, b) < SUPPORT * threshold
@@ -228,10 +231,12 @@ def fundamental(
 ) -> FundamentalResult:
     """Estimate the fundamental matrix ``F`` (``x2^T F x1 = 0``) from point matches.
 
-    With ``robust=True`` OpenCV's USAC with MAGSAC scoring selects the inliers; ``method`` then refines F
-    on them over the minimal rank-2 chart, the inliers are re-checked with the final F (Sampson distance
-    below ``threshold``) and F is refitted until they settle. A homography is fitted to the same matches
-    and GRIC decides the :class:`Configuration`.
+    With ``robust=True`` OpenCV's USAC with MAGSAC scoring finds a first model; ``method`` then refines F
+    over the minimal rank-2 chart on the matches within ``2 * threshold`` of it (4 sigma if the threshold
+    is a 2-sigma gate: the inliers' noise is not truncated), and refits while the refined F changes that
+    support. The reported inliers are the matches whose Sampson distance to the final F is below
+    ``threshold``. A homography is fitted to the same matches and GRIC decides the :class:`Configuration`
+    (:func:`selfcal.twoview.select_model`, which reads the threshold as 2 sigma of the pixel noise).
 
     Parameters
     ----------
@@ -315,7 +320,8 @@ def homography(
     x1, x2 : array_like (N, 2), N >= 4
         Matching pixels in the first and second image.
     robust : bool, default True
-        Select inliers with OpenCV USAC/MAGSAC, refine on them, re-check them with the final H.
+        Start from OpenCV USAC/MAGSAC, refine on the matches within ``2 * threshold`` of it, refit while the
+        refined H changes them; inliers are then those within ``threshold`` of the final H.
     threshold : float, default 1.0
         Inlier threshold, pixels (Sampson error of H, about the reprojection error).
     rng : numpy.random.Generator, int or None

@@ -2,7 +2,7 @@
 minimal solver (its one or three candidates), and the non-linear criteria of Luong–Faugeras section 4.1 —
 MIN-LIN (eq. 21, algebraic), MIN-DIST (eq. 22, symmetric point-to-epipolar-line distance) — and the gold
 standard (maximum likelihood: reprojection error with corrected points), all over the minimal rank-2
-chart of :mod:`._rank2`.
+chart of :mod:`._charts`.
 
 Convention: ``x2^T F x1 = 0``; ``x1``, ``x2`` are ``(N, 2)`` pixels (OpenCV: the centre of the top-left
 pixel is ``(0, 0)``); every returned ``F`` has rank 2, unit Frobenius norm and its largest-magnitude entry
@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 
 from ..errors import DegenerateError, InputError
 from ..linalg import hartley_normalization, homogeneous
+from ._charts import Rank2Chart
 from ._checks import point_pairs
-from ._rank2 import Rank2Chart
 from .epipolar import _algebraic, _residual_jacobians
 
 __all__ = ["METHODS", "eight_point", "seven_point", "refine_fundamental"]
@@ -173,16 +173,25 @@ def _gold_residuals(chart: Rank2Chart, a: np.ndarray, b: np.ndarray, q: np.ndarr
     return np.concatenate([(a - xh).ravel(), e / np.hypot(l2[:, 0], l2[:, 1])])
 
 
-def _gold_sparsity(n: int) -> coo_matrix:
-    """Which unknowns each gold residual depends on: ``x1 - x1hat`` on its own coordinate, each distance on
-    the 7 chart parameters and its own ``x1hat``."""
+def _gold_jacobian(chart: Rank2Chart, a: np.ndarray, b: np.ndarray, q: np.ndarray) -> csr_matrix:
+    """Sparse analytic Jacobian of :func:`_gold_residuals`: ``x1 - x1hat`` depends on its own coordinate
+    (-1); each distance ``d = e / |l2|`` on the 7 chart parameters (``dd/dF`` times the chart derivative)
+    and on its own ``x1hat``: ``dd/dx1hat_k = l1_k / |l2| - e (l2x F_0k + l2y F_1k) / |l2|^3``."""
+    n = len(a)
+    xh = q[7:].reshape(n, 2)
+    F = chart.pixel_raw(q[:7])
+    e, l1, l2 = _algebraic(F, xh, b)
+    n2sq = np.maximum(l2[:, 0] ** 2 + l2[:, 1] ** 2, np.finfo(float).tiny)
+    n2 = np.sqrt(n2sq)
+    dF = _residual_jacobians(F, xh, b, "distances")[1][1::2] @ chart.jacobian(q[:7])  # d2 rows, (n, 7)
+    dx = l1[:, :2] / n2[:, None] - (e / (n2sq * n2))[:, None] * (l2[:, :1] * F[0, :2] + l2[:, 1:2] * F[1, :2])
     rows_x = np.arange(2 * n)
     rows_d = np.repeat(2 * n + np.arange(n), 9)
-    own = 7 + np.arange(2 * n).reshape(n, 2)
-    cols_d = np.hstack([np.tile(np.arange(7), (n, 1)), own])
+    cols_d = np.hstack([np.tile(np.arange(7), (n, 1)), 7 + np.arange(2 * n).reshape(n, 2)])
     rows = np.concatenate([rows_x, rows_d])
     cols = np.concatenate([7 + rows_x, cols_d.ravel()])
-    return coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(3 * n, 7 + 2 * n))
+    data = np.concatenate([-np.ones(2 * n), np.hstack([dF, dx]).ravel()])
+    return csr_matrix((data, (rows, cols)), shape=(3 * n, 7 + 2 * n))
 
 
 def _sampson_corrected(F: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -246,7 +255,7 @@ def _refine(
         res = least_squares(
             lambda q: _gold_residuals(chart, a, b, q),
             q0,
-            jac_sparsity=_gold_sparsity(len(a)),
+            jac=lambda q: _gold_jacobian(chart, a, b, q),
             method="trf",
             tr_solver="lsmr",
             x_scale="jac",

@@ -14,6 +14,7 @@ from scipy.sparse import coo_matrix
 
 from ..errors import DegenerateError, InputError
 from ..linalg import hartley_normalization, homogeneous
+from ._charts import UnitChart
 from ._checks import point_pairs
 from .fundamental import _right_singular, unit_signed
 from .transfer import _sampson_h
@@ -21,27 +22,6 @@ from .transfer import _sampson_h
 __all__ = ["H_METHODS", "homography_dlt", "refine_homography"]
 
 H_METHODS = ("dlt", "sampson", "gold")
-
-
-class UnitChart:
-    """Minimal chart of unit-norm 3x3 matrices at ``H0`` in Hartley coordinates: ``H_n(p) = (h0 + B p) /
-    |h0 + B p|`` with ``B`` an orthonormal basis of the complement of ``h0`` (8 parameters); ``pixel(p)``
-    is ``T2^-1 H_n T1``."""
-
-    n_params = 8
-
-    def __init__(self, H0: np.ndarray, T1: np.ndarray, T2: np.ndarray):
-        self.T1, self.T2, self.T2inv = T1, T2, np.linalg.inv(T2)
-        h0 = (T2 @ H0 @ np.linalg.inv(T1)).ravel()
-        self.h0 = h0 / np.linalg.norm(h0)
-        self.B = np.linalg.svd(self.h0[None, :])[2][1:].T  # (9, 8)
-
-    def normalized(self, p: np.ndarray) -> np.ndarray:
-        h = self.h0 + self.B @ p
-        return (h / np.linalg.norm(h)).reshape(3, 3)
-
-    def pixel(self, p: np.ndarray) -> np.ndarray:
-        return self.T2inv @ self.normalized(p) @ self.T1
 
 
 def homography_dlt(x1, x2) -> np.ndarray:
@@ -171,5 +151,6 @@ def _refine_h(a: np.ndarray, b: np.ndarray, H0: np.ndarray, method: str, max_nfe
         p = res.x[:8]
     else:
         fun = lambda p: _sampson_h(chart.pixel(p), a, b).ravel()
-        p = least_squares(fun, np.zeros(8), method="lm", x_scale="jac", max_nfev=max_nfev).x
+        jac = lambda p: _sampson_h(chart.pixel(p), a, b, jacobian=True)[1].reshape(-1, 9) @ chart.jacobian(p)
+        p = least_squares(fun, np.zeros(8), jac=jac, method="lm", x_scale="jac", max_nfev=max_nfev).x
     return unit_signed(chart.pixel(p))

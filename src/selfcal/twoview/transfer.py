@@ -38,25 +38,54 @@ def transfer_errors(H, x1, x2) -> np.ndarray:
     return np.stack([fwd, bwd], axis=1)
 
 
-def _sampson_h(H: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``(N, 2)`` whitened algebraic residuals ``L^-1 e`` with ``J J^T = L L^T`` (H&Z 4.2.6): their squared
-    norm is the Sampson error of each match, which is first-order equal to its squared reprojection error."""
-    y = a @ H[:, :2].T + H[:, 2]
+def _sampson_h(H: np.ndarray, a: np.ndarray, b: np.ndarray, jacobian: bool = False):
+    """``(N, 2)`` whitened algebraic residuals ``r = L^-1 e`` with ``J J^T = L L^T`` (H&Z 4.2.6): their
+    squared norm is the Sampson error of each match, first-order equal to its squared reprojection error.
+
+    ``e = (v w - y', x' - u w)`` with ``(x', y', w) = H x1`` and ``J`` its 2x4 derivative by ``(x, y, u,
+    v)``; both are linear in ``H``. With ``jacobian`` also ``dr / dH.ravel()`` ``(N, 2, 9)``, analytically:
+    ``dr1 = (de1 - dL11 r1) / L11`` and ``dr2 = (de2 - dL21 r1 - L21 dr1 - dL22 r2) / L22``.
+    """
+    n = len(a)
     u, v = b[:, 0], b[:, 1]
-    e1 = v * y[:, 2] - y[:, 1]
-    e2 = y[:, 0] - u * y[:, 2]
-    # Jacobians of (e1, e2) with respect to (x, y, u, v).
-    j1 = np.stack([v * H[2, 0] - H[1, 0], v * H[2, 1] - H[1, 1], np.zeros_like(u), y[:, 2]], axis=1)
-    j2 = np.stack([H[0, 0] - u * H[2, 0], H[0, 1] - u * H[2, 1], -y[:, 2], np.zeros_like(u)], axis=1)
-    p11 = np.einsum("ij,ij->i", j1, j1)
-    p12 = np.einsum("ij,ij->i", j1, j2)
-    p22 = np.einsum("ij,ij->i", j2, j2)
+    xh = np.c_[a, np.ones(n)]
+    y = xh @ H.T
+    w = y[:, 2]
+    e1 = v * w - y[:, 1]
+    e2 = y[:, 0] - u * w
+    zero = np.zeros(n)
+    j1 = np.stack([v * H[2, 0] - H[1, 0], v * H[2, 1] - H[1, 1], zero, w], axis=1)
+    j2 = np.stack([H[0, 0] - u * H[2, 0], H[0, 1] - u * H[2, 1], -w, zero], axis=1)
+    m11 = np.einsum("ij,ij->i", j1, j1)
+    m12 = np.einsum("ij,ij->i", j1, j2)
+    m22 = np.einsum("ij,ij->i", j2, j2)
     tiny = np.finfo(float).tiny
-    L11 = np.sqrt(np.maximum(p11, tiny))
-    L21 = p12 / L11
-    L22 = np.sqrt(np.maximum(p22 - L21**2, tiny))
+    L11 = np.sqrt(np.maximum(m11, tiny))
+    L21 = m12 / L11
+    L22 = np.sqrt(np.maximum(m22 - L21**2, tiny))
     r1 = e1 / L11
-    return np.stack([r1, (e2 - L21 * r1) / L22], axis=1)
+    r2 = (e2 - L21 * r1) / L22
+    r = np.stack([r1, r2], axis=1)
+    if not jacobian:
+        return r
+    # Derivatives with respect to the 9 entries (row-major): dw = (0,0,0, 0,0,0, x,y,1).
+    z = np.zeros((n, 3))
+    dw = np.hstack([z, z, xh])
+    de1 = v[:, None] * dw - np.hstack([z, xh, z])
+    de2 = np.hstack([xh, z, z]) - u[:, None] * dw
+    E = np.eye(9)
+    dj1 = [v[:, None] * E[6] - E[3], v[:, None] * E[7] - E[4], None, dw]
+    dj2 = [E[0] - u[:, None] * E[6], E[1] - u[:, None] * E[7], -dw, None]
+
+    def dot_d(jA, djB):  # sum_k jA_k d(jB_k), (N, 9)
+        return sum(jA[:, k : k + 1] * djB[k] for k in range(4) if djB[k] is not None)
+
+    dL11 = dot_d(j1, dj1) / L11[:, None]
+    dL21 = (dot_d(j2, dj1) + dot_d(j1, dj2) - L21[:, None] * dL11) / L11[:, None]
+    dL22 = (dot_d(j2, dj2) - L21[:, None] * dL21) / L22[:, None]
+    dr1 = (de1 - dL11 * r1[:, None]) / L11[:, None]
+    dr2 = (de2 - dL21 * r1[:, None] - L21[:, None] * dr1 - dL22 * r2[:, None]) / L22[:, None]
+    return r, np.stack([dr1, dr2], axis=1)
 
 
 def sampson_homography_error(H, x1, x2) -> np.ndarray:

@@ -1,0 +1,367 @@
+"""Benchmark of ``selfcal.rotating`` (Seo & Hong 1999, a rotating and zooming camera) against the paper and OpenCV.
+
+Tables:
+
+- Table 1 of the paper: two views, 640x480, f0 = 1000, f1 = 1100, principal point (330, 230), aspect 1,
+  10 degrees about x and y, 100 matches, 100 runs at 0.5, 0.7, 1.0 px; model ``fixed-pp-known-aspect``;
+  homographies from ``selfcal.twoview.homography`` (non-robust, Sampson-refined). Ours: the paper's eq. (8)
+  alone (area search), the grid-transfer refinement (homography alone), the covariance-weighted fit, and the
+  maximum-likelihood refinement on the matches; mean and standard deviation of f0, f1, u, v, rx, ry, rz next to
+  the paper's. OpenCV in the same run on the same homography: the stitcher's
+  ``cv2.detail_HomographyBasedEstimator`` (centred coordinates, as its matcher produces them; one median focal
+  for every camera). Focal RMS error ours / OpenCV.
+- Zoom: 12 frames, 1280x720, focal 800 -> 1600, principal point drifting 3 px per frame, 4 degree pan steps,
+  0.5 px; ``track`` on frame-to-frame matches (``fixed-pp-known-aspect`` and ``varying``) against OpenCV's
+  ``HomographyBasedEstimator`` (consecutive pairs) and ``cv2.detail.calibrateRotatingCamera`` (constant K) on
+  the same centred homographies. Per-frame focal RMS error (percent), median and spread over seeds.
+- Speed and memory: ``track`` on a streamed 1280x720 zoom (300 matches per frame, features not counted), frames
+  per second (wall and CPU), and the tracemalloc peak at N and 4N frames.
+
+Usage: ``python benchmarks/rotating.py [--quick] [--json PATH]``; seeds are pinned. BLAS is pinned to one
+thread (the problems are small; on a loaded machine OpenBLAS threads slow them by 100x). Writes
+``benchmarks/README.rotating.md``.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+import tracemalloc  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.progress import Progress  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from selfcal.errors import SelfCalError  # noqa: E402
+from selfcal.rotating import calibrate, pan_tilt_roll, track  # noqa: E402
+from selfcal.simulate import SH_IMAGE_SIZE, SH_TABLE1, table1_scene, zoom_sequence, zoom_stream  # noqa: E402
+from selfcal.twoview import homography  # noqa: E402
+
+console = Console()
+KEYS = ("f0", "f1", "u", "v", "rx", "ry", "rz")
+ML_TARGET = {"f0": 10.0, "f1": 11.0, "u": 4.0, "v": 4.0}  # the issue's statistical limit at 0.5 px
+
+
+# ------------------------------------------------------------------------------------------------ OpenCV
+def _centred(H, size):
+    w, h = size
+    C = np.array([[1.0, 0, -w / 2], [0, 1.0, -h / 2], [0, 0, 1.0]])
+    M = C @ H @ np.linalg.inv(C)
+    return M / M[2, 2]
+
+
+def opencv_stitcher_focals(pair_H, n_images, size):
+    """``HomographyBasedEstimator`` as the stitcher runs it: ``pair_H[(i, j)]`` maps image i to j (centred)."""
+    feats = []
+    for i in range(n_images):
+        f = cv2.detail_ImageFeatures()
+        f.img_idx = i
+        f.img_size = size
+        feats.append(f)
+    pm = []
+    for i in range(n_images):
+        for j in range(n_images):
+            m = cv2.detail_MatchesInfo()
+            m.src_img_idx, m.dst_img_idx = (i, j) if i != j else (-1, -1)
+            H = pair_H.get((i, j))
+            if H is None and (j, i) in pair_H:
+                H = np.linalg.inv(pair_H[(j, i)])
+            if H is not None and i != j:
+                m.H = H / H[2, 2]
+                m.num_inliers = 100
+                m.confidence = 2.0
+            pm.append(m)
+    ok, cams = cv2.detail_HomographyBasedEstimator().apply(feats, pm, None)
+    return np.array([c.focal for c in cams]) if ok else None
+
+
+def opencv_constant_focal(Hs_centred):
+    ok, K = cv2.detail.calibrateRotatingCamera([np.asarray(H, np.float64) for H in Hs_centred])
+    if not ok:
+        return None
+    K = K / K[2, 2]
+    return float(np.sqrt(K[0, 0] * K[1, 1]))
+
+
+# ------------------------------------------------------------------------------------------------ Table 1
+def table1(n_runs, progress):
+    t = SH_TABLE1["truth"]
+    truth = np.array([t[k] for k in KEYS])
+    methods = ("eq8", "transfer", "weighted", "ml", "opencv")
+    out = {}
+    for noise in (0.5, 0.7, 1.0):
+        rng = np.random.default_rng(int(noise * 1000))
+        est = {m: [] for m in methods}
+        task = progress.add_task(f"Table 1, {noise} px", total=n_runs)
+        for _ in range(n_runs):
+            s = table1_scene(rng, noise=noise)
+            x0, x1 = s.matches(0, 1)
+            fit = homography(x0, x1, robust=False, classify=False)
+            runs = {
+                "eq8": dict(refine="none", search="area"),
+                "transfer": dict(refine="transfer"),
+                "weighted": dict(covariances=[fit.covariance]),
+                "ml": dict(matches=[(x0, x1)]),
+            }
+            for m, kw in runs.items():
+                r = calibrate([fit.H], model="fixed-pp-known-aspect", image_size=SH_IMAGE_SIZE, **kw)
+                pan, tilt, roll = pan_tilt_roll(r.rotations[1])
+                est[m].append(
+                    [
+                        r.intrinsics[0].fx,
+                        r.intrinsics[1].fx,
+                        r.intrinsics[0].cx,
+                        r.intrinsics[0].cy,
+                        tilt,
+                        pan,
+                        roll,
+                    ]
+                )
+            f = opencv_stitcher_focals({(0, 1): _centred(fit.H, SH_IMAGE_SIZE)}, 2, SH_IMAGE_SIZE)
+            est["opencv"].append(
+                [f[0], f[1], SH_IMAGE_SIZE[0] / 2, SH_IMAGE_SIZE[1] / 2, np.nan, np.nan, np.nan]
+            )
+            progress.advance(task)
+        res = {}
+        for m in methods:
+            e = np.array(est[m])
+            res[m] = {
+                "mean": dict(zip(KEYS, np.nanmean(e, 0).tolist(), strict=True))
+                if m != "opencv"
+                else {k: float(v) for k, v in zip(KEYS[:4], np.mean(e[:, :4], 0), strict=True)},
+                "std": dict(zip(KEYS, np.nanstd(e, 0).tolist(), strict=True))
+                if m != "opencv"
+                else {k: float(v) for k, v in zip(KEYS[:4], np.std(e[:, :4], 0), strict=True)},
+                "focal_rms": float(np.sqrt(np.mean((e[:, :2] - truth[:2]) ** 2))),
+            }
+        out[noise] = res
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ zoom
+def zoom(n_seeds, progress):
+    rows = {
+        "ours fixed-pp-known-aspect": [],
+        "ours varying": [],
+        "OpenCV stitcher (median focal)": [],
+        "OpenCV calibrateRotatingCamera": [],
+    }
+    task = progress.add_task("zoom sequences", total=n_seeds)
+    for seed in range(n_seeds):
+        seq = zoom_sequence(100 + seed, n_frames=12, zoom=2.0, pp_drift=3.0, noise=0.5)
+        f_true = np.array([k.fy for k in seq.intrinsics])
+        pairs = [seq.matches(k - 1, k) for k in range(1, seq.n_frames)]
+        for model in ("fixed-pp-known-aspect", "varying"):
+            r = track(pairs, image_size=seq.image_size, model=model, rng=seed)
+            f = np.where(r.reliable, r.focal[:, 1], np.nan)
+            rows[f"ours {model}"].append(100 * np.sqrt(np.nanmean((f / f_true - 1) ** 2)))
+        Hc = {}
+        for k, (a, b) in enumerate(pairs):
+            H = homography(a, b, rng=seed, classify=False).H
+            Hc[(k, k + 1)] = _centred(H, seq.image_size)
+        fs = opencv_stitcher_focals(Hc, seq.n_frames, seq.image_size)
+        rows["OpenCV stitcher (median focal)"].append(
+            100 * np.sqrt(np.mean((fs / f_true - 1) ** 2)) if fs is not None else np.nan
+        )
+        fc = opencv_constant_focal(list(Hc.values()))
+        rows["OpenCV calibrateRotatingCamera"].append(
+            100 * np.sqrt(np.mean((fc / f_true - 1) ** 2)) if fc is not None else np.nan
+        )
+        progress.advance(task)
+    return {
+        k: {
+            "median": float(np.nanmedian(v)),
+            "p25": float(np.nanpercentile(v, 25)),
+            "p75": float(np.nanpercentile(v, 75)),
+            "failures": int(np.isnan(v).sum()),
+        }
+        for k, v in rows.items()
+    }
+
+
+# ------------------------------------------------------------------------------------------------ real
+def boat():
+    """Oxford boat: ground-truth homographies of a zoom with mostly in-plane rotation. The zoom ratio against the
+    scale of each homography's affine part, and what the models report."""
+    d = Path(__file__).resolve().parents[2] / "shared" / "data" / "oxford-boat"
+    if not d.is_dir():
+        return None
+    Hs = [np.loadtxt(d / f"H1to{k}p") for k in range(2, 7)]
+    scale = np.array([np.sqrt(abs(np.linalg.det(H[:2, :2] / H[2, 2]))) for H in Hs])
+    out = {"affine_scale": scale.tolist()}
+    for model in ("fixed-pp-known-aspect", "fixed-pp", "varying"):
+        try:
+            r = calibrate(Hs, model=model, image_size=(850, 680))
+        except SelfCalError as exc:
+            out[model] = {"error": str(exc)}
+            continue
+        ratio = r.focal_lengths[1:, 1] / r.focal_lengths[0, 1]
+        out[model] = {
+            "ratio": ratio.tolist(),
+            "ratio_err_pct": float(100 * np.abs(ratio / scale - 1).max()),
+            "configuration": r.configuration,
+            "f0": float(r.focal_lengths[0, 1]),
+        }
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ speed
+def speed(n_frames, progress):
+    out = {}
+    task = progress.add_task("track speed", total=4)
+    for hm in ("opencv", "selfcal"):
+        items = list(zoom_stream(7, n_frames=n_frames))
+        f_true = np.array([1000.0] + [k.fy for k, *_ in items])
+        t0, c0 = time.perf_counter(), time.process_time()
+        r = track(((a, b) for *_, a, b in items), image_size=(1280, 720), homography=hm, rng=0)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        out[hm] = {
+            "fps_wall": (n_frames - 1) / wall,
+            "fps_cpu": (n_frames - 1) / cpu,
+            "focal_rms_pct": float(100 * np.sqrt(np.nanmean((r.focal[:, 1] / f_true - 1) ** 2))),
+            "reliable": float(r.reliable.mean()),
+        }
+        progress.advance(task)
+    # Memory: frames streamed from a generator; the peak should not grow with the number of frames.
+    for n in (n_frames // 4, n_frames):
+        tracemalloc.start()
+        track(
+            ((a, b) for *_, a, b in zoom_stream(8, n_frames=n)), image_size=(1280, 720), homography="opencv"
+        )
+        out[f"peak_kib_{n}"] = tracemalloc.get_traced_memory()[1] / 1024
+        tracemalloc.stop()
+        progress.advance(task)
+    out["n_frames"] = n_frames
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ report
+def _fmt(v, d=1):
+    return "-" if v is None or not np.isfinite(v) else f"{v:.{d}f}"
+
+
+def report(t1, zm, sp, bt, n_runs):
+    md = [
+        "# selfcal.rotating benchmark",
+        "",
+        f"Table 1 protocol of Seo & Hong (two views, {n_runs} runs per noise level, model fixed-pp-known-aspect, "
+        "H from `selfcal.twoview.homography`). Mean / standard deviation; paper's figures for comparison.",
+        "",
+    ]
+    for noise, res in t1.items():
+        tb = Table(title=f"Table 1, noise {noise} px")
+        tb.add_column("method")
+        for k in KEYS:
+            tb.add_column(k, justify="right")
+        md += [
+            f"## Table 1, noise {noise} px",
+            "",
+            "| method | " + " | ".join(KEYS) + " | focal RMS |",
+            "|---" * (len(KEYS) + 2) + "|",
+        ]
+        paper = SH_TABLE1[noise]
+        rows = [("paper", paper["mean"], paper["std"], None)]
+        rows += [(m, r["mean"], r["std"], r["focal_rms"]) for m, r in res.items()]
+        for name, mean, std, frms in rows:
+            cells = [f"{_fmt(mean.get(k), 2)} ± {_fmt(std.get(k), 2)}" if k in mean else "-" for k in KEYS]
+            tb.add_row(name, *cells)
+            md.append(f"| {name} | " + " | ".join(cells) + f" | {_fmt(frms, 2)} |")
+        console.print(tb)
+        ml, tr, cv = res["ml"]["std"], res["transfer"]["std"], res["opencv"]["focal_rms"]
+        lines = [
+            "- ML std / statistical limit (f0 10, f1 11, u 4, v 4): "
+            + ", ".join(f"{k} {ml[k] / ML_TARGET[k]:.2f}" for k in ML_TARGET)
+            if noise == 0.5
+            else None,
+            "- homography alone (transfer) std / paper std: "
+            + ", ".join(f"{k} {tr[k] / paper['std'][k]:.2f}" for k in ("f0", "f1", "u", "v")),
+            f"- focal RMS ours (ML) / OpenCV stitcher: {res['ml']['focal_rms'] / cv:.3f}; "
+            f"ours (transfer) / OpenCV: {res['transfer']['focal_rms'] / cv:.3f}",
+        ]
+        for line in lines:
+            if line:
+                console.print(line)
+                md.append(line)
+        md.append("")
+    tz = Table(title="Zoom sequence: per-frame focal RMS error (%)")
+    for c in ("method", "median", "p25", "p75", "failures"):
+        tz.add_column(c, justify="right")
+    md += [
+        "## Zoom sequence (12 frames, focal x2, principal point drift 3 px/frame, 0.5 px)",
+        "",
+        "| method | focal RMS % (median) | p25 | p75 | failures |",
+        "|---|---|---|---|---|",
+    ]
+    for k, v in zm.items():
+        tz.add_row(k, _fmt(v["median"], 2), _fmt(v["p25"], 2), _fmt(v["p75"], 2), str(v["failures"]))
+        md.append(
+            f"| {k} | {_fmt(v['median'], 2)} | {_fmt(v['p25'], 2)} | {_fmt(v['p75'], 2)} | {v['failures']} |"
+        )
+    console.print(tz)
+    best_cv = min(
+        zm["OpenCV stitcher (median focal)"]["median"], zm["OpenCV calibrateRotatingCamera"]["median"]
+    )
+    line = f"- ours (fixed-pp-known-aspect) / best OpenCV: {zm['ours fixed-pp-known-aspect']['median'] / best_cv:.3f}"
+    console.print(line)
+    md += ["", line, ""]
+    md += [
+        f"## track speed ({sp['n_frames']} frames, 1280x720, 300 matches/frame, features excluded)",
+        "",
+        "| homography | fps (wall) | fps (CPU) | focal RMS % | reliable |",
+        "|---|---|---|---|---|",
+    ]
+    for hm in ("opencv", "selfcal"):
+        s = sp[hm]
+        md.append(
+            f"| {hm} | {s['fps_wall']:.0f} | {s['fps_cpu']:.0f} | {s['focal_rms_pct']:.2f} | {s['reliable']:.2f} |"
+        )
+        console.print(
+            f"track ({hm}): {s['fps_wall']:.0f} fps wall, {s['fps_cpu']:.0f} fps CPU, "
+            f"focal RMS {s['focal_rms_pct']:.2f} %"
+        )
+    mem = [k for k in sp if k.startswith("peak_kib_")]
+    line = "- tracemalloc peak: " + ", ".join(f"{k[9:]} frames {sp[k]:.0f} KiB" for k in mem)
+    console.print(line)
+    md += ["", line, ""]
+    return "\n".join(md)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer runs (under ~2 minutes)")
+    ap.add_argument("--json", type=Path, help="write the figures as JSON")
+    args = ap.parse_args(argv)
+    n_runs, n_seeds, n_frames = (30, 5, 200) if args.quick else (100, 20, 800)
+    with Progress(console=console, transient=True) as progress:
+        t1 = table1(n_runs, progress)
+        zm = zoom(n_seeds, progress)
+        sp = speed(n_frames, progress)
+    bt = boat()
+    md = report(t1, zm, sp, bt, n_runs)
+    (Path(__file__).parent / "README.rotating.md").write_text(md + "\n")
+    if args.json:
+        args.json.write_text(
+            json.dumps(
+                {
+                    "table1": {str(k): v for k, v in t1.items()},
+                    "zoom": zm,
+                    "speed": sp,
+                    "boat": bt,
+                    "quick": args.quick,
+                },
+                indent=2,
+            )
+        )
+
+
+if __name__ == "__main__":
+    main()
