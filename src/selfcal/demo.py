@@ -248,7 +248,7 @@ def _scenes(seed: int):
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3)]
     makers = {
         "moving": lambda: moving_sequence(streams[0], n_views=5),
-        "rotating": lambda: rotating_sequence(streams[1], n_views=5),
+        "rotating": lambda: rotating_sequence(streams[1], n_views=6),
         "fisheye": lambda: fisheye_sequence(streams[2], n_views=3),
     }
     cache: dict = {}

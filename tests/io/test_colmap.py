@@ -3,8 +3,6 @@ reader reads what pycolmap writes; matches come out of a COLMAP database."""
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
 
@@ -14,11 +12,12 @@ from selfcal.io import colmap_camera, read_colmap_matches, read_colmap_model, wr
 from selfcal.io.radial_fit import model_from_samples
 from selfcal.pipeline import CalibrationResult
 
-if importlib.util.find_spec("pycolmap"):
+try:  # COLMAP itself is the judge of what we write; it is the "bench" extra (pip install -e ".[test,bench]")
     import pycolmap
-# COLMAP itself is the judge of what we write; it is the "bench" extra (pip install -e ".[test,bench]").
+except ImportError:
+    pycolmap = None
 needs_pycolmap = pytest.mark.skipif(
-    importlib.util.find_spec("pycolmap") is None, reason="pycolmap is not installed (pip install pycolmap)"
+    pycolmap is None, reason="pycolmap is not installed (pip install pycolmap)"
 )
 
 

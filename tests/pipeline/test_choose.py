@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 
 from selfcal import DegenerateError, InputError
-from selfcal.linalg import skew_matrix
+from selfcal.linalg import rotation_from_rotvec
 from selfcal.pipeline import choose_mode
 from selfcal.pipeline.choose import is_pure_translation
+from selfcal.pipeline.geometry import translation_rms
 from selfcal.simulate import two_view
 
 
-def pair(config, F=None, H=None):
-    return NS(configuration=config, F=F, H=H, i=0, j=1)
+def pair(config, F=None, H=None, T_rms=50.0):
+    return NS(configuration=config, F=F, H=H, i=0, j=1, F_rms=0.3, T_rms=T_rms)
 
 
 F_GENERAL = two_view(0).F
@@ -28,14 +29,29 @@ def test_auto_rotating_and_moving():
     assert d.mode == "moving" and d.configuration == "GENERAL" and "3 of 4" in d.reasons[0]
 
 
+def test_translation_model_fit_separates_translation_from_general_motion(rng):
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    X = rng.uniform([-2, -2, 4], [2, 2, 8], (60, 3))
+    x1 = X @ K.T
+    x1 = x1[:, :2] / x1[:, 2:]
+    for t, R, pure in (
+        (np.array([0.3, 0.1, 0.2]), np.eye(3), True),
+        (np.array([0.3, 0.1, 0.2]), None, False),
+    ):
+        if R is None:
+            R = rotation_from_rotvec(np.array([0.05, 0.12, 0.02]))
+        x2 = (X @ R.T + t) @ K.T
+        x2 = x2[:, :2] / x2[:, 2:] + rng.normal(scale=0.2, size=(60, 2))
+        rms = translation_rms(x1, x2)
+        assert (rms < 0.5) if pure else (rms > 3.0)
+
+
 def test_pure_translation_is_refused():
-    K = np.diag([500.0, 500.0, 1.0])
-    K[:2, 2] = 320, 240
-    Ki = np.linalg.inv(K)
-    F = Ki.T @ skew_matrix(np.array([0.3, 0.1, 1.0])) @ Ki
-    assert is_pure_translation(F) and not is_pure_translation(F_GENERAL)
+    with pytest.raises(DegenerateError, match="pure translation: 3 of 3"):
+        choose_mode([pair("GENERAL", F_GENERAL, T_rms=0.3)] * 3)
     with pytest.raises(DegenerateError, match="pure translation"):
-        choose_mode([pair("GENERAL", F)] * 3)
+        choose_mode([pair("PLANAR", F_GENERAL, np.eye(3), T_rms=0.25)] * 4, mode="moving")
+    assert is_pure_translation(pair("GENERAL", T_rms=0.5)) and not is_pure_translation(pair("GENERAL"))
 
 
 def test_homographies_that_are_not_rotations_mean_a_zoom_or_a_plane():

@@ -19,6 +19,7 @@ def test_noise_free_zoom_is_recovered():
     res = track(_pairs(seq), image_size=seq.image_size, homography="opencv")
     true_f = np.array([k.fy for k in seq.intrinsics])
     assert res.reliable.all() and res.n_frames == 12
+    assert set(res.configuration) == {"general"}
     assert np.allclose(res.focal[:, 1], true_f, rtol=1e-5)
     true_angles = np.array([[4.0 * i, 2.0 * np.sin(0.7 * i)] for i in range(12)])
     assert np.allclose(res.angles[:, :2], true_angles, atol=1e-3)

@@ -76,7 +76,7 @@ def _sample_flow(flow: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def radial_line_images(
-    center, flow12: np.ndarray, flow21: np.ndarray, *, n_radial: int = 24, spacing: float = 4.0, fb_tol: float = 1.0
+    center, flow12: np.ndarray, flow21: np.ndarray, *, n_radial: int = 24, spacing: float = 8.0, fb_tol: float = 0.3
 ) -> list[np.ndarray]:
     """Line images in image 2 of ``n_radial`` radial lines through ``center`` in image 1.
 
@@ -163,7 +163,7 @@ def from_plane(
     image_size: tuple[int, int] | None = None,
     n_radial: int = 24,
     grid_radius: float = 60.0,
-    grid_step: float = 15.0,
+    grid_step: float = 20.0,
     tol: float = 0.5,
     **kw,
 ) -> RadialModel:
@@ -229,15 +229,24 @@ def from_plane(
             return ls + radial_line_images(c, flows[1], flows[0], n_radial=n_radial)
         return hough_line_images(c, x1, x2, n_lines=n_radial) + hough_line_images(c, x2, x1, n_lines=n_radial)
 
-    def score(c):
+    def fit_at(c, kind):
+        """Fixed-centre fit on the lines through ``c``, refitted once without points whose angle residual
+        exceeds 3x the median (optical-flow outliers)."""
         ls = lines_at(c)
         if len(ls) < 3:
-            return np.inf
+            return None, 0
         try:
-            m = plumbline(ls, model="polynomial", degree=degree, center=c, center_search="none", **kw)
+            m = plumbline(ls, model=kind, degree=degree, center=c, center_search="none", **kw)
+            lim = 3 * np.median(np.concatenate(m.line_residuals)) + 1e-12
+            ls = [p[res < lim] for p, res in zip(ls, m.line_residuals) if (res < lim).sum() >= 5]
+            m = plumbline(ls, model=kind, degree=degree, center=c, center_search="none", **kw)
         except (InputError, DegenerateError):
-            return np.inf
-        return m.cost / sum(len(p) for p in ls)
+            return None, 0
+        return m, sum(len(p) for p in ls)
+
+    def score(c):
+        m, n = fit_at(c, "polynomial")
+        return np.inf if m is None else m.cost / n
 
     # The radial lines are only line images when drawn through the true centre, so each candidate centre gets
     # its own lines and fixed-centre fit, scored by the mean squared angle (the exhaustive search of section
@@ -259,7 +268,9 @@ def from_plane(
             path.append(c)
         else:
             step /= 2
-    result = plumbline(lines_at(c), model=model, degree=degree, center=c, center_search="none", **kw)
+    result = fit_at(c, model)[0]
+    if result is None:
+        raise DegenerateError("fewer than 3 line images found through the estimated centre")
     return replace(
         result,
         center_path=np.array(path),

@@ -341,7 +341,10 @@ def read_colmap_model(directory) -> ColmapModel:
             raise InputError(f"{where}: expected POINT3D_ID X Y Z R G B ERROR TRACK[]")
         ids.append(_numbers(tok[:1], where, int)[0])
         xyz.append(_numbers(tok[1:4], where))
-        rgb.append(_numbers(tok[4:7], where, int))
+        color = _numbers(tok[4:7], where, int)
+        if not all(0 <= c <= 255 for c in color):
+            raise InputError(f"{where}: colour {color} is not within 0..255")
+        rgb.append(color)
         err.append(_numbers(tok[7:8], where)[0])
     return ColmapModel(
         cameras,

@@ -114,7 +114,7 @@ def calibrate(
     >>> res = selfcal.calibrate("photos/", progress=False)  # doctest: +SKIP
     >>> res.intrinsics.fx, res.method  # doctest: +SKIP
     """
-    _check_options(mode, distortion, focal_guess, aspect, features, threshold)
+    _check_options(mode, distortion, focal_guess, aspect, features, threshold, every, max_frames)
     rng = as_rng(rng)
     opts = SimpleNamespace(
         focal_guess=focal_guess,
@@ -148,7 +148,7 @@ def calibrate(
         del feats  # features are not needed past matching
         diag["pairs"] = [p.to_dict() for p in pairs]
         diag["names"] = list(corr.names)
-        decision = choose_mode(pairs, mode=mode, names=corr.names)
+        decision = choose_mode(pairs, mode=mode, names=corr.names, threshold=threshold)
         warnings.extend(decision.warnings)
         reasons = list(decision.reasons)
         model = None
@@ -185,7 +185,7 @@ def calibrate(
 
 
 # --------------------------------------------------------------------------------------------------- options
-def _check_options(mode, distortion, focal_guess, aspect, features, threshold) -> None:
+def _check_options(mode, distortion, focal_guess, aspect, features, threshold, every, max_frames) -> None:
     from .choose import MODES
 
     if mode not in MODES:
@@ -199,6 +199,10 @@ def _check_options(mode, distortion, focal_guess, aspect, features, threshold) -
             raise InputError(f"{name} must be a positive number, got {v!r}")
     if not (isinstance(threshold, (int, float, np.floating)) and threshold > 0):
         raise InputError(f"threshold must be a positive number of pixels, got {threshold!r}")
+    if not isinstance(every, (int, np.integer)) or every < 1:
+        raise InputError(f"every must be a positive integer, got {every!r}")
+    if max_frames is not None and (not isinstance(max_frames, (int, np.integer)) or max_frames < 2):
+        raise InputError(f"max_frames must be an integer of at least 2, got {max_frames!r}")
 
 
 # -------------------------------------------------------------------------------------------- images -> features
@@ -326,7 +330,11 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar):
     fix_pp, zero_skew = opts.fix_principal_point, opts.zero_skew
 
     general = [
-        p for p in pairs if p.configuration == "GENERAL" and p.F is not None and not is_pure_translation(p.F)
+        p
+        for p in pairs
+        if p.configuration == "GENERAL"
+        and p.F is not None
+        and not is_pure_translation(p, threshold=opts.threshold)
     ]
     general.sort(key=lambda p: -p.n_inliers)
     use = general[:MAX_KRUPPA_PAIRS]

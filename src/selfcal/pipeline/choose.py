@@ -34,17 +34,15 @@ class Decision:
     counts: dict | None = None
 
 
-def is_pure_translation(F: np.ndarray, *, tol: float = 0.02) -> bool:
-    """A camera of constant K that only translates has a skew-symmetric F (``K^-T [t]_x K^-1``).
-
-    ``tol`` bounds ``|F + F^T| / |F|``, Frobenius norms.
-    """
-    F = np.asarray(F, dtype=np.float64)
-    n = np.linalg.norm(F)
-    return bool(n > 0 and np.linalg.norm(F + F.T) / n < tol)
+def is_pure_translation(p, *, threshold: float = 1.0) -> bool:
+    """Whether pair ``p`` (a PairGeometry) is explained by a pure translation: the skew-symmetric model
+    ``F = [e]_x`` fits its inliers (``p.T_rms``) about as well as the general F does (within twice ``p.F_rms``,
+    or ``threshold`` pixels)."""
+    t_rms = getattr(p, "T_rms", float("inf"))
+    return bool(np.isfinite(t_rms) and t_rms <= max(2.0 * getattr(p, "F_rms", 0.0), threshold))
 
 
-def choose_mode(pairs, *, mode: str = "auto", names=None) -> Decision:
+def choose_mode(pairs, *, mode: str = "auto", names=None, threshold: float = 1.0) -> Decision:
     """Decide the calibration path from the per-pair configurations.
 
     Parameters
@@ -55,6 +53,8 @@ def choose_mode(pairs, *, mode: str = "auto", names=None) -> Decision:
         ``"auto"`` decides; the others force a path.
     names : sequence of str, optional
         View names, used in messages.
+    threshold : float, default 1.0
+        Inlier threshold of the two-view fits, pixels (see :func:`is_pure_translation`).
 
     Returns
     -------
@@ -96,8 +96,14 @@ def choose_mode(pairs, *, mode: str = "auto", names=None) -> Decision:
             f"{', ...' if len(pairs) > 4 else ''})"
         )
     general = [p for p in usable if p.configuration == "GENERAL"]
-    translation = [p for p in general if p.F is not None and is_pure_translation(p.F)]
+    translation = [p for p in usable if is_pure_translation(p, threshold=threshold)]
     n = len(usable)
+    if len(translation) >= HOMOGRAPHY_MAJORITY * n and mode != "rotating":
+        raise DegenerateError(
+            f"pure translation: {len(translation)} of {n} usable pairs are explained by a camera that only "
+            "translates (F = [e]_x), for which the Kruppa equations are tautologies and the focal length is "
+            "undetermined; rotate the camera between views"
+        )
     if mode == "auto":
         if counts["PANORAMIC"] >= max(counts["GENERAL"], counts["PLANAR"]) and counts["PANORAMIC"] > 0:
             return Decision(
@@ -110,11 +116,6 @@ def choose_mode(pairs, *, mode: str = "auto", names=None) -> Decision:
                 counts=dict(counts),
             )
         if general and counts["PLANAR"] < HOMOGRAPHY_MAJORITY * n:
-            if len(translation) == len(general):
-                raise DegenerateError(
-                    "pure translation: every fundamental matrix is skew-symmetric, the Kruppa equations are "
-                    "tautologies and the focal length is undetermined; rotate the camera between views"
-                )
             return Decision(
                 "moving",
                 "GENERAL",

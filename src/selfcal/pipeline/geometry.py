@@ -12,8 +12,16 @@ import numpy as np
 
 from .._validate import as_point_pairs, as_rng
 from ..errors import DegenerateError, InputError
+from ..linalg import skew_matrix
 
-__all__ = ["PairGeometry", "pair_geometry", "add_homography", "candidate_pairs", "MIN_MATCHES"]
+__all__ = [
+    "PairGeometry",
+    "pair_geometry",
+    "add_homography",
+    "translation_rms",
+    "candidate_pairs",
+    "MIN_MATCHES",
+]
 
 #: Fewer putative matches than this and a pair is not fitted at all.
 MIN_MATCHES = 15
@@ -38,6 +46,9 @@ class PairGeometry:
     F_rms, H_rms : float
         Symmetric epipolar distance / transfer error of the inliers, pixels (``inf`` when not fitted).
     H, H_covariance : ndarray (3, 3), (9, 9) or None
+    T_rms : float
+        Symmetric epipolar distance RMS of the best pure-translation model ``F = [e]_x`` on the inliers
+        (:func:`translation_rms`), pixels: close to ``F_rms`` when the camera only translated.
     note : str
         Why a fit failed, empty otherwise.
     """
@@ -55,6 +66,7 @@ class PairGeometry:
     H_inliers: np.ndarray | None = None
     H_rms: float = float("inf")
     H_covariance: np.ndarray | None = None
+    T_rms: float = float("inf")
     note: str = ""
 
     @property
@@ -129,6 +141,9 @@ def pair_geometry(i: int, j: int, x1, x2, *, threshold: float = 1.0, rng=None) -
         config = _config_name(fr.configuration)
     except (DegenerateError, InputError) as exc:
         config, kw["note"] = "DEGENERATE", f"fundamental matrix: {exc}"
+    if "F" in kw:
+        inl = kw["F_inliers"]
+        kw["T_rms"] = translation_rms(a[inl], b[inl]) if inl.sum() >= 3 else float("inf")
     if config == "GENERAL":
         return PairGeometry(i, j, a, b, config, **kw)
     try:
@@ -139,6 +154,29 @@ def pair_geometry(i: int, j: int, x1, x2, *, threshold: float = 1.0, rng=None) -
     except (DegenerateError, InputError) as exc:
         kw["note"] = (kw.get("note", "") + f"; homography: {exc}").lstrip("; ")
     return PairGeometry(i, j, a, b, config, **kw)
+
+
+def translation_rms(x1, x2) -> float:
+    """RMS symmetric epipolar distance (pixels) of the pure-translation model fitted to ``x1 <-> x2``.
+
+    A camera of constant K that only translates has ``F ~ K^-T [t]_x K^-1 ~ [K t]_x`` (skew-symmetric): every
+    match satisfies ``e . (x1 x x2) = 0`` with ``e`` the epipole, a linear least-squares problem (SVD) in
+    coordinates normalised by a similarity ``T`` (``T^T [e]_x T`` stays skew-symmetric).
+    """
+    a, b = as_point_pairs(x1, x2, min_count=3)
+    c = np.concatenate([a, b]).mean(0)
+    s = np.sqrt(2) / max(np.sqrt(np.mean(np.sum((np.concatenate([a, b]) - c) ** 2, 1))), 1e-12)
+    T = np.array([[s, 0, -s * c[0]], [0, s, -s * c[1]], [0, 0, 1.0]])
+    ha = np.c_[a, np.ones(len(a))] @ T.T
+    hb = np.c_[b, np.ones(len(b))] @ T.T
+    e = np.linalg.svd(np.cross(ha, hb), full_matrices=False)[2][-1]
+    F = T.T @ skew_matrix(e) @ T
+    l2 = np.c_[a, np.ones(len(a))] @ F.T
+    l1 = np.c_[b, np.ones(len(b))] @ F
+    r = np.sum(l2 * np.c_[b, np.ones(len(b))], 1)
+    d2 = r**2 / np.maximum(l2[:, 0] ** 2 + l2[:, 1] ** 2, 1e-300)
+    d1 = r**2 / np.maximum(l1[:, 0] ** 2 + l1[:, 1] ** 2, 1e-300)
+    return float(np.sqrt(np.mean((d1 + d2) / 2)))
 
 
 def add_homography(p: PairGeometry, *, threshold: float = 1.0, rng=None) -> PairGeometry:

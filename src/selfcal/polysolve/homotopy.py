@@ -206,7 +206,7 @@ def solve(
     rng=None,
     gamma: complex | None = None,
     tol: float = 1e-10,
-    endgame_start: float = 0.05,
+    endgame_start: float = 0.01,
     endgame_ratio: float = 0.25,
     endgame_samples: int = 10,
     max_steps: int = 5000,

@@ -160,6 +160,8 @@ def _hero(result: CalibrationResult) -> str:
     )
     if n is not None:
         extra.append(("views", str(n)))
+    if isinstance(result.diagnostics.get("seconds"), (int, float)):
+        extra.append(("time", f"{result.diagnostics['seconds']:.1f} s"))
     for k, v in extra:
         cards.append(f'<div class="card"><div class="k">{esc(k)}</div><div class="v">{esc(v)}</div></div>')
     return f'<div class="cards">{"".join(cards)}</div>'
@@ -509,13 +511,24 @@ def _zoom(result: CalibrationResult) -> str:
         series, xlabel="frame", ylabel="focal length (px)", width=760, height=300, title="zoom", legend="tl"
     )
     ratio = fx.max() / fx.min()
+    table = ""
+    if frames is not None:
+        names = list(result.diagnostics.get("frame_names") or (result.input or {}).get("used") or ())
+        rows = "".join(
+            f"<tr><td>{k}</td><td class='mono' style='text-align:left'>{esc(names[k]) if k < len(names) else ''}"
+            f"</td><td>{f.fx:.1f}</td><td>{f.fy:.1f}</td><td>{f.cx:.1f}</td><td>{f.cy:.1f}</td></tr>"
+            for k, f in enumerate(frames)
+        )
+        table = (
+            "<details><summary>every frame's intrinsics</summary><table><tr><th>frame</th><th>name</th>"
+            f"<th>fx</th><th>fy</th><th>cx</th><th>cy</th></tr>{rows}</table></details>"
+        )
     return _section(
         "zoom",
         "Focal length per frame",
         f"A zooming camera: the focal length varies by a factor {ratio:.2f} over {len(fx)} frames.",
-        _figure(
-            chart, "Each frame's focal length; the first frame's is reported as the camera's intrinsics."
-        ),
+        _figure(chart, "Each frame's focal length; the first frame's is reported as the camera's intrinsics.")
+        + table,
     )
 
 
@@ -581,6 +594,11 @@ def _scene(result: CalibrationResult) -> str:
     z = np.concatenate([s["y"] for s in series])
     lo, hi = np.percentile(x, [1, 99]), np.percentile(z, [1, 99])
     half = 0.55 * max(hi[1] - hi[0], lo[1] - lo[0], 1e-9)
+    # each camera's viewing direction (its optical axis R^T e3, seen from above)
+    for (R, _), c in zip(result.poses, C, strict=True):
+        d = np.asarray(R, float)[2]
+        d = d[[0, 2]] / (np.hypot(d[0], d[2]) or 1.0) * 0.12 * half
+        series.append({"x": [c[0], c[0] + d[0]], "y": [c[2], c[2] + d[1]], "cls": "s1"})
     cx, cz = (lo[0] + lo[1]) / 2, (hi[0] + hi[1]) / 2
     chart = line_chart(
         series,

@@ -161,7 +161,7 @@ def calibrate(
     search : ``"lm"`` (Levenberg–Marquardt on eq. 8 from the image centre, default) or ``"area"`` (the paper's
         area search, a vectorised grid of the principal point within ``window`` of the centre). ``"constant"``
         needs no search (linear).
-    matches : optional ``[(x0, xk), ...]`` (each (M_k, 2), pixels), the matches behind each homography: the
+    matches : optional ``[(x0, xk), ...]`` (each (M_k, 2), pixels), the inlier matches behind each homography: the
         estimate is then refined by maximum likelihood (reprojection error). Identical ``x0`` rows in different
         pairs are taken as the same scene point.
     covariances : optional N (9, 9) covariances of ``vec(H_k)`` (row-major, pixels): a whitened fit of the

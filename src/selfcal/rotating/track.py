@@ -39,6 +39,9 @@ class TrackResult:
     reason : tuple of F strings, ``""`` for reliable frames, otherwise why the frame was flagged.
     segment : (F,) int, increments where the chain broke and orientation restarted.
     inliers : (F,) int, inliers of the homography linking the frame to its predecessor (0 for frame 0).
+    configuration : tuple of F strings, the ``configuration`` of the window calibration that estimated the
+        frame (``"general"`` or ``"weak"``; ``"implausible"`` and ``"inconsistent"`` windows are flagged
+        unreliable), ``""`` where none did.
     model : the camera model used per window.
     """
 
@@ -50,6 +53,7 @@ class TrackResult:
     reason: tuple
     segment: np.ndarray
     inliers: np.ndarray
+    configuration: tuple
     model: str
 
     @property
@@ -179,7 +183,7 @@ def track(
         threshold=threshold, min_inliers=min_inliers, min_inlier_ratio=min_inlier_ratio, max_rms=max_rms
     )
     opts.update(rng=rng, homography=homography)
-    focal, pp, rots, reason, seg, inl = [], [], [], [], [], []
+    focal, pp, rots, reason, seg, inl, conf = [], [], [], [], [], [], []
 
     # The current window: frame indices and chained homographies from its anchor (frame indices[0]).
     state = {"idx": [], "H": [], "R_anchor": np.eye(3), "segment": 0, "prev": None}
@@ -191,6 +195,7 @@ def track(
         reason.append(ok_reason)
         seg.append(state["segment"])
         inl.append(n_inl)
+        conf.append("")
 
     def flush(final=False):
         idx, Hs, R_anchor = state["idx"], state["H"], state["R_anchor"]
@@ -213,9 +218,13 @@ def track(
                     reason[k] = f"window calibration failed: {exc}"
             state.update(idx=[idx[-1]], H=[], R_anchor=np.eye(3), segment=state["segment"] + 1, prev=None)
             return
+        bad = res.configuration in ("implausible", "inconsistent")
         for j, k in enumerate(idx):
             if j < len(idx) - fresh + 1 and np.isfinite(focal[k]).all():
                 continue  # estimated by the previous window
+            conf[k] = res.configuration
+            if bad and not reason[k]:
+                reason[k] = f"window calibration is {res.configuration}"
             K = res.intrinsics[j]
             focal[k] = np.array([K.fx, K.fy])
             pp[k] = np.array([K.cx, K.cy])
@@ -281,7 +290,9 @@ def track(
     good = np.isfinite(rots).all(axis=(1, 2))
     if good.any():
         angles[good] = pan_tilt_roll(rots[good])
-    return TrackResult(focal, pp, angles, rots, reliable, tuple(reason), np.array(seg), np.array(inl), model)
+    return TrackResult(
+        focal, pp, angles, rots, reliable, tuple(reason), np.array(seg), np.array(inl), tuple(conf), model
+    )
 
 
 def _chain(first_items, rest):

@@ -304,7 +304,7 @@ class TexturedScene:
 
         When the scene has an ``enclosure`` (its first six rectangles are the faces of an axis-aligned box)
         and ``C`` is inside it, the exit face comes from the slab test; the other rectangles are only tested
-        for the rays inside the bounding cone (seen from ``C``) of their group, then of their own.
+        for the rays inside the bounding cone (seen from ``C``) of their group (a box's faces are one group).
         """
         d = np.asarray(d, dtype=np.float64)
         return self._intersect(
@@ -348,7 +348,7 @@ class TexturedScene:
             # A one-sided face seen from behind is a far side of a closed solid: never the nearest hit.
             facing = np.einsum("ij,ij->i", C - self.origins[planes], normals[planes]) > 0
             planes = planes[facing | ~self.one_sided[planes]]
-        d_norm = np.sqrt(np.einsum("ij,ij->j", dT, dT))
+        d_norm = np.sqrt(dT[0] * dT[0] + dT[1] * dT[1] + dT[2] * dT[2])
         centres, radii, groups = self._spheres
         for g in dict.fromkeys(groups[planes]):
             cand = _in_cone(C, centres[g], radii[g], dT, d_norm)
@@ -359,10 +359,10 @@ class TexturedScene:
             lam_c, plane_c, a_c, b_c = best[cand], plane[cand], a_best[cand], b_best[cand]
             for p in planes[groups[planes] == g]:
                 with np.errstate(divide="ignore", invalid="ignore"):
-                    lam = ((self.origins[p] - C) @ normals[p]) / (normals[p] @ dp)
+                    lam = ((self.origins[p] - C) @ normals[p]) / _dot3(normals[p], dp)
                     rel = (C - self.origins[p])[:, None] + lam * dp
-                    a = self.axes_u[p] @ rel
-                    b = self.axes_v[p] @ rel
+                    a = _dot3(self.axes_u[p], rel)
+                    b = _dot3(self.axes_v[p], rel)
                     ok = (lam > 1e-9) & (lam < lam_c) & (a >= 0) & (a <= self.sizes[p, 0])
                     ok &= (b >= 0) & (b <= self.sizes[p, 1])
                 lam_c = np.where(ok, lam, lam_c)
@@ -373,20 +373,20 @@ class TexturedScene:
         return np.where(plane >= 0, best, np.inf), plane, a_best, b_best
 
 
-def _in_cone(C, centre, radius, dT, d_norm, idx=None):
-    """Indices of the rays (of ``idx``, or all) whose direction lies in the cone from ``C`` around the sphere
-    (all of them when ``C`` is inside it).
+def _dot3(v, A):
+    """``v @ A`` for a 3-vector and a ``(3, M)`` array, written out: BLAS is slow on such thin products."""
+    return v[0] * A[0] + v[1] * A[1] + v[2] * A[2]
 
-    ``cos(ray, centre) >= cos(cone)`` without normalising the rays: ``(c . d) / |c| >= cos(cone) |d|``.
-    """
+
+def _in_cone(C, centre, radius, dT, d_norm):
+    """Indices of the rays whose direction lies in the cone from ``C`` around the sphere (all of them when
+    ``C`` is inside it): ``cos(ray, centre) >= cos(cone)``, i.e. ``(c . d) / |c| >= cos(cone) |d|``."""
     to_centre = centre - C
     dist = np.linalg.norm(to_centre)
     if dist <= radius:
-        return np.arange(dT.shape[1]) if idx is None else idx
+        return np.arange(dT.shape[1])
     cos_cone = np.sqrt(1.0 - (radius / dist) ** 2)
-    if idx is None:
-        return np.flatnonzero((to_centre / dist) @ dT >= cos_cone * d_norm)
-    return idx[(to_centre / dist) @ dT[:, idx] >= cos_cone * d_norm[idx]]
+    return np.flatnonzero(_dot3(to_centre / dist, dT) >= cos_cone * d_norm)
 
 
 def _texture(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
@@ -640,7 +640,7 @@ def render_view(
         rays, sees = _camera_rays(K, lens, w, h, s)
     except TypeError:  # an unhashable camera model: no caching
         rays, sees = _camera_rays.__wrapped__(K, lens, w, h, s)
-    _, plane, a, b = scene._intersect(-R.T @ t, R.T @ rays)
+    _, plane, a, b = scene._intersect(-R.T @ t, np.stack([_dot3(R[:, k], rays) for k in range(3)]))
     plane[~sees] = -1
     tpm = scene.texels_per_metre
     # Misses read far outside the atlas, where BORDER_CONSTANT gives black.
@@ -924,8 +924,8 @@ def rotating_sequence(
     K: Intrinsics | None = None,
     image_size=RENDER_IMAGE_SIZE,
     zoom: tuple[float, float] = (1.0, 2.0),
-    pan_deg: float = 50.0,
-    tilt_deg: float = 10.0,
+    pan_deg: float = 40.0,
+    tilt_deg: float = 15.0,
     **kwargs,
 ) -> RenderedSequence:
     """A pan-tilt-zoom camera rotating about its fixed centre: pan over ``pan_deg``, tilt within

@@ -1,0 +1,62 @@
+"""Tests of self-calibration without lines: point tracks under pure translation, a plane seen twice."""
+
+import numpy as np
+import pytest
+
+from selfcal.distortion import from_plane, from_tracks
+from selfcal.errors import InputError
+from selfcal.simulate import plane_two_views, radial_camera, translation_tracks
+
+
+def _f_error(cam, m, pts):
+    r = np.hypot(*(pts - cam.center).T)
+    r = np.linspace(r.min(), r.max(), 200)
+    ft, fm = cam.f(r), m.f(r)
+    k = (ft @ fm) / (fm @ fm)
+    return np.abs(k * fm - ft).max() / np.abs(ft).max()
+
+
+def test_tracks_noise_free_recovery():
+    cam = radial_camera("para-catadioptric")
+    T = translation_tracks(cam, 40, 15, rng=0)
+    m = from_tracks(T, model="polynomial", image_size=(1000, 1000))
+    assert np.hypot(*(m.center - cam.center)) < 0.1
+    assert _f_error(cam, m, T[np.isfinite(T)].reshape(-1, 2)) < 1e-3
+
+
+def test_tracks_noisy_accuracy():
+    cam = radial_camera("3.5mm-fisheye")
+    T = translation_tracks(cam, 60, 20, noise=0.5, rng=1)
+    m = from_tracks(T, image_size=(1000, 1000))
+    assert np.hypot(*(m.center - cam.center)) < 20
+    assert _f_error(cam, m, T[np.isfinite(T)].reshape(-1, 2)) < 0.1
+
+
+def test_plane_matches_sparse_hough_variant():
+    s = plane_two_views("3.5mm-fisheye", rotation_deg=15, translation=0.5, grid_step=8, rng=1)
+    m = from_plane(matches=(s.x1, s.x2), image_size=(1000, 1000), model="polynomial", grid_step=30.0)
+    assert np.hypot(*(m.center - s.camera.center)) < 15
+    assert _f_error(s.camera, m, s.x2) < 0.1
+    assert m.configuration.startswith("plane (sparse)")
+
+
+@pytest.mark.slow
+def test_plane_images_dense_flow():
+    s = plane_two_views("3.5mm-fisheye", rotation_deg=10, translation=0.3, render=True, rng=1)
+    m = from_plane(*s.images, model="polynomial")
+    assert np.hypot(*(m.center - s.camera.center)) < 5
+
+
+def test_bad_input():
+    with pytest.raises(InputError, match="shape"):
+        from_tracks(np.zeros((3, 4)))
+    with pytest.raises(InputError, match="tracks have"):
+        from_tracks(np.full((5, 10, 2), np.nan))
+    with pytest.raises(InputError, match="matches"):
+        from_plane()
+    with pytest.raises(InputError, match="image_size or center"):
+        from_plane(matches=(np.zeros((40, 2)), np.ones((40, 2))))
+    with pytest.raises(InputError, match="method"):
+        from_plane(matches=(np.zeros((40, 2)), np.ones((40, 2))), method="magic")
+    with pytest.raises(InputError, match="uint8"):
+        from_plane(np.zeros((50, 50)), np.zeros((50, 50)))

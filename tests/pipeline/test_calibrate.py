@@ -1,0 +1,111 @@
+"""``selfcal.calibrate`` end to end on rendered images with a known camera, and every refusal it must make."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+import selfcal
+from selfcal import CalibrationResult, DegenerateError, InputError, calibrate
+
+
+def test_moving_camera_recovers_k(moving_small, moving_small_result):
+    r, K = moving_small_result, moving_small.K
+    assert isinstance(r, CalibrationResult)
+    assert r.method.startswith("moving: kruppa") and r.configuration == "GENERAL"
+    assert abs(r.intrinsics.fx / K.fx - 1) < 0.01 and abs(r.intrinsics.fy / K.fy - 1) < 0.01
+    assert abs(r.intrinsics.cx - K.cx) < 4 and abs(r.intrinsics.cy - K.cy) < 4
+    assert r.intrinsics.skew == 0.0 and "skew" not in r.stddev
+    # the stated uncertainty covers the error (4 sigma) and is not absurdly small
+    for name in ("fx", "fy", "cx", "cy"):
+        err = abs(getattr(r.intrinsics, name) - getattr(K, name))
+        assert 0 < r.stddev[name] and err < 4 * r.stddev[name] + 0.5
+    assert r.covariance.shape == (5, 5) and np.allclose(r.covariance, r.covariance.T)
+    assert np.isclose(np.sqrt(r.covariance[0, 0]), r.stddev["fx"])
+    assert len(r.poses) == 4 and r.rms < 1.0
+    assert r.input["kind"] == "images" and len(r.input["used"]) == 4
+    assert any("Kruppa" in why for why in r.reasons) and r.warnings == ()
+    assert {"pairs", "thumbnails", "kruppa_candidates"} <= set(r.diagnostics)
+    json.dumps(r.summary())  # console --json output is plain JSON
+
+
+def test_moving_camera_poses_match_truth(moving_small, moving_small_result):
+    for v, (R, _) in enumerate(moving_small_result.poses):
+        R_true = moving_small.relative_motion(0, v)[0]
+        angle = np.degrees(np.arccos(np.clip((np.trace(R.T @ R_true) - 1) / 2, -1, 1)))
+        assert angle < 0.5
+
+
+def test_rotating_zooming_camera(rotating_small):
+    r = calibrate(list(rotating_small.images), progress=False)
+    assert r.method.startswith("rotating") and r.configuration in ("PANORAMIC", "PLANAR")
+    assert len(r.frames) == 5 and r.intrinsics == r.frames[0]
+    f_true = np.array([k.fx for k in rotating_small.intrinsics])
+    f = np.array([k.fx for k in r.frames])
+    assert np.max(np.abs(f / f_true - 1)) < 0.06
+    assert abs((f[-1] / f[0]) / (f_true[-1] / f_true[0]) - 1) < 0.03  # the zoom ratio
+    assert all(np.allclose(R @ R.T, np.eye(3), atol=1e-9) for R, _ in r.poses)
+
+
+def test_pure_translation_is_refused(translation_seq):
+    with pytest.raises(DegenerateError, match="pure translation"):
+        calibrate(list(translation_seq.images), progress=False)
+
+
+def test_single_image_is_refused(moving_small):
+    with pytest.raises(InputError, match="single usable image.*at least two"):
+        calibrate([moving_small.images[0]], progress=False)
+
+
+def test_no_overlap_is_refused(rng):
+    noise = [(rng.random((240, 320)) * 255).astype(np.uint8) for _ in range(2)]
+    with pytest.raises(DegenerateError, match="no image pair shares enough consistent matches"):
+        calibrate(noise, progress=False)
+
+
+def test_bad_file_in_a_set_is_skipped_and_all_bad_is_named(tmp_path, rng):
+    for k in range(2):
+        cv2.imwrite(str(tmp_path / f"n{k}.png"), (rng.random((120, 160)) * 255).astype(np.uint8))
+    (tmp_path / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n garbage")
+    # the broken file is skipped (no InputError about it); the rest then fails for its own reason
+    with pytest.raises(DegenerateError, match="no image pair"):
+        calibrate(tmp_path, progress=False)
+    with pytest.raises(InputError, match=r"broken\.png"):
+        calibrate([tmp_path / "broken.png"], progress=False)
+    with pytest.raises(InputError, match="exceeds the limit"):
+        calibrate([tmp_path / "n0.png"], max_pixels=100, progress=False)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"mode": "zoom"}, "mode must be one of"),
+        ({"distortion": "fisheye"}, "distortion must be one of"),
+        ({"focal_guess": -5.0}, "focal_guess must be a positive number"),
+        ({"aspect": float("nan")}, "aspect must be a positive number"),
+        ({"features": "surf"}, "features must be one of"),
+        ({"threshold": 0}, "threshold must be a positive"),
+        ({"every": 0}, "every must be a positive integer"),
+    ],
+)
+def test_bad_options(kwargs, message):
+    imgs = [np.zeros((64, 64), np.uint8)] * 2
+    with pytest.raises(InputError, match=message):
+        calibrate(imgs, progress=False, **kwargs)
+
+
+def test_correspondence_file_gives_the_same_path(tmp_path, moving_small):
+    obs = moving_small.observations_true + np.random.default_rng(1).normal(scale=0.3, size=(4, 200, 2))
+    tracks = [[None if np.isnan(p[0]) else p.tolist() for p in obs[:, n]] for n in range(obs.shape[1])]
+    p = tmp_path / "tracks.json"
+    p.write_text(json.dumps({"image_size": [400, 300], "tracks": tracks}))
+    r = calibrate(p, progress=False)
+    assert r.input["kind"] == "matches" and r.method.startswith("moving")
+    assert abs(r.intrinsics.fx / moving_small.K.fx - 1) < 0.02
+
+
+def test_top_level_export():
+    assert selfcal.calibrate is calibrate and "calibrate" in selfcal.__all__
