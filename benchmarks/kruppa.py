@@ -287,7 +287,8 @@ def print_table_3(res: dict) -> list[str]:
         "",
         "Mean percent error, ours [paper] (ours/paper). Failures: continuation found no admissible root, or a "
         "minimisation ended with alpha_u or alpha_v off by more than 100 %; failures are left out of the means. "
-        "Mini (2) after a continuation failure starts from the default guess.",
+        "Mini (2) after a continuation failure starts from the default guess; 'weighted' whitens each "
+        "displacement's errors by the covariance of its F (its [paper] figure is the unweighted Mini (2)).",
         "",
         "| noise | method | failures | alpha_u | alpha_v | u0 | v0 | theta |",
         "|---|---|---|---|---|---|---|---|",

@@ -41,13 +41,26 @@ from rich.console import Console  # noqa: E402
 from rich.progress import Progress  # noqa: E402
 from rich.table import Table  # noqa: E402
 
+from selfcal import Intrinsics  # noqa: E402
 from selfcal.errors import SelfCalError  # noqa: E402
-from selfcal.rotating import calibrate, pan_tilt_roll, track  # noqa: E402
-from selfcal.simulate import SH_IMAGE_SIZE, SH_TABLE1, table1_scene, zoom_sequence, zoom_stream  # noqa: E402
+from selfcal.rotating import calibrate, pan_tilt_roll, rotation_from_pan_tilt_roll, track  # noqa: E402
+from selfcal.simulate import (  # noqa: E402
+    SH_IMAGE_SIZE,
+    SH_TABLE1,
+    rotating_scene,
+    table1_scene,
+    zoom_sequence,
+    zoom_stream,
+)
 from selfcal.twoview import homography  # noqa: E402
 
 console = Console()
 KEYS = ("f0", "f1", "u", "v", "rx", "ry", "rz")
+SPEED_RUNS = (
+    ("opencv H, transfer (default)", "opencv", "transfer"),
+    ("opencv H, eq. 8 only", "opencv", "none"),
+    ("selfcal H, transfer", "selfcal", "transfer"),
+)
 ML_TARGET = {"f0": 10.0, "f1": 11.0, "u": 4.0, "v": 4.0}  # the issue's statistical limit at 0.5 px
 
 
@@ -101,6 +114,7 @@ def table1(n_runs, progress):
     for noise in (0.5, 0.7, 1.0):
         rng = np.random.default_rng(int(noise * 1000))
         est = {m: [] for m in methods}
+        predicted = []  # the ML covariance's standard deviations: the first-order statistical limit
         task = progress.add_task(f"Table 1, {noise} px", total=n_runs)
         for _ in range(n_runs):
             s = table1_scene(rng, noise=noise)
@@ -115,6 +129,8 @@ def table1(n_runs, progress):
             for m, kw in runs.items():
                 r = calibrate([fit.H], model="fixed-pp-known-aspect", image_size=SH_IMAGE_SIZE, **kw)
                 pan, tilt, roll = pan_tilt_roll(r.rotations[1])
+                if m == "ml":
+                    predicted.append([r.stddev[n] for n in ("f[0]", "f[1]", "cx", "cy")])
                 est[m].append(
                     [
                         r.intrinsics[0].fx,
@@ -131,7 +147,7 @@ def table1(n_runs, progress):
                 [f[0], f[1], SH_IMAGE_SIZE[0] / 2, SH_IMAGE_SIZE[1] / 2, np.nan, np.nan, np.nan]
             )
             progress.advance(task)
-        res = {}
+        res = {"ml_predicted_std": dict(zip(KEYS[:4], np.mean(predicted, 0).tolist(), strict=True))}
         for m in methods:
             e = np.array(est[m])
             res[m] = {
@@ -144,6 +160,51 @@ def table1(n_runs, progress):
                 "focal_rms": float(np.sqrt(np.mean((e[:, :2] - truth[:2]) ** 2))),
             }
         out[noise] = res
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ varying
+VARYING_K = [
+    Intrinsics((1 + 0.02 * k) * (900 + 40 * k), 900 + 40 * k, 320 + 4 * k, 240 - 3 * k) for k in range(8)
+]
+# pan, tilt, roll (degrees) of frames 0..7
+VARYING_R = [(0, 0, 0), (8, 3, 1), (-4, 8, -1), (6, -7, 2), (-8, -4, 0), (3, 9, -2), (-7, 6, 1), (9, -2, -1)]
+
+
+def varying(n_runs, progress):
+    """The most general model (section 3): 8 frames, every K different, 7 homographies (4 would be minimal and
+    fit exactly), 100 matches seen in all frames."""
+    rng = np.random.default_rng(55)
+    R = [rotation_from_pan_tilt_roll(*a) for a in VARYING_R]
+    f_true = np.array([[k.fx, k.fy] for k in VARYING_K])
+    pp_true = np.array([[k.cx, k.cy] for k in VARYING_K])
+    errs = {m: {"f": [], "pp": []} for m in ("eq8", "transfer", "ml")}
+    weak = 0
+    task = progress.add_task("varying model", total=n_runs)
+    for _ in range(n_runs):
+        s = rotating_scene(rng, intrinsics=VARYING_K, rotations=R, n_points=100, noise=0.5)
+        pairs = [s.matches(0, k) for k in range(1, len(VARYING_K))]
+        Hs = [homography(a, b, robust=False, classify=False).H for a, b in pairs]
+        for m, kw in (("eq8", {"refine": "none"}), ("transfer", {}), ("ml", {"matches": pairs})):
+            try:
+                r = calibrate(Hs, model="varying", image_size=SH_IMAGE_SIZE, **kw)
+            except SelfCalError:
+                errs[m]["f"].append(np.nan)
+                errs[m]["pp"].append(np.nan)
+                continue
+            weak += m == "transfer" and r.configuration != "general"
+            pp = np.array([[k.cx, k.cy] for k in r.intrinsics])
+            errs[m]["f"].append(100 * np.sqrt(np.mean((r.focal_lengths / f_true - 1) ** 2)))
+            errs[m]["pp"].append(np.sqrt(np.mean(np.sum((pp - pp_true) ** 2, axis=1))))
+        progress.advance(task)
+    out = {
+        m: {
+            k: {"median": float(np.nanmedian(v)), "p90": float(np.nanpercentile(v, 90))} for k, v in e.items()
+        }
+        for m, e in errs.items()
+    }
+    out["flagged_transfer"] = int(weak)
+    out["runs"] = n_runs
     return out
 
 
@@ -217,14 +278,14 @@ def boat():
 # ------------------------------------------------------------------------------------------------ speed
 def speed(n_frames, progress):
     out = {}
-    task = progress.add_task("track speed", total=4)
-    for hm in ("opencv", "selfcal"):
-        items = list(zoom_stream(7, n_frames=n_frames))
-        f_true = np.array([1000.0] + [k.fy for k, *_ in items])
+    task = progress.add_task("track speed", total=len(SPEED_RUNS) + 2)
+    items = list(zoom_stream(7, n_frames=n_frames))
+    f_true = np.array([1000.0] + [k.fy for k, *_ in items])
+    for name, hm, ref in SPEED_RUNS:
         t0, c0 = time.perf_counter(), time.process_time()
-        r = track(((a, b) for *_, a, b in items), image_size=(1280, 720), homography=hm, rng=0)
+        r = track(((a, b) for *_, a, b in items), image_size=(1280, 720), homography=hm, refine=ref, rng=0)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        out[hm] = {
+        out[name] = {
             "fps_wall": (n_frames - 1) / wall,
             "fps_cpu": (n_frames - 1) / cpu,
             "focal_rms_pct": float(100 * np.sqrt(np.nanmean((r.focal[:, 1] / f_true - 1) ** 2))),
@@ -249,7 +310,7 @@ def _fmt(v, d=1):
     return "-" if v is None or not np.isfinite(v) else f"{v:.{d}f}"
 
 
-def report(t1, zm, sp, bt, n_runs):
+def report(t1, vy, zm, sp, bt, n_runs):
     md = [
         "# selfcal.rotating benchmark",
         "",
@@ -270,14 +331,17 @@ def report(t1, zm, sp, bt, n_runs):
         ]
         paper = SH_TABLE1[noise]
         rows = [("paper", paper["mean"], paper["std"], None)]
-        rows += [(m, r["mean"], r["std"], r["focal_rms"]) for m, r in res.items()]
+        rows += [(m, r["mean"], r["std"], r["focal_rms"]) for m, r in res.items() if m != "ml_predicted_std"]
         for name, mean, std, frms in rows:
             cells = [f"{_fmt(mean.get(k), 2)} ± {_fmt(std.get(k), 2)}" if k in mean else "-" for k in KEYS]
             tb.add_row(name, *cells)
             md.append(f"| {name} | " + " | ".join(cells) + f" | {_fmt(frms, 2)} |")
         console.print(tb)
         ml, tr, cv = res["ml"]["std"], res["transfer"]["std"], res["opencv"]["focal_rms"]
+        pred = res["ml_predicted_std"]
         lines = [
+            "- ML predicted std (mean of the ML covariance, first-order limit): "
+            + ", ".join(f"{k} {pred[k]:.2f}" for k in pred),
             "- ML std / statistical limit (f0 10, f1 11, u 4, v 4): "
             + ", ".join(f"{k} {ml[k] / ML_TARGET[k]:.2f}" for k in ML_TARGET)
             if noise == 0.5
@@ -292,6 +356,21 @@ def report(t1, zm, sp, bt, n_runs):
                 console.print(line)
                 md.append(line)
         md.append("")
+    md += [
+        f"## Varying model (section 3): 8 frames, every K different, 0.5 px, {vy['runs']} runs",
+        "",
+        "fy 900-1180, aspect 1.00-1.14, principal point moving 4 px / 3 px per frame, rotations up to 9 degrees, "
+        "100 matches per pair. Per-run RMS over the frames: focal error (%) and principal-point error (px).",
+        "",
+        "| method | focal % (median) | focal % (p90) | pp px (median) | pp px (p90) |",
+        "|---|---|---|---|---|",
+    ]
+    for m in ("eq8", "transfer", "ml"):
+        v = vy[m]
+        row = f"| {m} | {v['f']['median']:.2f} | {v['f']['p90']:.2f} | {v['pp']['median']:.1f} | {v['pp']['p90']:.1f} |"
+        md.append(row)
+        console.print(f"varying {row}")
+    md += ["", f"- runs flagged weak/implausible (transfer): {vy['flagged_transfer']} of {vy['runs']}", ""]
     tz = Table(title="Zoom sequence: per-frame focal RMS error (%)")
     for c in ("method", "median", "p25", "p75", "failures"):
         tz.add_column(c, justify="right")
@@ -313,26 +392,75 @@ def report(t1, zm, sp, bt, n_runs):
     line = f"- ours (fixed-pp-known-aspect) / best OpenCV: {zm['ours fixed-pp-known-aspect']['median'] / best_cv:.3f}"
     console.print(line)
     md += ["", line, ""]
+    if bt is not None:
+        md += [
+            "## Oxford boat (real zoom, rotation mostly about the optical axis)",
+            "",
+            "Zoom ratio f_k / f_1 against the scale of each ground-truth homography's affine part.",
+            "",
+            "| model | max zoom-ratio error % | configuration | f_1 (px) |",
+            "|---|---|---|---|",
+        ]
+        for model, v in bt.items():
+            if model == "affine_scale":
+                continue
+            if "error" in v:
+                md.append(f"| {model} | - | DegenerateError: {v['error']} | - |")
+            else:
+                md.append(f"| {model} | {v['ratio_err_pct']:.2f} | {v['configuration']} | {v['f0']:.0f} |")
+            console.print(f"boat {model}: {v}")
+        md.append("")
     md += [
         f"## track speed ({sp['n_frames']} frames, 1280x720, 300 matches/frame, features excluded)",
         "",
-        "| homography | fps (wall) | fps (CPU) | focal RMS % | reliable |",
+        "| run | fps (wall) | fps (CPU) | focal RMS % | reliable |",
         "|---|---|---|---|---|",
     ]
-    for hm in ("opencv", "selfcal"):
-        s = sp[hm]
+    for name, *_ in SPEED_RUNS:
+        s = sp[name]
         md.append(
-            f"| {hm} | {s['fps_wall']:.0f} | {s['fps_cpu']:.0f} | {s['focal_rms_pct']:.2f} | {s['reliable']:.2f} |"
+            f"| {name} | {s['fps_wall']:.0f} | {s['fps_cpu']:.0f} | {s['focal_rms_pct']:.2f} | {s['reliable']:.2f} |"
         )
         console.print(
-            f"track ({hm}): {s['fps_wall']:.0f} fps wall, {s['fps_cpu']:.0f} fps CPU, "
+            f"track ({name}): {s['fps_wall']:.0f} fps wall, {s['fps_cpu']:.0f} fps CPU, "
             f"focal RMS {s['focal_rms_pct']:.2f} %"
         )
     mem = [k for k in sp if k.startswith("peak_kib_")]
     line = "- tracemalloc peak: " + ", ".join(f"{k[9:]} frames {sp[k]:.0f} KiB" for k in mem)
     console.print(line)
     md += ["", line, ""]
-    return "\n".join(md)
+    return "\n".join(md[:3] + targets(t1, zm, sp) + md[3:])
+
+
+def targets(t1, zm, sp):
+    """The issue's goals, each with the measured figure and whether it is met."""
+    ml, tr, paper = t1[0.5]["ml"]["std"], t1[0.5]["transfer"]["std"], SH_TABLE1[0.5]["std"]
+    rows = []
+    for k, lim in ML_TARGET.items():
+        rows.append(
+            (f"ML std {k} at 0.5 px within 10% of {lim:g}", f"{ml[k]:.2f}", abs(ml[k] / lim - 1) <= 0.1)
+        )
+    for k in ML_TARGET:
+        r = tr[k] / paper[k]
+        rows.append(
+            (f"H-alone std {k} at 0.5 px <= 2/3 of paper {paper[k]:g}", f"{tr[k]:.2f} ({r:.3f})", r <= 2 / 3)
+        )
+    for noise, res in t1.items():
+        r = res["transfer"]["focal_rms"] / res["opencv"]["focal_rms"]
+        rows.append((f"Table 1 {noise} px focal RMS ours (H alone) / OpenCV <= 0.5", f"{r:.3f}", r <= 0.5))
+    cv = min(zm["OpenCV stitcher (median focal)"]["median"], zm["OpenCV calibrateRotatingCamera"]["median"])
+    r = zm["ours fixed-pp-known-aspect"]["median"] / cv
+    rows.append(("zoom per-frame focal RMS ours / best OpenCV <= 0.5", f"{r:.3f}", r <= 0.5))
+    d = sp[SPEED_RUNS[0][0]]
+    rows.append(("track >= 100 fps (CPU time)", f"{d['fps_cpu']:.0f}", d["fps_cpu"] >= 100))
+    rows.append(
+        ("track >= 100 fps (wall clock, machine as loaded)", f"{d['fps_wall']:.0f}", d["fps_wall"] >= 100)
+    )
+    out = ["## Targets", "", "| goal | measured | met |", "|---|---|---|"]
+    out += [f"| {g} | {m} | {'yes' if ok else 'NO'} |" for g, m, ok in rows]
+    for g, m, ok in rows:
+        console.print(f"{'[green]met[/]' if ok else '[red]NOT met[/]'}  {g}: {m}")
+    return out + [""]
 
 
 def main(argv=None):
@@ -343,16 +471,18 @@ def main(argv=None):
     n_runs, n_seeds, n_frames = (30, 5, 200) if args.quick else (100, 20, 800)
     with Progress(console=console, transient=True) as progress:
         t1 = table1(n_runs, progress)
+        vy = varying(n_runs, progress)
         zm = zoom(n_seeds, progress)
         sp = speed(n_frames, progress)
     bt = boat()
-    md = report(t1, zm, sp, bt, n_runs)
+    md = report(t1, vy, zm, sp, bt, n_runs)
     (Path(__file__).parent / "README.rotating.md").write_text(md + "\n")
     if args.json:
         args.json.write_text(
             json.dumps(
                 {
                     "table1": {str(k): v for k, v in t1.items()},
+                    "varying": vy,
                     "zoom": zm,
                     "speed": sp,
                     "boat": bt,

@@ -56,10 +56,18 @@ def _rms_h(H, held) -> float:
     return float(np.sqrt(np.mean(transfer_errors(H, held.x1_true, held.x2_true) ** 2)))
 
 
+REPEATS = (
+    3  # each call is timed as the best of REPEATS runs (the results are deterministic): the machine is shared
+)
+
+
 def _timed(fn, *args, **kwargs):
-    t = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return out, time.perf_counter() - t
+    best = np.inf
+    for _ in range(REPEATS):
+        t = time.perf_counter()
+        out = fn(*args, **kwargs)
+        best = min(best, time.perf_counter() - t)
+    return out, best
 
 
 def run_f(seeds) -> dict:
@@ -203,11 +211,16 @@ NOTES = [
     "- Both are near the noise floor: with ~700 inliers the held-out error is ~0.08 px for 0.5 px noise, so "
     "the ratios are close to 1 and their quartiles straddle it; the per-scene spread is the scene, not the "
     "estimator.",
-    "- Times are wall-clock on a shared 2-core machine under load (spread is large). `fundamental()` also fits "
+    f"- Times are wall-clock, best of {REPEATS} runs per call, on a shared 2-core machine under load. "
+    "`fundamental()` also fits "
     "a homography (2000 USAC samples) and the covariance for the configuration; `homography()` also fits an F "
     "unless `classify=False`. OpenCV's calls do neither.",
-    "- Paper: Luong-Faugeras 1997 section 4.2 reports, qualitatively, MIN-DIST most precise and even MIN-LIN "
-    "more precise than linear (8-point) estimates; the table above shows that ordering on held-out matches.",
+    "- Paper: Luong-Faugeras 1997 (section 4.2) give no figure for F itself under this protocol, only the "
+    "ordering: linear (8-point) estimates least precise, MIN-DIST most precise. Here the 8-point estimate is "
+    "indeed the least precise; MIN-LIN, MIN-DIST and gold are within a few percent of each other (with ~700 "
+    "inliers at 0.5 px the paper's MIN-DIST lead over MIN-LIN is below the scene-to-scene spread).",
+    "- Configuration: `fundamental()` on 300 matches; PANORAMIC against PLANAR rests on the homography being "
+    "conjugate to a rotation (same camera in both views), so a zooming camera's rotation reads as PLANAR.",
     "",
 ]
 

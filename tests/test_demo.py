@@ -28,13 +28,17 @@ def test_two_view_stage_recovers_the_true_geometry():
     rc, out = run(seed=0, stages=("two-view",))
     assert rc == 0
     assert "Two-view geometry" in out and "estimate against truth" in out
-    rows = re.findall(r"│\s+(\d)-(\d) │\s+(\d+) │\s+(\d+) │\s+(\d+)% │\s+([\d.]+) │\s+([\d.]+) │\s+(\w+) │", out)
-    assert len(rows) >= 3
-    for _, _, matches, inliers, correct, rms_est, rms_true, config in rows:
+    rows = re.findall(
+        r"│\s+(\d)-(\d) │\s+(\d+) │\s+(\d+) │\s+(\d+)% │\s+([\d.]+) │\s+([\d.]+) │\s+(\w+) │", out
+    )
+    assert len(rows) >= 4
+    for _, _, matches, inliers, correct, rms_est, rms_true, _ in rows:
         assert int(inliers) >= 100 and int(inliers) <= int(matches)
         assert int(correct) >= 95  # inliers that the true depth carries onto their match
         assert float(rms_est) < 0.6 and float(rms_true) < 1.0  # px
-        assert config in ("GENERAL", "n/a")
+    # A non-planar scene: model selection finds general two-view geometry (a wide pair may see mostly one wall).
+    configs = [r[-1] for r in rows]
+    assert configs.count("GENERAL") >= len(rows) - 1 or set(configs) == {"n/a"}
     angles = re.findall(r"│\s+([\d.]+) / ([\d.]+) │\s+([\d.]+) │", out)
     assert angles
     for est, true, t_err in angles:

@@ -26,7 +26,7 @@ from .simulate.render import fisheye_sequence, moving_sequence, rotating_sequenc
 
 __all__ = ["run_demo", "STAGES"]
 
-_PAIRS = ((0, 1), (1, 2), (0, 2), (0, 3))
+_PAIRS = ((0, 1), (1, 2), (2, 3), (3, 4), (0, 2))
 # Features per image given to selfcal.calibrate: enough for sub-percent focal on these 640x480 views, few
 # enough that bundle adjustment keeps the whole demo within a minute.
 _MAX_FEATURES = 2000

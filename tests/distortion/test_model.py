@@ -15,7 +15,9 @@ def _true_model(name, kind="discrete"):
     if kind == "discrete":
         r = np.arange(0.0, np.floor(cam.max_radius) + 1)
         return cam, RadialModel.discrete(cam.center, cam.f(r), step=1.0)
-    return cam, RadialModel.polynomial(cam.center, [cam.focal, 0.0, -1 / (4 * cam.focal)], max_radius=cam.max_radius)
+    return cam, RadialModel.polynomial(
+        cam.center, [cam.focal, 0.0, -1 / (4 * cam.focal)], max_radius=cam.max_radius
+    )
 
 
 def test_backprojection_beyond_180_degrees():

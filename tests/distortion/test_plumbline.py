@@ -17,7 +17,9 @@ def _f_error(cam, m, lines):
     return np.abs(k * fm - ft).max() / np.abs(ft).max()
 
 
-@pytest.mark.parametrize("name", ["8mm", "3.5mm-fisheye", "kb-fisheye", "hyper-catadioptric", "para-catadioptric"])
+@pytest.mark.parametrize(
+    "name", ["8mm", "3.5mm-fisheye", "kb-fisheye", "hyper-catadioptric", "para-catadioptric"]
+)
 def test_noise_free_recovery_each_family(name):
     cam = radial_camera(name)
     s = random_lines(cam, 11, 50, rng=11)
@@ -60,7 +62,9 @@ def test_noisy_quantised_accuracy():
 def test_grid_search_from_far():
     cam = radial_camera("equisolid-fisheye")
     s = random_lines(cam, 11, 40, rng=5)
-    m = plumbline(s.lines, model="polynomial", center=np.array(cam.center) + [50.0, 40.0], center_search="grid")
+    m = plumbline(
+        s.lines, model="polynomial", center=np.array(cam.center) + [50.0, 40.0], center_search="grid"
+    )
     assert np.hypot(*(m.center - cam.center)) < 0.05
     assert m.configuration.startswith("grid")
 

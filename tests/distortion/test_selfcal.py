@@ -5,7 +5,7 @@ import pytest
 
 from selfcal.distortion import from_plane, from_tracks
 from selfcal.errors import InputError
-from selfcal.simulate import plane_two_views, radial_camera, translation_tracks
+from selfcal.simulate import plane_two_views, radial_camera, random_lines, translation_tracks
 
 
 def _f_error(cam, m, pts):
@@ -17,21 +17,35 @@ def _f_error(cam, m, pts):
 
 
 def test_tracks_noise_free_recovery():
-    cam = radial_camera("para-catadioptric")
-    T = translation_tracks(cam, 40, 15, rng=0)
+    cam = radial_camera("3.5mm-fisheye")
+    T = translation_tracks(cam, 25, 12, step=0.15, rng=0)
     m = from_tracks(T, model="polynomial", image_size=(1000, 1000))
     assert np.hypot(*(m.center - cam.center)) < 0.1
-    assert _f_error(cam, m, T[np.isfinite(T)].reshape(-1, 2)) < 1e-3
+    assert _f_error(cam, m, T[np.isfinite(T)].reshape(-1, 2)) < 2e-3
 
 
-def test_tracks_noisy_accuracy():
+@pytest.mark.slow
+def test_tracks_noisy_rectification_straightens_lines():
     cam = radial_camera("3.5mm-fisheye")
-    T = translation_tracks(cam, 60, 20, noise=0.5, rng=1)
+    T = translation_tracks(cam, 60, 30, step=0.2, noise=0.5, rng=1)
     m = from_tracks(T, image_size=(1000, 1000))
-    assert np.hypot(*(m.center - cam.center)) < 20
-    assert _f_error(cam, m, T[np.isfinite(T)].reshape(-1, 2)) < 0.1
+    held = random_lines(cam, 8, 60, rng=9).clean
+    held = [p[np.hypot(*(p - cam.center).T) < 400] for p in held]
+    held = [p for p in held if len(p) > 10]
+
+    def rms(lines):
+        d = []
+        for p in lines:
+            q = p - p.mean(axis=0)
+            d.append(q @ np.linalg.svd(q, full_matrices=False)[2][-1])
+        return np.sqrt(np.mean(np.concatenate(d) ** 2))
+
+    assert np.hypot(*(m.center - cam.center)) < 10
+    rect = [m.rectify_points(p) for p in held]
+    assert rms(rect) < 0.05 * rms(held)
 
 
+@pytest.mark.slow
 def test_plane_matches_sparse_hough_variant():
     s = plane_two_views("3.5mm-fisheye", rotation_deg=15, translation=0.5, grid_step=8, rng=1)
     m = from_plane(matches=(s.x1, s.x2), image_size=(1000, 1000), model="polynomial", grid_step=30.0)

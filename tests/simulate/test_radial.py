@@ -20,7 +20,9 @@ def test_ten_cameras_from_barrel_to_beyond_180():
     assert cams[-1].theta_max > np.pi / 2
     assert abs(cams[-1].principal_circle_radius - 330.0) < 1e-9
     # f/f(0) at r = 300 decreases from the mild lens to the catadioptric one
-    ratios = [float(c.f(np.array([300.0]))[0] / c.f(np.array([0.0]))[0]) for c in (cams[0], cams[4], cams[-1])]
+    ratios = [
+        float(c.f(np.array([300.0]))[0] / c.f(np.array([0.0]))[0]) for c in (cams[0], cams[4], cams[-1])
+    ]
     assert ratios[0] > 0.98 > ratios[1] > ratios[2]
 
 
@@ -42,11 +44,11 @@ def test_projection_round_trip_and_f(cam):
 def test_random_lines_are_line_images_with_noise_and_quantisation():
     s = random_lines("para-catadioptric", 6, 40, noise=2.0, quantize=True, rng=5)
     assert len(s.lines) == 6 and all(p.shape == (40, 2) for p in s.lines)
-    for clean, n in zip(s.clean, s.planes):
+    for clean, n in zip(s.clean, s.planes, strict=True):
         assert np.abs(s.camera.backproject(clean) @ n).max() < 1e-12
         assert s.camera.visible(clean).all()
     assert all(np.all(p == np.round(p)) for p in s.lines)
-    err = np.concatenate([a - b for a, b in zip(s.lines, s.clean)])
+    err = np.concatenate([a - b for a, b in zip(s.lines, s.clean, strict=True)])
     assert 1.5 < err.std() < 2.5
     # beyond 180 degrees: some line points lie outside the principal distortion circle
     r = np.hypot(*(np.concatenate(s.clean) - s.camera.center).T)

@@ -68,3 +68,15 @@ def test_bad_input(sample):
         epipolar_lines(sample.F, sample.x1, image=3)
     with pytest.raises(DegenerateError, match="rank"):
         epipoles(np.outer([1.0, 2, 3], [3.0, 1, 2]))
+
+
+def test_epipole_at_infinity():
+    # A translation parallel to the image plane puts both epipoles at infinity (last coordinate zero), in
+    # the direction K t = (fx tx, fy ty, 0).
+    t = np.array([1.0, 0.5, 0.0])
+    s = two_view(np.random.default_rng(8), n_points=30, R=np.eye(3), t=t)
+    direction = s.K.K @ t
+    direction /= np.linalg.norm(direction)
+    for e in epipoles(s.F):
+        assert abs(e[2]) < 1e-12
+        assert abs(abs(float(e @ direction)) - 1) < 1e-12

@@ -42,7 +42,9 @@ def center_update(d: np.ndarray, fv: np.ndarray, triplets: np.ndarray) -> tuple[
     X, Y, F = (np.take(a, triplets) for a in (d[:, 0], d[:, 1], fv))
     one = np.ones_like(X)
     b = np.linalg.det(np.stack([X, Y, F], axis=1))
-    B = np.column_stack([np.linalg.det(np.stack([one, Y, F], axis=1)), np.linalg.det(np.stack([X, one, F], axis=1))])
+    B = np.column_stack(
+        [np.linalg.det(np.stack([one, Y, F], axis=1)), np.linalg.det(np.stack([X, one, F], axis=1))]
+    )
     sv = np.linalg.svd(B, compute_uv=False)
     if sv[0] == 0:
         return np.zeros(2), 0.0
@@ -101,7 +103,9 @@ class _Problem:
             mu = solve_polynomial(d, self.ls.triplets, self.degree)[0]
             r = np.hypot(d[..., 0], d[..., 1])
             fv = np.sum(mu[:, None, :] * r[..., None] ** np.arange(self.degree + 1), axis=-1)
-            out.append(np.sum(line_angles(d, _rescale(d, fv), self.ls.starts, self.line_of_point) ** 2, axis=-1))
+            out.append(
+                np.sum(line_angles(d, _rescale(d, fv), self.ls.starts, self.line_of_point) ** 2, axis=-1)
+            )
         return np.concatenate(out)
 
     def compass(self, c: np.ndarray, C: float, radius: float, stop: float):
@@ -206,7 +210,9 @@ def search_center(
             if best is None:
                 # eq. (6) stalls in narrow valleys of the cost (e.g. tracks sharing one vanishing point): try a
                 # compass move of the centre before declaring convergence
-                best, C = pb.compass(c, C, radius=max(np.hypot(*delta), 1.0), stop=max(tol, 0.05))
+                best, C = pb.compass(
+                    c, C, radius=float(np.clip(np.hypot(*delta), 1.0, 8.0)), stop=max(tol, 0.05)
+                )
             if best is None:
                 status = f"{search}: converged in {it} iterations (no step lowers the cost)"
                 break

@@ -52,7 +52,9 @@ def _forward_samples(model: RadialModel, focal, max_angle: float, n: int = 2000)
     inc = np.concatenate([[True], np.diff(th) > 0])
     keep = np.logical_and.accumulate(inc) & (th < np.deg2rad(max_angle))
     if keep.sum() < 10:
-        raise DegenerateError(f"the model covers fewer than 10 samples below {max_angle} degrees: nothing to fit")
+        raise DegenerateError(
+            f"the model covers fewer than 10 samples below {max_angle} degrees: nothing to fit"
+        )
     return m, r[keep], th[keep]
 
 
@@ -178,7 +180,9 @@ def _from_forward(K, radius_of_theta, theta_max, max_radius, image_size, kind, d
         raise DegenerateError("the distortion coefficients give no increasing radius range to fit")
     th, r = th[keep], r[keep]
     f = r / np.tan(th)
-    return _from_samples(c, F, np.concatenate([[0.0], r]), np.concatenate([[F], f]), kind, degree, np.concatenate([[0.0], th]))
+    return _from_samples(
+        c, F, np.concatenate([[0.0], r]), np.concatenate([[F], f]), kind, degree, np.concatenate([[0.0], th])
+    )
 
 
 def from_opencv(
@@ -197,14 +201,18 @@ def from_opencv(
     d = np.zeros(5)
     dv = np.asarray(dist, dtype=np.float64).ravel()
     if dv.size not in (4, 5) or not np.all(np.isfinite(dv)):
-        raise InputError(f"dist must hold 4 or 5 finite OpenCV coefficients (k1, k2, p1, p2[, k3]), got {dist!r}")
+        raise InputError(
+            f"dist must hold 4 or 5 finite OpenCV coefficients (k1, k2, p1, p2[, k3]), got {dist!r}"
+        )
     d[: dv.size] = dv
     k1, k2, k3 = d[0], d[1], d[4]
     rad = lambda th: np.tan(th) * (1 + k1 * np.tan(th) ** 2 + k2 * np.tan(th) ** 4 + k3 * np.tan(th) ** 6)
     return _from_forward(K, rad, np.deg2rad(89.0), max_radius, image_size, kind, degree)
 
 
-def from_fisheye(K, D, *, max_radius=None, image_size=None, kind: str = "polynomial", degree: int = 6) -> RadialModel:
+def from_fisheye(
+    K, D, *, max_radius=None, image_size=None, kind: str = "polynomial", degree: int = 6
+) -> RadialModel:
     """RadialModel fitted to OpenCV's fisheye / Kalibr's Kannala–Brandt ``K`` and ``D = (k1, k2, k3, k4)``."""
     k = np.asarray(D, dtype=np.float64).ravel()
     if k.size != 4 or not np.all(np.isfinite(k)):

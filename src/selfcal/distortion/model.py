@@ -80,7 +80,9 @@ class RadialModel:
         if self.coeffs is not None:
             object.__setattr__(self, "coeffs", _as_vector(self.coeffs, "coeffs"))
             if self.max_radius is None:
-                raise InputError("a polynomial RadialModel needs max_radius (the radius range it is valid on)")
+                raise InputError(
+                    "a polynomial RadialModel needs max_radius (the radius range it is valid on)"
+                )
         else:
             v = _as_vector(self.values, "values", min_len=2)
             object.__setattr__(self, "values", v)
@@ -91,7 +93,9 @@ class RadialModel:
             raise InputError(f"max_radius must be positive, got {self.max_radius}")
         object.__setattr__(self, "max_radius", float(self.max_radius))
         if not self.focal > 0:
-            raise InputError(f"f(0) must be positive (the focal length at the distortion centre), got {self.focal}")
+            raise InputError(
+                f"f(0) must be positive (the focal length at the distortion centre), got {self.focal}"
+            )
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -258,7 +262,9 @@ class RadialModel:
         pp = self.center if principal_point is None else _as_vector(principal_point, "principal_point")
         return g, R, pp
 
-    def rectify_points(self, x, focal: float | None = None, *, rotation=None, principal_point=None) -> np.ndarray:
+    def rectify_points(
+        self, x, focal: float | None = None, *, rotation=None, principal_point=None
+    ) -> np.ndarray:
         """Pixels ``(N, 2)`` -> their images in a virtual pinhole camera (section 3).
 
         The pinhole has focal ``focal`` (default ``f(0)``, the scale of the original image at its centre),

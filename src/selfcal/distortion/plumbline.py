@@ -73,8 +73,9 @@ def prepare_lines(lines, *, min_separation: float | None = None, max_triplets: i
         else:
             t = np.sort(rng.integers(0, n, size=(6 * max_triplets, 3)), axis=1)
             t = np.unique(t[(t[:, 0] < t[:, 1]) & (t[:, 1] < t[:, 2])], axis=0)
-        dist = lambda a, b: np.hypot(*(p[t[:, a]] - p[t[:, b]]).T)
-        t = t[(dist(0, 1) >= sep) & (dist(1, 2) >= sep) & (dist(0, 2) >= sep)]
+        q = p[t]  # (T, 3, 2)
+        gaps = np.hypot(*(q[:, [0, 1, 0]] - q[:, [1, 2, 2]]).transpose(2, 0, 1))
+        t = t[np.all(gaps >= sep, axis=1)]
         if t.shape[0] > max_triplets:
             t = t[rng.choice(t.shape[0], max_triplets, replace=False)]
         pts.append(p)
@@ -113,7 +114,9 @@ def solve_polynomial(d: np.ndarray, triplets: np.ndarray, degree: int) -> tuple[
     _, s, Vt = np.linalg.svd(A @ Linv_T, full_matrices=False)
     mu = np.einsum("...ij,...j->...i", Linv_T, Vt[..., -1, :])
     if np.any(np.abs(mu[..., 0]) < 1e-9 * np.linalg.norm(mu, axis=-1)):
-        raise DegenerateError("the plumbline system gives f(0) = 0: the lines do not determine f near the centre")
+        raise DegenerateError(
+            "the plumbline system gives f(0) = 0: the lines do not determine f near the centre"
+        )
     return mu / mu[..., :1], s[..., -1]
 
 
@@ -144,7 +147,10 @@ def solve_discrete(d: np.ndarray, triplets: np.ndarray, step: float, smoothness:
     # Same normalisation as solve_polynomial: the mean square of f over the data points (G) is fixed, and the
     # smallest generalised eigenvector of (N, G) is found by inverse iteration on a Cholesky factor of N.
     Wd = scipy.sparse.csr_matrix(
-        (np.stack([1 - w, w], axis=1).ravel(), (np.repeat(np.arange(r.size), 2), np.stack([i, i + 1], 1).ravel())),
+        (
+            np.stack([1 - w, w], axis=1).ravel(),
+            (np.repeat(np.arange(r.size), 2), np.stack([i, i + 1], 1).ravel()),
+        ),
         shape=(r.size, K),
     )
     G = (Wd.T @ Wd).toarray() / r.size
@@ -158,7 +164,9 @@ def solve_discrete(d: np.ndarray, triplets: np.ndarray, step: float, smoothness:
         v = scipy.linalg.cho_solve(factor, G @ v)
         v /= np.sqrt(v @ G @ v)
     if abs(v[0]) < 1e-9 * np.abs(v).max():
-        raise DegenerateError("the plumbline system gives f(0) = 0: the lines do not determine f near the centre")
+        raise DegenerateError(
+            "the plumbline system gives f(0) = 0: the lines do not determine f near the centre"
+        )
     return v / v[0]
 
 

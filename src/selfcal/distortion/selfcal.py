@@ -52,7 +52,9 @@ def from_tracks(tracks, *, min_points: int = 3, min_extent: float = 10.0, **kw) 
         try:
             T = np.asarray(tracks, dtype=np.float64)
         except (TypeError, ValueError) as exc:
-            raise InputError(f"tracks must be a (V, N, 2) array or a list of (n_i, 2) arrays: {exc}") from None
+            raise InputError(
+                f"tracks must be a (V, N, 2) array or a list of (n_i, 2) arrays: {exc}"
+            ) from None
         if T.ndim != 3 or T.shape[2] != 2:
             raise InputError(f"tracks must have shape (V, N, 2), got {T.shape}")
         if np.isinf(T).any():
@@ -64,7 +66,9 @@ def from_tracks(tracks, *, min_points: int = 3, min_extent: float = 10.0, **kw) 
         if t.ndim == 2 and t.shape[0] >= min_points and np.hypot(*np.ptp(t, axis=0)) >= min_extent:
             lines.append(t)
     if len(lines) < 3:
-        raise InputError(f"only {len(lines)} tracks have >= {min_points} points over >= {min_extent} px; need 3")
+        raise InputError(
+            f"only {len(lines)} tracks have >= {min_points} points over >= {min_extent} px; need 3"
+        )
     return plumbline(lines, **kw)
 
 
@@ -76,7 +80,13 @@ def _sample_flow(flow: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def radial_line_images(
-    center, flow12: np.ndarray, flow21: np.ndarray, *, n_radial: int = 24, spacing: float = 8.0, fb_tol: float = 0.3
+    center,
+    flow12: np.ndarray,
+    flow21: np.ndarray,
+    *,
+    n_radial: int = 24,
+    spacing: float = 8.0,
+    fb_tol: float = 0.3,
 ) -> list[np.ndarray]:
     """Line images in image 2 of ``n_radial`` radial lines through ``center`` in image 1.
 
@@ -221,7 +231,11 @@ def from_plane(
         else:
             x1, x2 = _sparse_matches(g1, g2)
             flows = None
-    c0 = (np.asarray(image_size, dtype=np.float64) - 1) / 2 if center is None else np.asarray(center, np.float64)
+    c0 = (
+        (np.asarray(image_size, dtype=np.float64) - 1) / 2
+        if center is None
+        else np.asarray(center, np.float64)
+    )
 
     def lines_at(c):
         if flows is not None:
@@ -238,7 +252,7 @@ def from_plane(
         try:
             m = plumbline(ls, model=kind, degree=degree, center=c, center_search="none", **kw)
             lim = 3 * np.median(np.concatenate(m.line_residuals)) + 1e-12
-            ls = [p[res < lim] for p, res in zip(ls, m.line_residuals) if (res < lim).sum() >= 5]
+            ls = [p[res < lim] for p, res in zip(ls, m.line_residuals, strict=True) if (res < lim).sum() >= 5]
             m = plumbline(ls, model=kind, degree=degree, center=c, center_search="none", **kw)
         except (InputError, DegenerateError):
             return None, 0
@@ -255,7 +269,9 @@ def from_plane(
     nodes = c0 + np.array([(a, b) for a in g for b in g if np.hypot(a, b) <= grid_radius + 1e-9])
     costs = np.array([score(p) for p in nodes])
     if not np.isfinite(costs).any():
-        raise DegenerateError("fewer than 3 line images found through any candidate centre (too little texture)")
+        raise DegenerateError(
+            "fewer than 3 line images found through any candidate centre (too little texture)"
+        )
     c = nodes[int(np.argmin(costs))]
     C, path, step = float(costs.min()), [c0, c], grid_step / 2
     ring = np.column_stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)])

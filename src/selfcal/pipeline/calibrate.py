@@ -20,7 +20,7 @@ import numpy as np
 from .._validate import as_rng
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError, SelfCalError
-from .choose import choose_mode, is_pure_translation
+from .choose import Decision, choose_mode, is_pure_translation
 from .correspondences import Correspondences, from_tracks, read_correspondences
 from .features import METHODS, detect, klt_tracks, match
 from .geometry import MIN_MATCHES, PairGeometry, add_homography, candidate_pairs, pair_geometry
@@ -162,7 +162,17 @@ def calibrate(
         elif decision.mode == "rotating":
             res = _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar)
         else:
-            res = _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar)
+            try:
+                res = _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar)
+            except DegenerateError as exc:
+                # auto only: a moving-camera refusal with many homography pairs may be a rotating camera that zooms
+                if mode != "auto" or sum(p.configuration in ("PANORAMIC", "PLANAR") for p in pairs) < 2:
+                    raise
+                reasons.append(f"the moving-camera path refused ({exc}); tried a rotating camera instead")
+                decision = Decision(
+                    "rotating", "PLANAR", decision.reasons, decision.warnings, decision.counts
+                )
+                res = _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar)
     _refuse_undetermined(res["stddev"], res["intrinsics"], size, fix_principal_point)
     diag["seconds"] = time.perf_counter() - t0
     return CalibrationResult(

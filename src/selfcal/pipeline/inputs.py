@@ -63,7 +63,8 @@ class Source:
 
 
 def _name_of(item, k: int) -> str:
-    return f"frame{k}" if isinstance(item, np.ndarray) else str(item)
+    """Display name: the file name (messages stay one short line), ``frame<k>`` for an array."""
+    return f"frame{k}" if isinstance(item, np.ndarray) else Path(item).name
 
 
 def _is_colmap_text(p: Path) -> bool:

@@ -134,6 +134,7 @@ def track(
     max_rms: float = 2.0,
     threshold: float = 1.5,
     homography: str = "opencv",
+    refine: str = "transfer",
     n_features: int = 2000,
     rng=None,
 ) -> TrackResult:
@@ -154,6 +155,8 @@ def track(
     homography : ``"opencv"`` (default: ``cv2.findHomography`` with USAC_MAGSAC, fast enough for video rate) or
         ``"selfcal"`` (:func:`selfcal.twoview.homography`, Sampson-refined; the same per-frame focal accuracy
         on the benchmark's zoom at about a third of the speed).
+    refine : refinement of each window, ``"transfer"`` (default) or ``"none"`` (eq. 8 only, faster, less
+        accurate); see :func:`selfcal.rotating.calibrate`.
     n_features : ORB features per frame when frames are given.
     rng : seed of the robust sampler.
 
@@ -173,6 +176,8 @@ def track(
     """
     if model not in MODELS:
         raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    if refine not in ("transfer", "none"):
+        raise InputError(f"refine must be 'transfer' or 'none', got {refine!r}")
     if homography not in ("selfcal", "opencv"):
         raise InputError(f"homography must be 'selfcal' or 'opencv', got {homography!r}")
     need = MIN_HOMOGRAPHIES[model]
@@ -211,7 +216,7 @@ def track(
                     reason[k] = f"too few frames in the window for model {model!r} (needs {need + 1})"
             return
         try:
-            res = calibrate(Hs, model=model, image_size=size, aspect=aspect)
+            res = calibrate(Hs, model=model, image_size=size, aspect=aspect, refine=refine)
         except SelfCalError as exc:
             for k in idx:
                 if not reason[k]:

@@ -155,11 +155,15 @@ _CAMERAS = (
     RadialCamera("8mm", "opencv", 1100.0, (-0.12, 0.02), (503.0, 497.0), np.deg2rad(40)),
     RadialCamera("barrel-moderate", "opencv", 800.0, (-0.2, 0.03), (497.0, 505.0), np.deg2rad(45)),
     RadialCamera("equisolid-wide", "equisolid", 520.0, (), (505.0, 498.0), np.deg2rad(70)),
-    RadialCamera("kb-wide", "kannala-brandt", 450.0, (-0.02, 0.01, -0.005, 0.001), (495.0, 503.0), np.deg2rad(75)),
+    RadialCamera(
+        "kb-wide", "kannala-brandt", 450.0, (-0.02, 0.01, -0.005, 0.001), (495.0, 503.0), np.deg2rad(75)
+    ),
     RadialCamera("3.5mm-fisheye", "equidistant", 330.0, (), (512.0, 523.0), np.deg2rad(93)),
     RadialCamera("equisolid-fisheye", "equisolid", 360.0, (), (490.0, 510.0), np.deg2rad(95)),
     RadialCamera("stereographic-fisheye", "stereographic", 260.0, (), (508.0, 492.0), np.deg2rad(96)),
-    RadialCamera("kb-fisheye", "kannala-brandt", 310.0, (0.02, -0.01, 0.002, 0.0), (501.0, 507.0), np.deg2rad(100)),
+    RadialCamera(
+        "kb-fisheye", "kannala-brandt", 310.0, (0.02, -0.01, 0.002, 0.0), (501.0, 507.0), np.deg2rad(100)
+    ),
     RadialCamera("hyper-catadioptric", "unified", 300.0, (0.8,), (496.0, 502.0), np.deg2rad(110)),
     RadialCamera("para-catadioptric", "stereographic", 165.0, (), (504.0, 496.0), np.deg2rad(115)),
 )
@@ -396,7 +400,9 @@ def plane_two_views(
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(n, e1)
         base = dist * n
-        px = np.column_stack([a.ravel() for a in np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))])
+        px = np.column_stack(
+            [a.ravel() for a in np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))]
+        )
         images = []
         for Rk, tk in ((np.eye(3), np.zeros(3)), (R, t)):
             Xk = _plane_hits(cam, px, Rk, tk, n, dist)

@@ -249,7 +249,7 @@ def _project_rays(K: Intrinsics, lens, d: np.ndarray) -> tuple[np.ndarray, np.nd
 class TexturedScene:
     """Textured rectangles: rectangle ``p`` spans ``origins[p] + a axes_u[p] + b axes_v[p]`` for
     ``0 <= a <= sizes[p, 0]``, ``0 <= b <= sizes[p, 1]`` (metres, unit orthogonal axes). Its texture occupies
-    the atlas from column/row ``offsets[p]``, ``texels_per_metre`` texels a metre; rectangles are two-sided.
+    the atlas from column/row ``offsets[p]``, ``texels_per_metre[p]`` texels a metre; rectangles are two-sided.
     ``enclosure``, when set, says that rectangles 0-5 are the faces of that axis-aligned box, in the order
     +z, -z, -x, +x, +y, -y (a room the camera stands in). ``one_sided`` marks faces of closed solids (their
     normal ``u x v`` points outwards), which are skipped when seen from behind.
@@ -260,7 +260,7 @@ class TexturedScene:
     axes_v: np.ndarray  # (P, 3)
     sizes: np.ndarray  # (P, 2)
     offsets: np.ndarray  # (P, 2)
-    texels_per_metre: float
+    texels_per_metre: np.ndarray  # (P,)
     atlas: np.ndarray  # (H, W) uint8
     names: tuple[str, ...]
     enclosure: np.ndarray | None = None  # (2, 3) lower and upper corner when planes 0-5 form a box
@@ -456,8 +456,17 @@ def _room_quads(rng):
         ("floor", [-H, F, -H], [2 * H, 0, 0], [0, 0, 2 * H]),
         ("ceiling", [-H, C, -H], [2 * H, 0, 0], [0, 0, 2 * H]),
     ]
-    # Boxes of different heights around the content point (a staircase-like cluster), jittered by the seed.
-    layout = [((-0.6, 0.3), (1.2, 1.6, 1.0)), ((0.8, -0.5), (1.0, 0.8, 1.2)), ((1.4, 1.1), (0.9, 2.2, 0.9))]
+    # Boxes of different heights and depths around the content point (a staircase-like cluster, a pillar),
+    # jittered by the seed: no single plane dominates any view.
+    layout = [
+        ((-0.6, 0.3), (1.2, 1.6, 1.0)),
+        ((0.8, -0.5), (1.0, 0.8, 1.2)),
+        ((1.4, 1.1), (0.9, 2.2, 0.9)),
+        ((-2.4, 2.0), (1.0, 1.2, 1.0)),
+        ((2.8, 2.4), (1.2, 1.0, 0.8)),
+        ((-1.6, -1.2), (0.6, 0.6, 0.6)),
+        ((3.2, -0.6), (0.5, 3.2, 0.5)),
+    ]
     for k, ((dx, dz), size) in enumerate(layout):
         centre = _CONTENT[[0, 2]] + np.array([dx, dz]) + rng.uniform(-0.15, 0.15, 2)
         size = np.array(size) * rng.uniform(0.85, 1.15, 3)
@@ -497,22 +506,24 @@ def _pack(shapes, width=4096, pad=4):
 def _build_scene(seed: int, texels_per_metre: float) -> TexturedScene:
     rng = np.random.default_rng(seed)
     quads = _room_quads(rng)
-    origins, us, vs, sizes, shapes = [], [], [], [], []
-    for _, o, u, v in quads:
+    origins, us, vs, sizes, shapes, density = [], [], [], [], [], []
+    for name, o, u, v in quads:
         u, v = np.asarray(u, float), np.asarray(v, float)
         su, sv = np.linalg.norm(u), np.linalg.norm(v)
         origins.append(np.asarray(o, float))
         us.append(u / su)
         vs.append(v / sv)
         sizes.append((su, sv))
-        shapes.append((int(np.ceil(sv * texels_per_metre)), int(np.ceil(su * texels_per_metre))))
+        # Objects are seen from closer than the walls: finer texture keeps their features as dense.
+        density.append(texels_per_metre * (1.0 if name.startswith(("wall", "floor", "ceiling")) else 2.0))
+        shapes.append((int(np.ceil(sv * density[-1])), int(np.ceil(su * density[-1]))))
     offsets, (H, W) = _pack(shapes)
     atlas = np.zeros((H, W), np.uint8)
     pad = 4
     for (h, w), (ox, oy) in zip(shapes, offsets.astype(int), strict=True):
         tile = cv2.copyMakeBorder(_texture(rng, h, w), pad, pad, pad, pad, cv2.BORDER_REFLECT)
         atlas[oy - pad : oy + h + pad, ox - pad : ox + w + pad] = tile
-    arrays = [np.array(a) for a in (origins, us, vs, sizes)] + [offsets, atlas]
+    arrays = [np.array(a) for a in (origins, us, vs, sizes)] + [offsets, atlas, np.array(density)]
     for a in arrays:
         a.flags.writeable = False  # the scene is cached and shared
     room = np.array([[-_ROOM_HALF, _CEILING_Y, -_ROOM_HALF], [_ROOM_HALF, _FLOOR_Y, _ROOM_HALF]])
@@ -520,14 +531,15 @@ def _build_scene(seed: int, texels_per_metre: float) -> TexturedScene:
     one_sided = np.array([n.startswith("box") for n in names])
     for a in (room, one_sided):
         a.flags.writeable = False
-    return TexturedScene(*arrays[:5], float(texels_per_metre), arrays[5], names, room, one_sided)
+    return TexturedScene(*arrays[:5], arrays[6], arrays[5], names, room, one_sided)
 
 
 def make_scene(rng=None, *, texels_per_metre: float = 100.0) -> TexturedScene:
     """A closed 12 x 12 x 4 m room (walls, floor, ceiling) with three boxes of different heights and a slanted
     panel in it, every surface with its own seeded texture.
 
-    ``texels_per_metre`` sets the texture resolution (100: a texel is 1-2 pixels at 4 m with f = 600 px).
+    ``texels_per_metre`` sets the texture resolution of the walls, floor and ceiling (100: a texel is 1-2
+    pixels at 4 m with f = 600 px); the boxes and the panel, seen from closer, get twice as many.
     The scene of a given seed is built once and cached (its arrays are read-only).
 
     Examples
@@ -642,7 +654,7 @@ def render_view(
         rays, sees = _camera_rays.__wrapped__(K, lens, w, h, s)
     _, plane, a, b = scene._intersect(-R.T @ t, np.stack([_dot3(R[:, k], rays) for k in range(3)]))
     plane[~sees] = -1
-    tpm = scene.texels_per_metre
+    tpm = np.append(scene.texels_per_metre, 0.0)[plane]
     # Misses read far outside the atlas, where BORDER_CONSTANT gives black.
     off_x = np.append(scene.offsets[:, 0] - 0.5, -1e5)[plane]
     off_y = np.append(scene.offsets[:, 1] - 0.5, -1e5)[plane]

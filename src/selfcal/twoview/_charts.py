@@ -52,8 +52,6 @@ class Rank2Chart:
     """The chart at ``F0`` (pixels, rank 2). ``normalized(p)`` is ``F_n``, ``pixel(p)`` is ``F`` in pixels
     with unit Frobenius norm; ``pixel_raw(p) = T2^T F_n T1`` skips the rescaling (for scale-free errors)."""
 
-    n_params = 7
-
     def __init__(self, F0: np.ndarray, T1: np.ndarray, T2: np.ndarray):
         self.T1, self.T2 = T1, T2
         Fn = np.linalg.inv(T2).T @ F0 @ np.linalg.inv(T1)
@@ -104,8 +102,6 @@ class UnitChart:
     """Minimal chart of unit-norm 3x3 matrices at ``H0`` in Hartley coordinates: ``H_n(p) = (h0 + B p) /
     |h0 + B p|`` with ``B`` an orthonormal basis of the complement of ``h0`` (8 parameters); ``pixel(p)``
     is ``T2^-1 H_n T1``."""
-
-    n_params = 8
 
     def __init__(self, H0: np.ndarray, T1: np.ndarray, T2: np.ndarray):
         self.T1, self.T2, self.T2inv = T1, T2, np.linalg.inv(T2)

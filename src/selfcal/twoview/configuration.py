@@ -26,9 +26,8 @@ from .transfer import _sampson_h
 
 __all__ = ["Configuration", "ModelSelection", "gric", "select_model", "is_rotation_homography"]
 
-# A homography whose determinant-normalised eigenvalues have moduli within this ratio of each other is
-# taken as conjugate to a rotation (K R K^-1). A plane seen under translation t at depth d shifts them by
-# about |t| / d; this tolerance accepts rotations estimated from noisy matches.
+# Without a covariance, a homography whose determinant-normalised eigenvalues have moduli within this
+# ratio of each other is taken as conjugate to a rotation (K R K^-1); with one, the test is statistical.
 ROTATION_TOL = 0.03
 GATE = 3.0  # matches within GATE * threshold of F or of H take part in the model selection
 
@@ -54,8 +53,9 @@ class Configuration(enum.Enum):
 
 @dataclass(frozen=True)
 class ModelSelection:
-    """Outcome of :func:`select_model`: the configuration, both GRIC scores, the noise level used (px) and
-    the spread of the homography's eigenvalue moduli (``max/min - 1``)."""
+    """Outcome of :func:`select_model`: the configuration, both GRIC scores (``gric_h`` is inf without a
+    homography), the noise level used (px) and the spread of the homography's eigenvalue moduli
+    (``max/min - 1``; inf when F won and the rotation test was not run)."""
 
     configuration: Configuration
     gric_f: float
@@ -162,13 +162,21 @@ def select_model(
         Pixel noise (standard deviation per coordinate). Default ``threshold / 2``: the threshold is read
         as the usual 2-sigma (95 %) inlier gate. A threshold far from 2 sigma makes the decision less
         reliable.
-
     h_covariance : ndarray (9, 9), optional
         Covariance of ``H.ravel()`` for the rotation test; computed from H's inliers when not given.
 
     Returns
     -------
     ModelSelection
+
+    Examples
+    --------
+    >>> from selfcal.simulate import two_view
+    >>> from selfcal.twoview import eight_point, homography_dlt
+    >>> s = two_view(rng=0, n_points=100, noise=0.5, motion="rotation")
+    >>> F, H = eight_point(s.x1, s.x2), homography_dlt(s.x1, s.x2)
+    >>> select_model(s.x1, s.x2, F, H, threshold=1.0).configuration.name
+    'PANORAMIC'
     """
     eF = _sampson(F, x1, x2) ** 2
     eH = np.full(len(x1), np.inf) if H is None else (_sampson_h(H, x1, x2) ** 2).sum(axis=1)

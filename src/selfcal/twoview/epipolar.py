@@ -117,15 +117,27 @@ def _sampson(F: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     return e / np.maximum(g, np.finfo(float).tiny)
 
 
-def _residual_jacobians(F: np.ndarray, x1: np.ndarray, x2: np.ndarray, kind: str):
-    """Signed residuals and their derivatives with respect to ``F.ravel()`` (row-major), analytically.
+def _residual_jacobians(F: np.ndarray, x1: np.ndarray, x2: np.ndarray, kind: str, jacobian: bool = True):
+    """Signed residuals and (with ``jacobian``) their derivatives by ``F.ravel()`` (row-major), analytically.
 
-    ``kind``: ``"sampson"`` -> ``(N,)`` and ``(N, 9)``; ``"distances"`` -> ``(2N,)`` (``d1`` then ``d2``
-    per match, interleaved as :func:`_distances` ``.ravel()``) and ``(2N, 9)``.
+    ``kind``: ``"sampson"`` -> ``(N,)`` and ``(N, 9)``; ``"distances"`` -> ``(2N,)`` (``d1``, ``d2`` per
+    match, interleaved as :func:`_distances` ``.ravel()``) and ``(2N, 9)``.
     With ``e = x2^T F x1``, ``l2 = F x1``, ``l1 = F^T x2``: ``de/dF_ij = x2_i x1_j``,
     ``d l2x / dF_ij = [i = 0] x1_j``, ``d l1x / dF_ij = x2_i [j = 0]`` (and likewise for y).
     """
     e, l1, l2 = _algebraic(F, x1, x2)
+    tiny = np.finfo(float).tiny
+    n1sq = np.maximum(l1[:, 0] ** 2 + l1[:, 1] ** 2, tiny)
+    n2sq = np.maximum(l2[:, 0] ** 2 + l2[:, 1] ** 2, tiny)
+    if kind == "sampson":
+        g = np.sqrt(n1sq + n2sq)
+        r = e / g
+    else:
+        n1, n2 = np.sqrt(n1sq), np.sqrt(n2sq)
+        d1, d2 = e / n1, e / n2
+        r = np.stack([d1, d2], axis=1).ravel()
+    if not jacobian:
+        return r
     n = len(x1)
     h1 = np.c_[x1, np.ones(n)]
     h2 = np.c_[x2, np.ones(n)]
@@ -134,18 +146,11 @@ def _residual_jacobians(F: np.ndarray, x1: np.ndarray, x2: np.ndarray, kind: str
     b = np.c_[l1[:, :2], np.zeros(n)]  # columns j = 0, 1 carry l1x, l1y
     dn2 = (a[:, :, None] * h1[:, None, :]).reshape(n, 9)  # d(|l2|^2) / dF / 2
     dn1 = (h2[:, :, None] * b[:, None, :]).reshape(n, 9)  # d(|l1|^2) / dF / 2
-    tiny = np.finfo(float).tiny
-    n1sq = np.maximum(l1[:, 0] ** 2 + l1[:, 1] ** 2, tiny)
-    n2sq = np.maximum(l2[:, 0] ** 2 + l2[:, 1] ** 2, tiny)
     if kind == "sampson":
-        g = np.sqrt(n1sq + n2sq)
-        r = e / g
         return r, de / g[:, None] - (r / g**2)[:, None] * (dn1 + dn2)
-    n1, n2 = np.sqrt(n1sq), np.sqrt(n2sq)
-    d1, d2 = e / n1, e / n2
     J1 = de / n1[:, None] - (d1 / n1sq)[:, None] * dn1
     J2 = de / n2[:, None] - (d2 / n2sq)[:, None] * dn2
-    return np.stack([d1, d2], axis=1).ravel(), np.stack([J1, J2], axis=1).reshape(2 * n, 9)
+    return r, np.stack([J1, J2], axis=1).reshape(2 * n, 9)
 
 
 def epipolar_distances(F, x1, x2) -> np.ndarray:

@@ -35,6 +35,8 @@ SUPPORT = 2.0
 # The second model, fitted only to decide the configuration, gets fewer samples (any model supported by
 # >= 24 % of the matches is still found with 99.9 % confidence) and no support re-check.
 _QUICK = {"rechecks": 0, "iters": 2000}
+# Its refinement budget: the model that does not hold (F on a plane, H on a 3D scene) makes LM wander.
+_QUICK_NFEV = 20
 
 
 @dataclass(frozen=True)
@@ -180,7 +182,7 @@ def _fit_f(a, b, method, robust, threshold, rng, *, quick=False):
             and _cost(method, init, x1, x2) < _cost(method, F, x1, x2)
         ):
             F = init
-        return _refine(x1, x2, F, method)
+        return _refine(x1, x2, F, method, _QUICK_NFEV if quick else None)
 
     err = lambda F, x1, x2: np.abs(_sampson(F, x1, x2))
     return _fit(
@@ -201,7 +203,7 @@ def _fit_f(a, b, method, robust, threshold, rng, *, quick=False):
 def _fit_h(a, b, method, robust, threshold, rng, *, quick=False):
     def fit(x1, x2, init):
         H = _dlt(x1, x2)
-        return H if method == "dlt" else _refine_h(x1, x2, H, method)
+        return H if method == "dlt" else _refine_h(x1, x2, H, method, _QUICK_NFEV if quick else None)
 
     err = lambda H, x1, x2: np.linalg.norm(_sampson_h(H, x1, x2), axis=1)
     return _fit(

@@ -155,7 +155,7 @@ def _objective(method: str, chart: Rank2Chart, a: np.ndarray, b: np.ndarray):
         D = _design(x1n, x2n)
         return (lambda p: D @ chart.normalized(p).ravel()), (lambda p: D @ chart.jacobian(p, raw=False))
     kind = {"min-dist": "distances", "sampson": "sampson"}[method]
-    fun = lambda p: _residual_jacobians(chart.pixel_raw(p), a, b, kind)[0]
+    fun = lambda p: _residual_jacobians(chart.pixel_raw(p), a, b, kind, jacobian=False)
 
     def jac(p):
         return _residual_jacobians(chart.pixel_raw(p), a, b, kind)[1] @ chart.jacobian(p)

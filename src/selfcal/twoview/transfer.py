@@ -68,21 +68,25 @@ def _sampson_h(H: np.ndarray, a: np.ndarray, b: np.ndarray, jacobian: bool = Fal
     r = np.stack([r1, r2], axis=1)
     if not jacobian:
         return r
-    # Derivatives with respect to the 9 entries (row-major): dw = (0,0,0, 0,0,0, x,y,1).
-    z = np.zeros((n, 3))
-    dw = np.hstack([z, z, xh])
-    de1 = v[:, None] * dw - np.hstack([z, xh, z])
-    de2 = np.hstack([xh, z, z]) - u[:, None] * dw
-    E = np.eye(9)
-    dj1 = [v[:, None] * E[6] - E[3], v[:, None] * E[7] - E[4], None, dw]
-    dj2 = [E[0] - u[:, None] * E[6], E[1] - u[:, None] * E[7], -dw, None]
-
-    def dot_d(jA, djB):  # sum_k jA_k d(jB_k), (N, 9)
-        return sum(jA[:, k : k + 1] * djB[k] for k in range(4) if djB[k] is not None)
-
-    dL11 = dot_d(j1, dj1) / L11[:, None]
-    dL21 = (dot_d(j2, dj1) + dot_d(j1, dj2) - L21[:, None] * dL11) / L11[:, None]
-    dL22 = (dot_d(j2, dj2) - L21[:, None] * dL21) / L22[:, None]
+    # Derivatives with respect to the 9 entries (row-major), column by column: w = H2 . x1h, so
+    # dw = (0,0,0, 0,0,0, x,y,1); j1 = (v H20 - H10, v H21 - H11, 0, w), j2 = (H00 - u H20, H01 - u H21, -w, 0).
+    x, y = a[:, 0], a[:, 1]
+    one = np.ones(n)
+    de1, de2 = np.zeros((n, 9)), np.zeros((n, 9))
+    de1[:, 3:6] = -xh
+    de1[:, 6:9] = v[:, None] * xh
+    de2[:, 0:3] = xh
+    de2[:, 6:9] = -u[:, None] * xh
+    h11, h22, d12 = np.zeros((n, 9)), np.zeros((n, 9)), np.zeros((n, 9))  # dm11 / 2, dm22 / 2, dm12
+    h11[:, 3], h11[:, 4] = -j1[:, 0], -j1[:, 1]
+    h11[:, 6], h11[:, 7], h11[:, 8] = v * j1[:, 0] + w * x, v * j1[:, 1] + w * y, w * one
+    h22[:, 0], h22[:, 1] = j2[:, 0], j2[:, 1]
+    h22[:, 6], h22[:, 7], h22[:, 8] = -u * j2[:, 0] + w * x, -u * j2[:, 1] + w * y, w * one
+    d12[:, 0], d12[:, 1], d12[:, 3], d12[:, 4] = j1[:, 0], j1[:, 1], -j2[:, 0], -j2[:, 1]
+    d12[:, 6], d12[:, 7] = v * j2[:, 0] - u * j1[:, 0], v * j2[:, 1] - u * j1[:, 1]
+    dL11 = h11 / L11[:, None]
+    dL21 = (d12 - L21[:, None] * dL11) / L11[:, None]
+    dL22 = (h22 - L21[:, None] * dL21) / L22[:, None]
     dr1 = (de1 - dL11 * r1[:, None]) / L11[:, None]
     dr2 = (de2 - dL21 * r1[:, None] - L21[:, None] * dr1 - dL22 * r2[:, None]) / L22[:, None]
     return r, np.stack([dr1, dr2], axis=1)

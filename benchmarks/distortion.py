@@ -1,0 +1,380 @@
+"""Benchmark of selfcal.distortion (Tardif–Sturm–Roy 2006): the paper's Figure 5 and Table 1 protocols on the
+simulated cameras, the real OpenCV chessboard, and the plumbline speed.
+
+    python benchmarks/distortion.py [--quick] [--json PATH]
+
+The peer is the classical non-linear plumbline of Devernay–Faugeras (as in the paper's Table 1: 6th-order
+polynomial, 6th-order division and FOV models fitted with scipy's least_squares), and on real images OpenCV's own
+target-based calibration (cv2.undistortPoints). Seeds are pinned; medians and spreads (IQR) are reported.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault(
+    "OMP_NUM_THREADS", "1"
+)  # small dense problems: BLAS threads only oversubscribe the cores
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.progress import Progress  # noqa: E402
+from rich.table import Table  # noqa: E402
+from scipy.optimize import least_squares  # noqa: E402
+
+from selfcal.distortion import plumbline  # noqa: E402
+from selfcal.errors import SelfCalError  # noqa: E402
+from selfcal.simulate import radial_camera, radial_cameras, random_lines  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data"
+PAPER_TABLE1 = {"8mm": (0.16, 1.03), "3.5mm-fisheye": (0.35, 3.7), "para-catadioptric": (0.51, 7.6)}
+console = Console()
+
+
+def iqr(a) -> tuple[float, float, float]:
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return float("nan"), float("nan"), float("nan")
+    q1, q2, q3 = np.percentile(a, [25, 50, 75])
+    return float(q2), float(q1), float(q3)
+
+
+# ----------------------------------------------------------------------------- Figure 5
+def figure5(quick: bool, progress: Progress) -> dict:
+    noises = (0.0, 1.0, 3.0, 6.0) if quick else (0.0, 1.0, 2.0, 3.0, 4.0, 6.0)
+    n_lines = (5, 8, 11) if quick else (3, 5, 7, 9, 11)
+    inits = 2 if quick else 10
+    pts = 50 if quick else 100
+    rng = np.random.default_rng(2006)
+    rows = []
+    jobs = [
+        (cam, nz, nl) for cam in radial_cameras() for nz in noises for nl in n_lines if nl == 11 or nz == 1.0
+    ]
+    task = progress.add_task("Figure 5 (centre error)", total=len(jobs) * inits)
+    for cam, nz, nl in jobs:
+        s = random_lines(cam, nl, pts, noise=nz, quantize=nz > 0, rng=int(rng.integers(1 << 31)))
+        for _ in range(inits):
+            rad, ang = 60 * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
+            c0 = np.array(cam.center) + rad * np.array([np.cos(ang), np.sin(ang)])
+            try:
+                m = plumbline(s.lines, center=c0)
+                err = float(np.hypot(*(m.center - cam.center)))
+            except SelfCalError:
+                err = float("nan")  # reported as a failure
+            rows.append({"camera": cam.name, "noise": nz, "lines": nl, "init": float(rad), "error": err})
+            progress.advance(task)
+    return {"rows": rows, "noises": noises, "n_lines": n_lines}
+
+
+# ----------------------------------------------------------------------------- Table 1
+def _undistort(kind: str, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Classical undistortion maps of Devernay–Faugeras's comparison (p: normalised offsets from the centre)."""
+    r = np.hypot(p[:, 0], p[:, 1])[:, None]
+    if kind == "polynomial":
+        return p * (1 + sum(q[i] * r ** (i + 1) for i in range(6)))
+    if kind == "division":
+        return p / (1 + sum(q[i] * r ** (i + 1) for i in range(6)))
+    w = q[0]  # FOV model: r_u = tan(w r) / (2 tan(w / 2))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(
+            r > 1e-12, np.tan(w * r) / (2 * np.tan(w / 2) * np.maximum(r, 1e-12)), 1 / (2 * np.tan(w / 2) / w)
+        )
+    return p * s
+
+
+def _line_distances(lines: list[np.ndarray]) -> np.ndarray:
+    """Distances of points to the total-least-squares line of their own line, concatenated."""
+    out = []
+    for p in lines:
+        q = p - p.mean(axis=0)
+        n = np.linalg.svd(q, full_matrices=False)[2][-1]
+        out.append(np.abs(q @ n))
+    return np.concatenate(out)
+
+
+def _same_size(lines, originals, center) -> list[np.ndarray]:
+    """Scale rectified points about the centre so that their extent equals the original's (paper: "scaled to
+    have the same size as the original")."""
+    r_rect = max(np.hypot(*(p - center).T).max() for p in lines)
+    r_orig = max(np.hypot(*(p - center).T).max() for p in originals)
+    return [center + (p - center) * r_orig / r_rect for p in lines]
+
+
+def classical_fit(kind: str, lines: list[np.ndarray], c0: np.ndarray, scale: float):
+    """Devernay–Faugeras: centre + distortion parameters minimising point-to-line distances of the undistorted
+    points (least_squares, trf), initialised at ``c0`` and the identity (paper: constant distortion function)."""
+    n = 1 if kind == "fov" else 6
+    x0 = np.concatenate([c0 / scale, [0.5] if kind == "fov" else np.zeros(n)])
+
+    def resid(x):
+        c, q = x[:2] * scale, x[2:]
+        und = [_undistort(kind, (p - c) / scale, q) for p in lines]
+        return np.concatenate([_line_distances([u]) for u in und]) * scale
+
+    sol = least_squares(resid, x0, method="trf", x_scale="jac", max_nfev=400)
+    return sol.x[:2] * scale, sol.x[2:]
+
+
+def table1(quick: bool, progress: Progress) -> dict:
+    n_cal = 20 if quick else 30
+    pts = 100 if quick else 200
+    reps = 2 if quick else 5
+    out = {}
+    task = progress.add_task("Table 1 (rectified line residuals)", total=3 * reps)
+    for name in PAPER_TABLE1:
+        cam = radial_camera(name)
+        res = {
+            k: [] for k in ("discrete", "poly6", "classical-poly6", "classical-division6", "classical-fov")
+        }
+        ferr = {"discrete": [], "poly6": []}
+        for rep in range(reps):
+            cal = random_lines(cam, n_cal, pts, noise=1.0, rng=100 + rep)
+            test = random_lines(cam, 20, 100, rng=200 + rep)
+            # evaluation on the forward cone below 75 degrees, common to all models
+            keep = [p[cam.theta(np.hypot(*(p - cam.center).T)) < np.deg2rad(75)] for p in test.clean]
+            keep = [p for p in keep if len(p) >= 10]
+            for key, kind in (("discrete", "discrete"), ("poly6", "polynomial")):
+                m = plumbline(cal.lines, model=kind, degree=6, image_size=cam.image_size)
+                rect = [m.rectify_points(p) for p in keep]
+                d = _line_distances(_same_size(rect, keep, m.center))
+                res[key].append((d.mean(), d.max()))
+                rr = np.hypot(*(np.concatenate(cal.clean) - cam.center).T)
+                r = np.linspace(rr.min(), rr.max(), 300)
+                ft, fm = cam.f(r), m.f(r)
+                k = (ft @ fm) / (fm @ fm)
+                ferr[key].append(float(np.abs(k * fm / ft - 1)[np.abs(ft) > 0.05 * np.abs(ft).max()].max()))
+            # classical models: only points on forward cones (they fail otherwise, as in the paper)
+            fwd = [p[cam.theta(np.hypot(*(p - cam.center).T)) < np.deg2rad(85)] for p in cal.lines]
+            fwd = [p for p in fwd if len(p) >= 5]
+            c0 = (np.asarray(cam.image_size, dtype=float) - 1) / 2
+            for kind in ("polynomial", "division", "fov"):
+                c, q = classical_fit(kind, fwd, c0, 500.0)
+                und = [_undistort(kind, (p - c) / 500.0, q) * 500.0 + c for p in keep]
+                d = _line_distances(_same_size(und, keep, c))
+                res[
+                    {
+                        "polynomial": "classical-poly6",
+                        "division": "classical-division6",
+                        "fov": "classical-fov",
+                    }[kind]
+                ].append((d.mean(), d.max()))
+            progress.advance(task)
+        out[name] = {
+            "residual": {
+                k: [float(np.median([v[0] for v in vals])), float(np.median([v[1] for v in vals]))]
+                for k, vals in res.items()
+            },
+            "f_error": {k: float(np.median(v)) for k, v in ferr.items()},
+        }
+    return out
+
+
+# ----------------------------------------------------------------------------- real chessboard
+def chessboard(progress: Progress) -> dict | None:
+    folder = DATA / "opencv-chessboard"
+    if not folder.is_dir():
+        return None
+    fs = cv2.FileStorage(str(folder / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)
+    K, dist = fs.getNode("camera_matrix").mat(), fs.getNode("distortion_coefficients").mat().ravel()
+    files = sorted(folder.glob("left*.jpg"))
+    task = progress.add_task("Real chessboard", total=len(files) + 1)
+    boards = []
+    for f in files:
+        g = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+        ok, corners = cv2.findChessboardCorners(g, (9, 6))
+        if ok:
+            corners = cv2.cornerSubPix(g, corners, (11, 11), (-1, -1), (3, 30, 1e-3)).reshape(6, 9, 2)
+            boards.append(corners.astype(np.float64))
+        progress.advance(task)
+    cal_boards, test_boards = boards[0::2], boards[1::2]
+    lines = [b[i] for b in cal_boards for i in range(6)] + [b[:, j] for b in cal_boards for j in range(9)]
+    held = [b[i] for b in test_boards for i in range(6)]
+    out = {"n_boards": len(boards), "calibration_lines": len(lines), "held_out_rows": len(held)}
+    for kind in ("discrete", "polynomial"):
+        t0 = time.perf_counter()
+        m = plumbline(lines, model=kind, image_size=(640, 480), center_search="grid")
+        dt = time.perf_counter() - t0
+        d = _line_distances([m.rectify_points(p) for p in held])
+        out[kind] = {
+            "mean": float(d.mean()),
+            "max": float(d.max()),
+            "center": m.center.tolist(),
+            "seconds": dt,
+        }
+    ref = [cv2.undistortPoints(p[:, None], K, dist, P=K)[:, 0] for p in held]
+    d = _line_distances(ref)
+    out["opencv"] = {"mean": float(d.mean()), "max": float(d.max()), "center": K[:2, 2].tolist()}
+    d = _line_distances(held)
+    out["raw"] = {"mean": float(d.mean()), "max": float(d.max())}
+    progress.advance(task)
+    return out
+
+
+# ----------------------------------------------------------------------------- speed
+def speed(quick: bool, progress: Progress) -> dict:
+    runs = 3 if quick else 10
+    cam = radial_camera("3.5mm-fisheye")
+    out = {}
+    task = progress.add_task("Speed (11 lines x 100 points)", total=3 * runs)
+    for key in ("discrete", "polynomial", "classical-poly6"):
+        times = []
+        for k in range(runs):
+            s = random_lines(cam, 11, 100, noise=1.0, quantize=True, rng=300 + k)
+            t0 = time.perf_counter()
+            if key == "classical-poly6":
+                classical_fit("polynomial", s.lines, np.array([499.5, 499.5]), 500.0)
+            else:
+                plumbline(s.lines, model=key, image_size=(1000, 1000))
+            times.append(time.perf_counter() - t0)
+            progress.advance(task)
+        out[key] = iqr(times)
+    return out
+
+
+def write_readme(res: dict, path: Path) -> None:
+    L = ["# selfcal.distortion benchmark (Tardif–Sturm–Roy 2006)", ""]
+    L.append(
+        f"`python benchmarks/distortion.py{' --quick' if res['quick'] else ''}` — seeds pinned; median [IQR]."
+    )
+    L.append("")
+    L.append("## Figure 5 protocol: distortion-centre error (px), 1000x1000, inits within 60 px")
+    L.append("")
+    f5 = res["figure5"]["rows"]
+    L.append(
+        "| noise (px, quantised) | "
+        + " | ".join(f"{nl} lines" for nl in res["figure5"]["n_lines"])
+        + " | failures |"
+    )
+    L.append("|---|" + "---|" * (len(res["figure5"]["n_lines"]) + 1))
+    for nz in res["figure5"]["noises"]:
+        cells = []
+        for nl in res["figure5"]["n_lines"]:
+            e = [r["error"] for r in f5 if r["noise"] == nz and r["lines"] == nl]
+            cells.append("—" if not e else "{:.2f} [{:.2f}, {:.2f}]".format(*iqr(e)))
+        fails = sum(1 for r in f5 if r["noise"] == nz and not np.isfinite(r["error"]))
+        L.append(f"| {nz:g} | " + " | ".join(cells) + f" | {fails} |")
+    L.append("")
+    L.append("Per camera (11 lines, all noise levels):")
+    L.append("")
+    L.append("| camera | median error (px) | 90th pct |")
+    L.append("|---|---|---|")
+    for cam in radial_cameras():
+        e = np.array([r["error"] for r in f5 if r["camera"] == cam.name and r["lines"] == 11])
+        e = e[np.isfinite(e)]
+        if e.size:
+            L.append(f"| {cam.name} | {np.median(e):.2f} | {np.percentile(e, 90):.2f} |")
+    L.append("")
+    L.append("By initial distance (noise 1 px):")
+    L.append("")
+    L.append("| init distance | " + " | ".join(f"{nl} lines" for nl in res["figure5"]["n_lines"]) + " |")
+    L.append("|---|" + "---|" * len(res["figure5"]["n_lines"]))
+    for lo, hi in ((0, 20), (20, 40), (40, 60)):
+        cells = []
+        for nl in res["figure5"]["n_lines"]:
+            e = [r["error"] for r in f5 if r["noise"] == 1.0 and r["lines"] == nl and lo <= r["init"] < hi]
+            cells.append("—" if not e else f"{iqr(e)[0]:.2f}")
+        L.append(f"| {lo}–{hi} px | " + " | ".join(cells) + " |")
+    L.append("")
+    L.append(
+        "## Table 1 protocol: line-fit residual of rectified held-out lines (px, mean / worst), 1 px noise"
+    )
+    L.append("")
+    L.append(
+        "Calibration on noisy lines, evaluation on noise-free held-out lines (forward cone below 75 degrees, "
+        "rectified and scaled to the original size). Paper values are real-image residuals."
+    )
+    L.append("")
+    L.append("| model | " + " | ".join(res["table1"]) + " |")
+    L.append("|---|" + "---|" * len(res["table1"]))
+    L.append("| paper, discrete (2) | " + " | ".join(f"{a} / {b}" for a, b in PAPER_TABLE1.values()) + " |")
+    for key in ("discrete", "poly6", "classical-poly6", "classical-division6", "classical-fov"):
+        cells = ["{:.3f} / {:.2f}".format(*res["table1"][n]["residual"][key]) for n in res["table1"]]
+        L.append(f"| {key} | " + " | ".join(cells) + " |")
+    cells = []
+    for n in res["table1"]:
+        r = res["table1"][n]["residual"]
+        best = min(r[k][0] for k in r if k.startswith("classical"))
+        cells.append(f"{r['discrete'][0] / best:.2f}")
+    L.append("| ratio discrete / best classical (mean) | " + " | ".join(cells) + " |")
+    cells = [
+        "{:.2%} / {:.2%}".format(
+            res["table1"][n]["f_error"]["discrete"], res["table1"][n]["f_error"]["poly6"]
+        )
+        for n in res["table1"]
+    ]
+    L.append("| f(r) max rel. error, discrete / poly6 (goal 1%) | " + " | ".join(cells) + " |")
+    L.append("")
+    if res.get("chessboard"):
+        c = res["chessboard"]
+        L.append("## Real images: OpenCV chessboard (640x480), held-out rows after rectification (px)")
+        L.append("")
+        L.append(
+            f"{c['calibration_lines']} rows/columns of {c['n_boards'] // 2 + c['n_boards'] % 2} boards calibrate "
+            f"(collinearity only); {c['held_out_rows']} rows of the other boards are held out."
+        )
+        L.append("")
+        L.append("| method | mean | worst | centre |")
+        L.append("|---|---|---|---|")
+        for k in ("raw", "opencv", "discrete", "polynomial"):
+            v = c[k]
+            cen = "" if "center" not in v else "({:.1f}, {:.1f})".format(*v["center"])
+            L.append(f"| {k} | {v['mean']:.3f} | {v['max']:.3f} | {cen} |")
+        L.append(
+            f"| ratio discrete / OpenCV (mean) | {c['discrete']['mean'] / c['opencv']['mean']:.2f} | | |"
+        )
+        L.append("")
+    L.append("## Speed: plumbline with centre search, 11 lines x 100 points (3.5 mm fisheye, 1 px noise)")
+    L.append("")
+    L.append("| method | median s [IQR] | ratio to classical |")
+    L.append("|---|---|---|")
+    base = res["speed"]["classical-poly6"][0]
+    for k, v in res["speed"].items():
+        L.append(f"| {k} | {v[0]:.3f} [{v[1]:.3f}, {v[2]:.3f}] | {v[0] / base:.2f} |")
+    L.append("")
+    path.write_text("\n".join(L) + "\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "--quick", action="store_true", help="fewer repetitions (< ~2 min on a free 2-core machine)"
+    )
+    ap.add_argument("--json", type=Path, help="write the raw figures as JSON")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    res = {"quick": args.quick}
+    with Progress(console=console, transient=True) as progress:
+        res["figure5"] = figure5(args.quick, progress)
+        res["table1"] = table1(args.quick, progress)
+        res["chessboard"] = chessboard(progress)
+        res["speed"] = speed(args.quick, progress)
+    res["seconds"] = time.perf_counter() - t0
+    tab = Table(title="Table 1 protocol (mean / worst px)")
+    tab.add_column("model")
+    for n in res["table1"]:
+        tab.add_column(n)
+    for key in ("discrete", "poly6", "classical-poly6", "classical-division6", "classical-fov"):
+        tab.add_row(
+            key, *["{:.3f} / {:.2f}".format(*res["table1"][n]["residual"][key]) for n in res["table1"]]
+        )
+    console.print(tab)
+    readme = ROOT / "benchmarks" / "README.distortion.md"
+    write_readme(res, readme)
+    console.print(readme.read_text())
+    console.print(f"total {res['seconds']:.0f} s")
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
