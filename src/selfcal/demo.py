@@ -162,6 +162,11 @@ def _row(path: str, est, truth) -> tuple:
     return (path, _fmt(est), _fmt(truth), f"{focal:.2f}%", f"{pp:.1f} px")
 
 
+def _notes(res) -> list[str]:
+    """Why the pipeline took its path, and its warnings, in words."""
+    return [f"why: {r}" for r in res.reasons] + [f"warning: {w}" for w in res.warnings]
+
+
 def _pipeline():
     try:
         from .pipeline import calibrate
@@ -174,7 +179,7 @@ def _moving(seq, Fs, seed):
     calibrate = _pipeline()
     if calibrate is not None:
         res = calibrate(list(seq.images), progress=False, rng=seed, max_features=_MAX_FEATURES)
-        return [_row(res.method, res.intrinsics, seq.K)]
+        return [_row(res.method, res.intrinsics, seq.K)], _notes(res)
     from . import kruppa
 
     if not hasattr(kruppa, "calibrate"):
@@ -188,6 +193,7 @@ def _rotating(seq, seed):
     if calibrate is not None:
         res = calibrate(list(seq.images), progress=False, rng=seed, max_features=_MAX_FEATURES)
         frames = res.frames or (res.intrinsics,) * seq.n_views
+        notes = _notes(res)
     else:
         from . import rotating, twoview
 
@@ -195,11 +201,13 @@ def _rotating(seq, seed):
         Hs = [twoview.homography(*_match(feats[0], feats[k]), rng=seed).H for k in range(1, seq.n_views)]
         res = rotating.calibrate(Hs, image_size=seq.image_size)
         frames = tuple(res.intrinsics)
+        notes = []
     last = seq.n_views - 1
-    return [
+    rows = [
         _row(f"{res.method}, frame 0", frames[0], seq.intrinsics[0]),
         _row(f"{res.method}, frame {last}", frames[min(last, len(frames) - 1)], seq.intrinsics[last]),
     ]
+    return rows, notes
 
 
 def _fisheye(seq, seed):
@@ -215,7 +223,7 @@ def _fisheye(seq, seed):
         rows.append(
             ("distortion centre", f"({cx:.1f}, {cy:.1f})", f"({seq.K.cx:.1f}, {seq.K.cy:.1f})", "", err)
         )
-    return rows
+    return rows, _notes(res)
 
 
 def _run_stage(name, fn, summary, console, quiet) -> None:
@@ -233,6 +241,10 @@ def _run_stage(name, fn, summary, console, quiet) -> None:
         summary.rows.append((name, f"internal error: {type(exc).__name__}", "", "", "", "", ""))
         console.print(f"[red]{name}: internal error[/red] ({type(exc).__name__}): {exc}")
         return
+    rows, notes = rows if isinstance(rows, tuple) else (rows, [])
+    if not quiet:
+        for note in notes:
+            console.print(f"  {name}: {note}")
     for k, row in enumerate(rows):
         summary.rows.append(
             (name if k == 0 else "", *row, f"{time.perf_counter() - t0:.1f} s" if k == 0 else "")

@@ -15,6 +15,7 @@ from selfcal.simulate import (
     look_at,
     make_scene,
     moving_sequence,
+    plane_sequence,
     project_points,
     render_sequence,
     render_view,
@@ -139,6 +140,24 @@ def test_translation_sequence_does_not_rotate():
     x1, x2 = seq.pair(0, 1, noisy=False)
     assert len(x1) > 50
     assert symmetric_epipolar(seq.fundamental(0, 1), x1, x2).max() < 1e-8
+
+
+def test_plane_sequence_is_planar():
+    seq = plane_sequence(0, n_views=3, n_points=200)
+    x1, x2 = seq.pair(0, 2, noisy=False)
+    assert len(x1) > 100
+    H, _ = cv2.findHomography(x1, x2, 0)  # plain least squares on exact points
+    y = homogeneous(x1) @ H.T
+    np.testing.assert_allclose(y[:, :2] / y[:, 2:], x2, atol=1e-6)
+    assert np.linalg.norm(seq.relative_motion(0, 2)[1]) > 0.5  # a moving camera, not a rotation
+    assert seq.scene.n_planes == 1 and seq.scene.enclosure is None
+
+
+def test_pan_only_rotation_is_about_the_camera_y_axis():
+    seq = rotating_sequence(0, n_views=3, n_points=50, tilt_deg=0.0, roll_deg=0.0)
+    for k in (1, 2):
+        w = np.array(cv2.Rodrigues(seq.relative_motion(0, k)[0])[0]).ravel()
+        assert abs(w[1]) > 0.05 and np.hypot(w[0], w[2]) < 1e-12
 
 
 # -------------------------------------------------------------------------------------------------- lenses
@@ -295,6 +314,8 @@ def test_bad_input_is_refused():
         project_points(np.zeros((3, 2)), K, I3, z)
     with pytest.raises(InputError, match="views"):
         render_sequence(scene, [K, K], np.stack([I3] * 3), np.zeros((3, 3)))
+    with pytest.raises(InputError, match="kind"):
+        make_scene(0, kind="forest")
     with pytest.raises(InputError, match="texels_per_metre"):
         make_scene(0, texels_per_metre=1.0)
     with pytest.raises(InputError, match="motion"):

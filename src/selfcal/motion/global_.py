@@ -148,13 +148,16 @@ def _translation_only(x1, x2, F) -> bool:
     return bool(d_skew <= 1.5 * d_gen + 1e-9 * scale)
 
 
-def pair_fundamentals(observations, *, min_matches: int = 8, threshold: float = 3.0, rng=None):
-    """Fundamental matrices of every view pair ``(i, j)``, ``i < j``, sharing at least ``min_matches`` points.
+def pair_fundamentals(
+    observations, *, min_matches: int = 8, threshold: float = 3.0, max_partners: int = 4, rng=None
+):
+    """Fundamental matrices of view pairs ``(i, j)``, ``i < j``, sharing at least ``min_matches`` points.
 
-    Uses ``selfcal.twoview.fundamental`` (robust, MIN-DIST) where available, else OpenCV RANSAC + 8-point.
-
-    Pairs whose matches a homography explains as well (planar scene, pure rotation: F is not unique) are
-    left out.
+    Each view is paired with the ``max_partners`` views it shares most points with (the union of these
+    choices is used, so a view may have more), which keeps the cost linear in the number of views; with
+    ``V <= max_partners + 1`` views every pair is used. Uses ``selfcal.twoview.fundamental`` (robust,
+    MIN-DIST) where available, else OpenCV RANSAC + 8-point. Pairs whose matches a homography explains as
+    well (planar scene, pure rotation: F is not unique) are left out.
 
     Returns
     -------
@@ -166,24 +169,31 @@ def pair_fundamentals(observations, *, min_matches: int = 8, threshold: float = 
     rng = as_rng(rng)
     obs = np.asarray(observations, dtype=np.float64)
     seen = np.isfinite(obs).all(axis=2)
+    V = obs.shape[0]
+    common_count = seen.astype(np.int64) @ seen.T.astype(np.int64)
+    np.fill_diagonal(common_count, -1)
+    chosen = set()
+    for i in range(V):
+        # Stable sort: ties go to the nearer index, i.e. to neighbours in a sequence.
+        for j in np.argsort(-common_count[i], kind="stable")[:max_partners]:
+            chosen.add((min(i, int(j)), max(i, int(j))))
     out, skipped = [], {}
-    for i in range(obs.shape[0]):
-        for j in range(i + 1, obs.shape[0]):
-            common = np.flatnonzero(seen[i] & seen[j])
-            if len(common) < min_matches:
-                skipped["too few common points"] = skipped.get("too few common points", 0) + 1
-                continue
-            x1, x2 = obs[i, common], obs[j, common]
-            try:
-                F, inl, config = _fundamental(x1, x2, threshold, rng)
-            except DegenerateError:
-                config = "degenerate"
-            if config != "general":
-                skipped[config] = skipped.get(config, 0) + 1
-            elif inl.sum() < min_matches:
-                skipped["too few inliers"] = skipped.get("too few inliers", 0) + 1
-            else:
-                out.append((i, j, F, common[inl]))
+    for i, j in sorted(chosen):
+        common = np.flatnonzero(seen[i] & seen[j])
+        if len(common) < min_matches:
+            skipped["too few common points"] = skipped.get("too few common points", 0) + 1
+            continue
+        x1, x2 = obs[i, common], obs[j, common]
+        try:
+            F, inl, config = _fundamental(x1, x2, threshold, rng)
+        except DegenerateError:
+            config = "degenerate"
+        if config != "general":
+            skipped[config] = skipped.get(config, 0) + 1
+        elif inl.sum() < min_matches:
+            skipped["too few inliers"] = skipped.get("too few inliers", 0) + 1
+        else:
+            out.append((i, j, F, common[inl]))
     return out, skipped
 
 
@@ -337,6 +347,7 @@ def calibrate_global(
     bundle: bool = True,
     min_matches: int = 8,
     threshold: float = 3.0,
+    max_partners: int = 4,
     loss_scale: float = 2.0,
     rng=None,
 ) -> GlobalCalibration:
@@ -363,6 +374,9 @@ def calibrate_global(
         Pairs of views sharing fewer inlier points are not used as displacements (paper: 8).
     threshold : float
         Inlier threshold (pixels) of the robust fundamental-matrix estimation.
+    max_partners : int
+        Each view forms displacements with the views it shares most points with, this many (see
+        :func:`pair_fundamentals`); all pairs when ``V <= max_partners + 1``.
     loss_scale : float
         Soft-L1 scale (pixels) of the robust bundle-adjustment pass.
     rng : numpy.random.Generator, int or None
@@ -398,7 +412,9 @@ def calibrate_global(
     )
     fixed = tuple(n for n in INTRINSIC_NAMES if n not in free)
 
-    found, skipped = pair_fundamentals(obs, min_matches=min_matches, threshold=threshold, rng=rng)
+    found, skipped = pair_fundamentals(
+        obs, min_matches=min_matches, threshold=threshold, max_partners=max_partners, rng=rng
+    )
     if not found:
         reasons = ", ".join(f"{n} {why}" for why, n in skipped.items())
         raise DegenerateError(

@@ -37,7 +37,7 @@ __all__ = [
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "skew")
 CRITERIA = ("min-dist", "min-lin")
 # Tight LSMR tolerances: the default inexact steps slow trust-region convergence several-fold here.
-LSMR_OPTIONS = {"atol": 1e-12, "btol": 1e-12}
+LSMR_OPTIONS = {"atol": 1e-8, "btol": 1e-8}
 
 
 def sphere_basis(t0: np.ndarray) -> np.ndarray:

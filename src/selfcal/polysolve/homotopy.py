@@ -66,7 +66,8 @@ class HomotopyResult:
     cond: np.ndarray  # condition number of the Jacobian (with the patch row) at the endpoint
     gamma: complex
     patch: np.ndarray
-    iterations: int
+    iterations: int  # batched predictor-corrector steps, both runs counted
+    total_degree: np.ndarray | bool  # per system: solved (or re-solved after a failure) by total degree
 
     def finite_roots(self) -> np.ndarray | list[np.ndarray]:
         """Affine coordinates ``(M, n)`` (complex) of the nonsingular finite roots; a list of them for a batch."""
@@ -104,65 +105,76 @@ def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class _Homotopy:
-    """``H``, its Jacobian (with the patch row) and ``dH/dt`` for any subset of the flattened paths.
+    """``H(z, t) = z^T C_i(t) z`` with ``C(t) = t Q1 + (1 - t) gamma Q0`` and the patch row ``a . z - 1``; its
+    Jacobian (with the patch row) and ``dH/dt`` for any subset of the flattened paths.
 
-    Path ``b`` belongs to system ``b // P``; every method takes the indices ``idx`` of the paths it is given,
-    so that finished paths cost nothing (the batch shrinks as paths end).
+    Path ``b`` belongs to system ``b // P``; every method takes the coefficient block of the paths it is given
+    (:meth:`rows`), so that finished paths cost nothing (the batch shrinks as paths end). The target ``Q1`` and
+    the start ``gamma Q0`` are one stacked tensor, so that ``Q1 z`` and ``Q0 z`` are a single matrix product.
     """
 
-    def __init__(self, Q: np.ndarray, P: int, gamma: complex, patch: np.ndarray):
-        S, self.n = Q.shape[:2]
+    def __init__(self, target: np.ndarray, start: np.ndarray, P: int, gamma: complex, patch: np.ndarray):
+        S, self.n = target.shape[:2]
         N = self.n + 1
-        self.QT = Q.reshape(S, self.n * N, N).transpose(0, 2, 1).astype(np.complex128)
+        E = np.concatenate([target, gamma * np.broadcast_to(start, target.shape)], axis=1)
+        # z @ E[s] = (Q1_1 z, ..., Q1_n z, gamma Q0_1 z, ...) flattened, the forms being symmetric.
+        self.E = np.ascontiguousarray(E.reshape(S, 2 * self.n * N, N).transpose(0, 2, 1), dtype=np.complex128)
         self.P = P
-        self.gamma = gamma
         self.patch = patch
-        self.diag = (np.arange(self.n), np.arange(1, N))
 
     def rows(self, idx: np.ndarray) -> np.ndarray:
-        """The coefficient rows of the given paths, (b, n+1, n(n+1)), or one shared (n+1, n(n+1)) block."""
-        return self.QT[0] if len(self.QT) == 1 else self.QT[idx // self.P]
+        """The coefficient block of the given paths, (b, n+1, 2n(n+1)), or one shared (n+1, 2n(n+1)) block."""
+        return self.E[0] if len(self.E) == 1 else self.E[idx // self.P]
 
-    def _parts(self, z, t, Qa):
+    def _parts(self, z, t, Ea):
         n = self.n
         b = len(z)
-        Qz = (z @ Qa if Qa.ndim == 2 else (z[:, None, :] @ Qa)[:, 0, :]).reshape(b, n, n + 1)  # rows Q_i z
-        F = np.einsum("bij,bj->bi", Qz, z)
-        G = z[:, 1:] ** 2 - z[:, :1] ** 2
-        wg = ((1.0 - t) * self.gamma)[:, None]
+        # A stacked (b, 1, N) product: one small gemv per path, never a multithreaded gemm (slow under load).
+        W = np.matmul(z[:, None, :], Ea).reshape(b, 2, n, n + 1)
+        A, B = W[:, 0], W[:, 1]  # rows Q1_i z and gamma Q0_i z
+        tt = t[:, None, None]
+        Cz = tt * A + (1.0 - tt) * B
         M = np.empty((b, n + 1, n + 1), dtype=np.complex128)
-        np.multiply((2.0 * t)[:, None, None], Qz, out=M[:, :n, :])
-        M[:, self.diag[0], self.diag[1]] += 2.0 * wg * z[:, 1:]
-        M[:, :n, 0] -= 2.0 * wg * z[:, :1]
-        M[:, n, :] = self.patch
-        return F, G, wg, M
+        np.multiply(Cz, 2.0, out=M[:, :n])
+        M[:, n] = self.patch
+        return A, B, Cz, M
+
+    def _residual(self, z, Cz):
+        r = np.empty((len(z), self.n + 1), dtype=np.complex128)
+        np.einsum("bij,bj->bi", Cz, z, out=r[:, :-1])
+        r[:, -1] = np.einsum("bj,j->b", z, self.patch) - 1.0
+        return r
 
     def __call__(self, z: np.ndarray, t: np.ndarray, idx: np.ndarray):
-        F, G, wg, M = self._parts(z, t, self.rows(idx))
-        H = np.empty((len(z), self.n + 1), dtype=np.complex128)
-        H[:, :-1] = wg * G + t[:, None] * F
-        H[:, -1] = z @ self.patch - 1.0
-        return H, M
+        _, _, Cz, M = self._parts(z, t, self.rows(idx))
+        return self._residual(z, Cz), M
 
-    def tangent(self, z, t, Qa):
+    def tangent(self, z, t, Ea):
         """``dz/dt`` from ``H_z dz/dt = -H_t`` (the patch row keeps ``a . dz = 0``)."""
-        F, G, _, M = self._parts(z, t, Qa)
+        A, B, _, M = self._parts(z, t, Ea)
         rhs = np.zeros((len(z), self.n + 1), dtype=np.complex128)
-        rhs[:, :-1] = self.gamma * G - F
+        np.einsum("bij,bj->bi", B - A, z, out=rhs[:, :-1])
         return _solve(M, rhs)
 
-    def newton(self, z, t, Qa, iterations):
+    def newton(self, z, t, Ea, iterations):
         """``iterations`` Newton steps at fixed ``t``; returns the iterate and the norm of every correction."""
         norms = []
         for _ in range(iterations):
-            F, G, wg, M = self._parts(z, t, Qa)
-            r = np.empty((len(z), self.n + 1), dtype=np.complex128)
-            r[:, :-1] = wg * G + t[:, None] * F
-            r[:, -1] = z @ self.patch - 1.0
-            dz = _solve(M, -r)
+            _, _, Cz, M = self._parts(z, t, Ea)
+            dz = _solve(M, -self._residual(z, Cz))
             z = z + dz
             norms.append(np.linalg.norm(dz, axis=-1))
         return z, norms
+
+
+def _rk4(hom: _Homotopy, z, t, step, Qa):
+    """One fourth-order Runge-Kutta step of ``dz/dt`` from ``(z, t)`` to ``t + step``."""
+    hs = step[:, None]
+    k1 = hom.tangent(z, t, Qa)
+    k2 = hom.tangent(z + 0.5 * hs * k1, t + 0.5 * step, Qa)
+    k3 = hom.tangent(z + 0.5 * hs * k2, t + 0.5 * step, Qa)
+    k4 = hom.tangent(z + hs * k3, t + step, Qa)
+    return z + hs / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, counter):
@@ -175,14 +187,9 @@ def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, count
         a = np.flatnonzero(active)
         za, ta, Qa = z[a], t[a], hom.rows(a)
         step = np.minimum(h[a], t_end - ta)
-        hs = step[:, None]
-        k1 = hom.tangent(za, ta, Qa)
-        k2 = hom.tangent(za + 0.5 * hs * k1, ta + 0.5 * step, Qa)
-        k3 = hom.tangent(za + 0.5 * hs * k2, ta + 0.5 * step, Qa)
-        k4 = hom.tangent(za + hs * k3, ta + step, Qa)
         # Snap to the target so that rounding never leaves a path an ulp short of it.
         t_new = np.where(t_end - (ta + step) < 1e-14, t_end, ta + step)
-        z_new, (d1, d2) = hom.newton(za + hs / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), t_new, Qa, 2)
+        z_new, (d1, d2) = hom.newton(_rk4(hom, za, ta, step, Qa), t_new, Qa, 2)
         nz = np.linalg.norm(z_new, axis=-1)
         # A predictor already within 1e-9 of the path needs no contraction test (its corrections are rounding).
         ok = np.isfinite(nz) & (d1 <= _PREDICTOR_TOL * nz) & ((d2 <= _CONTRACTION * d1) | (d1 <= 1e-9 * nz))
@@ -200,71 +207,22 @@ def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, count
     return failed, counter
 
 
-def solve(
-    Q,
-    *,
-    rng=None,
-    gamma: complex | None = None,
-    tol: float = 1e-10,
-    endgame_start: float = 0.01,
-    endgame_ratio: float = 0.25,
-    endgame_samples: int = 10,
-    max_steps: int = 5000,
-) -> HomotopyResult:
-    """All ``2^n`` roots (in projective space) of a square quadratic system, or of a batch of them at once.
-
-    Parameters
-    ----------
-    Q : (n, n+1, n+1) or (S, n, n+1, n+1) array, ``QuadraticSystem`` or sequence of them
-        Coefficients: equation ``i`` is ``z^T Q_i z`` with ``z = (1, x)`` (see :class:`QuadraticSystem`).
-        Batched systems share one set of start paths and are tracked together.
-    rng : numpy.random.Generator, int or None
-        Draws ``gamma`` and the affine patch (``None``: a fixed seed, reproducible).
-    gamma : complex, optional
-        Override the random ``gamma`` (tests).
-    tol : float
-        Relative size of the last Newton correction for an endpoint to count as converged, default ``1e-10``.
-    endgame_start, endgame_ratio, endgame_samples
-        The end game samples ``1 - t = endgame_start * endgame_ratio^k``, ``k = 0..endgame_samples``.
-    max_steps : int
-        Cap on batched predictor-corrector steps.
-
-    Returns
-    -------
-    HomotopyResult
-        ``points``, ``status`` (:class:`PathStatus`), ``residual``, ``cond`` per path.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from selfcal.polysolve import QuadraticSystem, solve
-    >>> # (x - 1)(x - 2) = 0, y^2 - 4 = 0: four roots
-    >>> A = np.zeros((2, 2, 2)); A[0, 0, 0] = 1.0; A[1, 1, 1] = 1.0
-    >>> sys = QuadraticSystem.from_affine(A, np.array([[-3.0, 0.0], [0.0, 0.0]]), np.array([2.0, -4.0]))
-    >>> roots = solve(sys).real_roots()
-    >>> sorted(map(tuple, np.round(roots, 8).tolist()))
-    [(1.0, -2.0), (1.0, 2.0), (2.0, -2.0), (2.0, 2.0)]
-    """
-    Q = as_coefficients(Q)
-    single = Q.ndim == 3
-    if single:
-        Q = Q[None]
-    S, n = Q.shape[:2]
-    if n > MAX_UNKNOWNS:
-        raise InputError(
-            f"total-degree homotopy on {n} unknowns would track {2**n} paths; at most {MAX_UNKNOWNS}"
-        )
-    rng = as_rng(rng)
-    if gamma is None:
-        gamma = complex(np.exp(2j * np.pi * rng.uniform()))
-    patch = (rng.normal(size=n + 1) + 1j * rng.normal(size=n + 1)) / np.sqrt(2 * (n + 1))
+def _total_degree_start(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``G_i(z) = z_i^2 - z_0^2`` as a (1, n, n+1, n+1) tensor and its ``2^n`` roots ``(1, +-1, ..., +-1)``."""
+    G = np.zeros((1, n, n + 1, n + 1))
+    G[0, :, 0, 0] = -1.0
+    G[0, np.arange(n), np.arange(1, n + 1), np.arange(1, n + 1)] = 1.0
     signs = np.array(list(itertools.product((1.0, -1.0), repeat=n)))
-    z0 = np.hstack([np.ones((len(signs), 1)), signs]).astype(np.complex128)
-    z0 /= (z0 @ patch)[:, None]
-    P = len(z0)
+    return G, np.hstack([np.ones((len(signs), 1)), signs]).astype(np.complex128)
+
+
+def _run(target, start, z0, gamma, patch, tol, endgame_start, endgame_ratio, endgame_samples, max_steps):
+    """Track the paths from the start points ``z0`` (S, P, n+1) of ``start`` to ``target`` (S, n, n+1, n+1) and
+    classify their endpoints; returns ``(points, status, residual, cond, iterations)`` flattened to ``S P``."""
+    S, P = z0.shape[:2]
     B = S * P
-    z = np.tile(z0, (S, 1))
-    hom = _Homotopy(Q, P, gamma, patch)
+    z = (z0 / np.einsum("spj,j->sp", z0, patch)[..., None]).reshape(B, -1)
+    hom = _Homotopy(target, start, P, gamma, patch)
     t = np.zeros(B)
     h = np.full(B, 0.05)
     hmin, hmax = 1e-12, _HMAX
@@ -282,10 +240,8 @@ def solve(
             samples = (samples + [z.copy()])[-3:]
         a = np.flatnonzero(~(done | failed))
         Qa = hom.rows(a)
-        # Newton on the target from the Euler extrapolation to t = 1 (error O(s^2) for a nonsingular root).
-        zn, norms = hom.newton(
-            z[a] + (1.0 - t[a])[:, None] * hom.tangent(z[a], t[a], Qa), np.ones(len(a)), Qa, 4
-        )
+        # Newton on the target from one RK4 step to t = 1 (error O(s^5) for a nonsingular root).
+        zn, norms = hom.newton(_rk4(hom, z[a], t[a], 1.0 - t[a], Qa), np.ones(len(a)), Qa, 4)
         nz = np.linalg.norm(zn, axis=-1)
         # Converged: the last correction is tiny and either contracted quadratically or was already at the
         # rounding floor one step earlier (a singular root only creeps linearly, so it passes neither).
@@ -317,10 +273,140 @@ def solve(
     at_inf = np.abs(final[:, 0]) <= 1e-8 * nz
     status[at_inf & (status != PathStatus.FAILED)] = PathStatus.INFINITE
     H, M = hom(final, np.ones(B), np.arange(B))
-    qnorm = np.repeat(np.linalg.norm(Q.reshape(S, -1), axis=-1), P)
+    qnorm = np.repeat(np.linalg.norm(target.reshape(S, -1), axis=-1), P)
     residual = np.linalg.norm(H[:, :-1], axis=-1) / (qnorm * nz**2)
     cond = np.linalg.cond(M)
-    final, status, residual, cond = (a.reshape((S, P) + a.shape[1:]) for a in (final, status, residual, cond))
+    return final, status, residual, cond, count
+
+
+_GENERIC: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def generic_start(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A generic system of ``n`` quadrics with random complex coefficients and its ``2^n`` roots (homogeneous,
+    unit norm): the start system of the parameter homotopy, solved once by total degree and cached.
+
+    A fixed seed makes it reproducible; a draw whose roots are not all finite, nonsingular and distinct
+    (probability zero) is replaced by the next seed's.
+    """
+    if n not in _GENERIC:
+        for seed in itertools.count(20260101):
+            rng = np.random.default_rng(seed)
+            Q0 = as_coefficients(rng.normal(size=(n, n + 1, n + 1)) + 1j * rng.normal(size=(n, n + 1, n + 1)))
+            Q0 /= np.linalg.norm(Q0.reshape(n, -1), axis=1)[:, None, None]
+            res = _total_degree(Q0[None], *_patch_gamma(rng, n, None), 1e-12, 0.01, 0.25, 10, 5000)
+            if np.all(res[1] == PathStatus.FINITE) and not np.any(_duplicates(res[0], res[1])):
+                roots = res[0][0] / np.linalg.norm(res[0][0], axis=-1, keepdims=True)
+                _GENERIC[n] = (Q0, roots)
+                break
+    return _GENERIC[n]
+
+
+def _patch_gamma(rng, n, gamma):
+    if gamma is None:
+        gamma = complex(np.exp(2j * np.pi * rng.uniform()))
+    patch = (rng.normal(size=n + 1) + 1j * rng.normal(size=n + 1)) / np.sqrt(2 * (n + 1))
+    return gamma, patch
+
+
+def _total_degree(Q, gamma, patch, *options):
+    """``_run`` from the total-degree start system; points, status, residual, cond shaped (S, P, ...), steps."""
+    G, z0 = _total_degree_start(Q.shape[1])
+    out = _run(Q, G, np.broadcast_to(z0, (len(Q),) + z0.shape), gamma, patch, *options)
+    return tuple(a.reshape((len(Q), len(z0)) + a.shape[1:]) for a in out[:4]) + (out[4],)
+
+
+def _duplicates(points: np.ndarray, status: np.ndarray) -> np.ndarray:
+    """Per system (S,): whether two FINITE endpoints coincide (two paths that jumped onto one root)."""
+    x = points[..., 1:] / np.where(status[..., None] == PathStatus.FINITE, points[..., :1], 1.0)
+    d = np.abs(x[:, :, None, :] - x[:, None, :, :]).max(axis=-1)
+    scale = 1.0 + np.maximum(np.abs(x).max(axis=-1)[:, :, None], np.abs(x).max(axis=-1)[:, None, :])
+    fin = status == PathStatus.FINITE
+    close = (d <= 1e-7 * scale) & fin[:, :, None] & fin[:, None, :]
+    close &= ~np.eye(points.shape[1], dtype=bool)
+    return close.any(axis=(1, 2))
+
+
+def solve(
+    Q,
+    *,
+    rng=None,
+    method: str = "auto",
+    gamma: complex | None = None,
+    tol: float = 1e-10,
+    endgame_start: float = 0.01,
+    endgame_ratio: float = 0.25,
+    endgame_samples: int = 10,
+    max_steps: int = 5000,
+) -> HomotopyResult:
+    """All ``2^n`` roots (in projective space) of a square quadratic system, or of a batch of them at once.
+
+    Parameters
+    ----------
+    Q : (n, n+1, n+1) or (S, n, n+1, n+1) array, ``QuadraticSystem`` or sequence of them
+        Coefficients: equation ``i`` is ``z^T Q_i z`` with ``z = (1, x)`` (see :class:`QuadraticSystem`).
+        Batched systems are tracked together.
+    rng : numpy.random.Generator, int or None
+        Draws ``gamma`` and the affine patch (``None``: a fixed seed, reproducible).
+    method : {"auto", "parameter", "total-degree"}
+        ``"total-degree"``: from ``z_i^2 - z_0^2 = 0``. ``"parameter"``: a coefficient-parameter homotopy
+        (Morgan & Sommese 1989) from a cached generic complex system (:func:`generic_start`), whose ``2^n``
+        paths are shorter. ``"auto"`` (default): parameter, then total degree for every system with a
+        failed, singular, infinite or duplicated endpoint.
+    gamma : complex, optional
+        Override the random ``gamma`` (tests).
+    tol : float
+        Relative size of the last Newton correction for an endpoint to count as converged, default ``1e-10``.
+    endgame_start, endgame_ratio, endgame_samples
+        The end game samples ``1 - t = endgame_start * endgame_ratio^k``, ``k = 0..endgame_samples``.
+    max_steps : int
+        Cap on batched predictor-corrector steps.
+
+    Returns
+    -------
+    HomotopyResult
+        ``points``, ``status`` (:class:`PathStatus`), ``residual``, ``cond`` per path.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from selfcal.polysolve import QuadraticSystem, solve
+    >>> # (x - 1)(x - 2) = 0, y^2 - 4 = 0: four roots
+    >>> A = np.zeros((2, 2, 2)); A[0, 0, 0] = 1.0; A[1, 1, 1] = 1.0
+    >>> sys = QuadraticSystem.from_affine(A, np.array([[-3.0, 0.0], [0.0, 0.0]]), np.array([2.0, -4.0]))
+    >>> roots = solve(sys).real_roots()
+    >>> sorted(map(tuple, np.round(roots, 8).tolist()))
+    [(1.0, -2.0), (1.0, 2.0), (2.0, -2.0), (2.0, 2.0)]
+    """
+    Q = as_coefficients(Q)
+    if method not in ("auto", "parameter", "total-degree"):
+        raise InputError(f"method must be 'auto', 'parameter' or 'total-degree', got {method!r}")
+    single = Q.ndim == 3
     if single:
-        final, status, residual, cond = final[0], status[0], residual[0], cond[0]
-    return HomotopyResult(final, status, residual, cond, gamma, patch, count)
+        Q = Q[None]
+    S, n = Q.shape[:2]
+    if n > MAX_UNKNOWNS:
+        raise InputError(
+            f"homotopy continuation on {n} unknowns would track {2**n} paths; at most {MAX_UNKNOWNS}"
+        )
+    rng = as_rng(rng)
+    options = (tol, endgame_start, endgame_ratio, endgame_samples, max_steps)
+    fallback = np.zeros(S, dtype=bool)
+    gamma, patch = _patch_gamma(rng, n, gamma)
+    if method == "total-degree":
+        points, status, residual, cond, count = _total_degree(Q, gamma, patch, *options)
+        fallback[:] = True
+    else:
+        Q0, roots = generic_start(n)
+        out = _run(Q, Q0[None], np.broadcast_to(roots, (S,) + roots.shape), gamma, patch, *options)
+        points, status, residual, cond = (a.reshape((S, len(roots)) + a.shape[1:]) for a in out[:4])
+        count = out[4]
+        if method == "auto":
+            fallback = np.any(status != PathStatus.FINITE, axis=1) | _duplicates(points, status)
+        if np.any(fallback):
+            redo = _total_degree(Q[fallback], gamma, patch, *options)
+            points[fallback], status[fallback], residual[fallback], cond[fallback] = redo[:4]
+            count += redo[4]
+    if single:
+        points, status, residual, cond, fallback = points[0], status[0], residual[0], cond[0], fallback[0]
+    return HomotopyResult(points, status, residual, cond, gamma, patch, count, fallback)

@@ -142,7 +142,7 @@ def track(
 
     Parameters
     ----------
-    source : iterable of frames (2-D grey or BGR images, all the same size) or of frame-to-frame matches
+    source : iterable of frames (8-bit 2-D grey or BGR images, all the same size) or of frame-to-frame matches
         ``(x_prev, x_cur)`` (each (M, 2) pixels, ``F - 1`` pairs for ``F`` frames). Consumed once, streaming.
     image_size : ``(width, height)``; required with matches, taken from the frames otherwise.
     model : camera model of each window, see :func:`selfcal.rotating.calibrate` (default

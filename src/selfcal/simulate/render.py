@@ -6,8 +6,8 @@ in it), the lenses images are rendered through (:class:`PolynomialLens`: OpenCV'
 :class:`FisheyeLens`: Kannala–Brandt, equidistant when all ``k`` are zero; :class:`CallableLens`: any radial
 function; or any model with ``backproject``, e.g. ``selfcal.distortion.RadialModel``), the inverse-mapping
 renderer (:func:`render_view`, :func:`project_points`) and the sequence makers with their ground truth
-(:func:`moving_sequence`, :func:`rotating_sequence`, :func:`fisheye_sequence`, :func:`translation_sequence`,
-all through :func:`render_sequence`).
+(:func:`moving_sequence`, :func:`rotating_sequence`, :func:`fisheye_sequence`, and the degenerate
+:func:`translation_sequence` and :func:`plane_sequence`, all through :func:`render_sequence`).
 
 Conventions
 -----------
@@ -54,6 +54,7 @@ __all__ = [
     "rotating_sequence",
     "fisheye_sequence",
     "translation_sequence",
+    "plane_sequence",
 ]
 
 RENDER_IMAGE_SIZE = (640, 480)
@@ -503,9 +504,14 @@ def _pack(shapes, width=4096, pad=4):
 
 
 @functools.lru_cache(maxsize=4)
-def _build_scene(seed: int, texels_per_metre: float) -> TexturedScene:
+def _build_scene(seed: int, texels_per_metre: float, kind: str) -> TexturedScene:
     rng = np.random.default_rng(seed)
-    quads = _room_quads(rng)
+    # The plane: one 16 x 10 m wall at the room's +z wall, nothing around it (the rest of the view is black).
+    quads = (
+        _room_quads(rng)
+        if kind == "room"
+        else [("wall plane", [-8.0, -5.0, _ROOM_HALF], [16, 0, 0], [0, 10, 0])]
+    )
     origins, us, vs, sizes, shapes, density = [], [], [], [], [], []
     for name, o, u, v in quads:
         u, v = np.asarray(u, float), np.asarray(v, float)
@@ -531,12 +537,15 @@ def _build_scene(seed: int, texels_per_metre: float) -> TexturedScene:
     one_sided = np.array([n.startswith("box") for n in names])
     for a in (room, one_sided):
         a.flags.writeable = False
-    return TexturedScene(*arrays[:5], arrays[6], arrays[5], names, room, one_sided)
+    return TexturedScene(
+        *arrays[:5], arrays[6], arrays[5], names, room if kind == "room" else None, one_sided
+    )
 
 
-def make_scene(rng=None, *, texels_per_metre: float = 100.0) -> TexturedScene:
-    """A closed 12 x 12 x 4 m room (walls, floor, ceiling) with three boxes of different heights and a slanted
-    panel in it, every surface with its own seeded texture.
+def make_scene(rng=None, *, kind: str = "room", texels_per_metre: float = 100.0) -> TexturedScene:
+    """A closed 12 x 12 x 4 m room (walls, floor, ceiling) with seven boxes of different sizes (one a pillar)
+    and a slanted panel in it, every surface with its own seeded texture; or (``kind="plane"``) a single
+    16 x 10 m textured wall, the degenerate planar scene.
 
     ``texels_per_metre`` sets the texture resolution of the walls, floor and ceiling (100: a texel is 1-2
     pixels at 4 m with f = 600 px); the boxes and the panel, seen from closer, get twice as many.
@@ -547,12 +556,14 @@ def make_scene(rng=None, *, texels_per_metre: float = 100.0) -> TexturedScene:
     >>> from selfcal.simulate import make_scene
     >>> scene = make_scene(0)
     >>> scene.n_planes, scene.atlas.dtype.name
-    (22, 'uint8')
+    (42, 'uint8')
     """
     rng = as_rng(rng)
+    if kind not in ("room", "plane"):
+        raise InputError(f"kind must be 'room' or 'plane', got {kind!r}")
     if not (10.0 <= texels_per_metre <= 400.0):
         raise InputError(f"texels_per_metre must lie in [10, 400], got {texels_per_metre}")
-    return _build_scene(int(rng.integers(2**62)), float(texels_per_metre))
+    return _build_scene(int(rng.integers(2**62)), float(texels_per_metre), kind)
 
 
 # ------------------------------------------------------------------------------------------------ rendering
@@ -671,7 +682,7 @@ def render_view(
     return img
 
 
-@functools.lru_cache(maxsize=4)
+@functools.lru_cache(maxsize=2)  # 7-30 MB an entry
 def _camera_rays(K: Intrinsics, lens, w: int, h: int, s: int) -> tuple[np.ndarray, np.ndarray]:
     """Camera-frame rays ``(3, M)`` of the ``s x s`` sub-pixel samples of every pixel (row-major) and which
     pixels see, cached per camera:
@@ -938,14 +949,23 @@ def rotating_sequence(
     zoom: tuple[float, float] = (1.0, 2.0),
     pan_deg: float = 40.0,
     tilt_deg: float = 15.0,
+    roll_deg: float = 3.0,
     **kwargs,
 ) -> RenderedSequence:
-    """A pan-tilt-zoom camera rotating about its fixed centre: pan over ``pan_deg``, tilt within
-    ``+-tilt_deg``, a small roll, focal length growing linearly by the factors ``zoom`` (1x to 2x) from ``K``'s
-    (principal point and aspect fixed). Consecutive views are related by ``H = K_j R K_i^-1``
-    (:meth:`RenderedSequence.homography`), the setting of Seo–Hong.
+    """A pan-tilt-zoom camera rotating about its centre (the world origin, so ``t = 0``): pan over
+    ``pan_deg``, tilt within ``+-tilt_deg``, roll within ``+-roll_deg``, focal length growing linearly by the
+    factors ``zoom`` (1x to 2x) from ``K``'s (principal point and aspect fixed). Any two views are related by
+    ``H = K_j R K_i^-1`` (:meth:`RenderedSequence.homography`), the setting of Seo–Hong.
 
-    ``K`` defaults to ``f = 0.7 width`` (the wide end of the zoom).
+    ``K`` defaults to ``f = 0.7 width`` (the wide end of the zoom). ``tilt_deg=0, roll_deg=0`` rotates about
+    the camera's y axis only, the degenerate case of Seo–Hong section 5 (the ``beta_k`` are undetermined).
+
+    Examples
+    --------
+    >>> from selfcal.simulate import rotating_sequence
+    >>> seq = rotating_sequence(0, n_views=3, n_points=50)
+    >>> [round(k.fx) for k in seq.intrinsics]
+    [448, 672, 896]
     """
     rng = as_rng(rng)
     _check_views(n_views, 2)
@@ -960,7 +980,7 @@ def rotating_sequence(
     Rs, ts, Ks = [], [], []
     for k, (pan, tilt) in enumerate(zip(np.deg2rad(pans), np.deg2rad(tilts), strict=True)):
         d = np.array([np.sin(pan) * np.cos(tilt), np.sin(tilt), np.cos(pan) * np.cos(tilt)])
-        R, t = look_at(C, C + d, roll_deg=rng.uniform(-3, 3))
+        R, t = look_at(C, C + d, roll_deg=rng.uniform(-roll_deg, roll_deg))
         Rs.append(R)
         ts.append(t)
         z = lo + (hi - lo) * k / max(n_views - 1, 1)
@@ -1031,3 +1051,24 @@ def translation_sequence(
     Rs, ts = _translation_poses(rng, n_views, step)
     K = K or _default_K(_as_size(image_size))
     return render_sequence(scene, K, Rs, ts, image_size, distortion, rng=rng, kind="translation", **kwargs)
+
+
+def plane_sequence(
+    rng=None,
+    *,
+    n_views: int = 4,
+    K: Intrinsics | None = None,
+    image_size=RENDER_IMAGE_SIZE,
+    distortion=None,
+    arc_deg: float = 40.0,
+    **kwargs,
+) -> RenderedSequence:
+    """A camera moving in front of one textured wall (``make_scene(kind="plane")``), 3.5-4.5 m away on an arc
+    of ``arc_deg`` degrees: the planar degenerate case (every pair is related by a homography, F is not
+    unique, the Kruppa equations are not determined). The wall fills the view."""
+    rng = as_rng(rng)
+    _check_views(n_views, 2)
+    scene = make_scene(rng, kind="plane")
+    Rs, ts = _orbit_poses(rng, n_views, (3.5, 4.5), arc_deg, target=np.array([0.0, 0.0, _ROOM_HALF]))
+    K = K or _default_K(_as_size(image_size))
+    return render_sequence(scene, K, Rs, ts, image_size, distortion, rng=rng, kind="plane", **kwargs)

@@ -16,7 +16,10 @@ _COLLINEAR_RTOL = 1e-7
 def check_spread(x: np.ndarray, what: str) -> None:
     """Raise ``DegenerateError`` if the ``(N, 2)`` points ``x`` coincide or lie on one line."""
     c = x - x.mean(axis=0)
-    s = np.sqrt(np.maximum(np.linalg.eigvalsh(c.T @ c)[::-1], 0.0))  # singular values of c
+    # Singular values of c from its 2x2 scatter matrix in closed form (no LAPACK/BLAS call for N x 2).
+    sxx, syy, sxy = (c[:, 0] ** 2).sum(), (c[:, 1] ** 2).sum(), (c[:, 0] * c[:, 1]).sum()
+    mid, rad = 0.5 * (sxx + syy), np.hypot(0.5 * (sxx - syy), sxy)
+    s = np.sqrt(np.maximum([mid + rad, mid - rad], 0.0))
     scale = max(1.0, float(np.abs(x).max()))
     if s[0] <= _COLLINEAR_RTOL * scale:
         raise DegenerateError(f"all points in {what} coincide")

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import DegenerateError, InputError
 from ._charts import central_jacobian
-from .covariance import homography_covariance
+from .covariance import _homography_covariance
 from .epipolar import _sampson
 from .transfer import _sampson_h
 
@@ -200,7 +200,9 @@ def select_model(
         cov = h_covariance
         if cov is None:
             try:
-                cov = homography_covariance(H, x1[inliers], x2[inliers])  # H's own noise: H is the model here
+                cov = _homography_covariance(
+                    H, x1[inliers], x2[inliers]
+                )  # H's own noise: H is the model here
             except (DegenerateError, InputError):
                 cov = None
         rot, spread = is_rotation_homography(H, covariance=cov)

@@ -83,6 +83,10 @@ def fundamental_covariance(F, x1, x2, *, sigma: float | None = None) -> np.ndarr
     """
     F = as_matrix(F, "F")
     a, b = point_pairs(x1, x2, 8)
+    return _fundamental_covariance(F, a, b, sigma)
+
+
+def _fundamental_covariance(F: np.ndarray, a: np.ndarray, b: np.ndarray, sigma=None) -> np.ndarray:
     chart = Rank2Chart(F / np.linalg.norm(F), hartley_normalization(a), hartley_normalization(b))
     p0 = np.zeros(7)
     F_raw, dF = chart.pixel_raw(p0), chart.jacobian(p0)
@@ -120,6 +124,10 @@ def homography_covariance(H, x1, x2, *, sigma: float | None = None) -> np.ndarra
     """
     H = as_matrix(H, "H")
     a, b = point_pairs(x1, x2, 4)
+    return _homography_covariance(H, a, b, sigma)
+
+
+def _homography_covariance(H: np.ndarray, a: np.ndarray, b: np.ndarray, sigma=None) -> np.ndarray:
     chart = UnitChart(H, hartley_normalization(a), hartley_normalization(b))
 
     p0 = np.zeros(8)

@@ -17,7 +17,7 @@ from .._validate import as_rng
 from ..errors import DegenerateError, InputError
 from ._checks import check_spread, point_pairs
 from .configuration import Configuration, ModelSelection, select_model
-from .covariance import fundamental_covariance, homography_covariance
+from .covariance import _fundamental_covariance, _homography_covariance
 from .epipolar import _distances, _sampson
 from .fundamental import METHODS, _eight_point, _refine
 from .homography import H_METHODS, _dlt, _refine_h
@@ -297,7 +297,7 @@ def fundamental(
     cov = None
     if sel.configuration is Configuration.GENERAL:
         try:
-            cov = fundamental_covariance(F, a[sup], b[sup])
+            cov = _fundamental_covariance(F, a[sup], b[sup])
         except DegenerateError:
             cov = None
     rms = float(np.sqrt(np.mean(_distances(F, a[inl], b[inl]) ** 2)))
@@ -360,7 +360,7 @@ def homography(
     rng = as_rng(rng)
     H, inl, sup = _fit_h(a, b, method, robust, threshold, rng)
     try:
-        cov = homography_covariance(H, a[sup], b[sup])
+        cov = _homography_covariance(H, a[sup], b[sup])
     except DegenerateError:
         cov = None
     sel = None
