@@ -507,6 +507,9 @@ def _unkey(d):
     return out
 
 
+PARTS = ("figs_4_7", "fig_8_11", "fig_12", "peers")
+
+
 def main(argv=None):
     import pycolmap
 
@@ -515,41 +518,57 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="fewer trials (under ~2 minutes)")
     ap.add_argument("--json", type=Path, help="write all figures as JSON here")
     ap.add_argument(
-        "--render", type=Path, help="only re-render README.motion.md from a JSON written by --json"
+        "--render",
+        type=Path,
+        nargs="+",
+        help="only re-render README.motion.md from JSON files written by --json",
+    )
+    ap.add_argument(
+        "--parts", default=",".join(PARTS), help=f"comma-separated subset of {PARTS} (default all)"
     )
     args = ap.parse_args(argv)
     out = Path(__file__).with_name("README.motion.md")
     if args.render:
-        raw = json.loads(args.render.read_text())
-        res = {k: (_unkey(v) if isinstance(v, dict) else v) for k, v in raw.items()}
-        out.write_text(render(res, bool(raw.get("quick", False))))
+        res = {"seconds": 0.0, "quick": False}
+        for path in args.render:
+            raw = json.loads(path.read_text())
+            res["seconds"] = max(res["seconds"], raw.pop("seconds", 0.0))
+            res["quick"] = res["quick"] or raw.pop("quick", False)
+            for k, v in raw.items():
+                res.setdefault(k, {}).update(_unkey(v))  # e.g. peers of 5 and 8 views from two runs
+        out.write_text(render(res, res["quick"]))
         console.print(f"wrote {out}")
         return 0
+    parts = args.parts.split(",")
+    if not set(parts) <= set(PARTS):
+        ap.error(f"--parts must be a subset of {PARTS}")
     q = args.quick
     noises = [0.2, 1.0, 1.8] if q else [0.2, 0.6, 1.0, 1.4, 1.8]
     t_start = time.perf_counter()
+    res = {}
     with Progress(console=console, transient=True) as progress:
-        f47 = figs_4_7(8 if q else 100, noises, progress)
-        f8, f9 = figs_8_11(
-            6 if q else 30,
-            [20, 100, 200] if q else [20, 50, 100, 150, 200],
-            [2.5, 10, 25] if q else [2.5, 5, 10, 15, 20, 25],
-            [0.2, 1.8] if q else [0.2, 1.0, 1.8],
-            progress,
-        )
-        f12 = fig_12(5 if q else 30, [0.2, 1.0] if q else [0.2, 0.6, 1.0, 1.4, 1.8], 3, progress)
-        pr = peers(6 if q else 40, [5] if q else [5, 8], progress)
-    res = {
-        "figs_4_7": f47,
-        "fig_8": f8,
-        "fig_9_11": f9,
-        "fig_12": f12,
-        "peers": pr,
-        "seconds": time.perf_counter() - t_start,
-        "quick": q,
-    }
-    out.write_text(render(res, q))
-    console.print(f"wrote {out} in {res['seconds']:.0f} s")
+        if "figs_4_7" in parts:
+            res["figs_4_7"] = figs_4_7(8 if q else 60, noises, progress)
+        if "fig_8_11" in parts:
+            res["fig_8"], res["fig_9_11"] = figs_8_11(
+                6 if q else 20,
+                [20, 100, 200] if q else [20, 50, 100, 150, 200],
+                [2.5, 10, 25] if q else [2.5, 5, 10, 15, 20, 25],
+                [0.2, 1.8] if q else [0.2, 1.0, 1.8],
+                progress,
+            )
+        if "fig_12" in parts:
+            res["fig_12"] = fig_12(
+                5 if q else 20, [0.2, 1.0] if q else [0.2, 0.6, 1.0, 1.4, 1.8], 3, progress
+            )
+        if "peers" in parts:
+            views = [int(v) for v in args.views.split(",")] if args.views else ([5] if q else [5, 8])
+            res["peers"] = peers(6 if q else 30, views, progress)
+    res["seconds"] = time.perf_counter() - t_start
+    res["quick"] = q
+    if set(parts) == set(PARTS):
+        out.write_text(render(res, q))
+        console.print(f"wrote {out} in {res['seconds']:.0f} s")
     if args.json:
         keyed = {
             k: ({str(kk): vv for kk, vv in v.items()} if isinstance(v, dict) else v) for k, v in res.items()

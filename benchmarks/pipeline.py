@@ -255,6 +255,13 @@ def markdown(summary, real, memory, quick) -> str:
     lines = [
         "## Pipeline (`benchmarks/pipeline.py`" + (" --quick" if quick else "") + ")",
         "",
+        "Worked example: `selfcal calibrate photos/ --out calib/` (or `selfcal calibrate clip.mp4 --every 5 "
+        "--out calib/`, or `selfcal calibrate matches.json --out calib/`) writes `calib/calibration.json`, "
+        "`opencv.yaml`, `colmap/*.txt` and `report.html`; in Python `selfcal.calibrate(paths)` returns a "
+        "`CalibrationResult` (intrinsics, stddev, covariance, frames of a zoom, poses, method, reasons, "
+        "warnings). On `../shared/data/middlebury-temple-ring` it refuses, naming the focal length, rather than "
+        "return a wrong value (table below).",
+        "",
         "Rendered sequences with a known camera (640x480). Median [min, max] over seeds; focal error is of the "
         "mean of fx and fy (for the zoom: RMS over the frames); time is wall time per image including feature "
         "extraction and matching, on this 2-core machine shared with other jobs. Ratio = selfcal / peer "

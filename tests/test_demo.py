@@ -47,7 +47,7 @@ def test_two_view_stage_recovers_the_true_geometry():
 
 
 def test_quiet_prints_only_the_summary():
-    rc, out = run(seed=1, quiet=True, stages=("two-view",))
+    rc, out = run(seed=0, quiet=True, stages=("two-view",))
     assert rc == 0
     assert "Two-view geometry" not in out and "estimate against truth" in out
     assert "demo finished" in out

@@ -12,6 +12,7 @@ Conventions: ``x ~ K (R X + t)``, ``x2^T F x1 = 0``; pixel centres at integer co
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -254,23 +255,16 @@ def _run_stage(name, fn, summary, console, quiet) -> None:
 STAGES = ("two-view", "moving", "rotating", "fisheye")
 
 
-def _scenes(seed: int):
-    """The three rendered sequences, each from its own stream of ``seed`` (a stage's scene does not depend on
-    which other stages run), made on first use."""
-    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3)]
-    makers = {
-        "moving": lambda: moving_sequence(streams[0], n_views=5),
-        "rotating": lambda: rotating_sequence(streams[1], n_views=6),
-        "fisheye": lambda: fisheye_sequence(streams[2], n_views=3),
-    }
-    cache: dict = {}
-
-    def get(name):
-        if name not in cache:
-            cache[name] = makers[name]()
-        return cache[name]
-
-    return get
+@functools.lru_cache(maxsize=3)
+def _sequence(seed: int, name: str):
+    """The rendered sequence of a stage, each from its own stream of ``seed`` (a stage's scene does not depend
+    on which other stages run); cached, so repeated demos in one process render once."""
+    streams = np.random.SeedSequence(seed).spawn(3)
+    if name == "moving":
+        return moving_sequence(np.random.default_rng(streams[0]), n_views=5)
+    if name == "rotating":
+        return rotating_sequence(np.random.default_rng(streams[1]), n_views=6)
+    return fisheye_sequence(np.random.default_rng(streams[2]), n_views=3)
 
 
 def _describe(name, seq) -> str:
@@ -319,7 +313,7 @@ def run_demo(
         if not console.is_terminal:
             console = Console(width=max(console.width, 120))
     summary = _Summary()
-    scene = _scenes(seed)
+    scene = functools.partial(_sequence, seed)
     t0 = time.perf_counter()
     if not quiet:
         console.print("[bold]selfcal demo[/bold]: rendered views of a room with boxes, seen by known cameras")

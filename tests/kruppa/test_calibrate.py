@@ -6,6 +6,7 @@ import pytest
 from selfcal import Intrinsics
 from selfcal.errors import DegenerateError, InputError
 from selfcal.kruppa import KruppaResult, calibrate
+from selfcal.kruppa._common import SAME_TOL
 from selfcal.linalg import rotation_from_rotvec
 from selfcal.simulate import fundamental_from_motion, lf_intrinsics, two_view
 
@@ -112,3 +113,41 @@ def test_bad_options(random_fundamentals):
         calibrate(Fs, init=(800, 800, 256, 256))
     with pytest.raises(InputError, match="principal_point is supported"):
         calibrate(Fs, method="continuation", principal_point=(256, 256))
+
+
+def _estimated(sample):
+    """F and its covariance estimated from the sample's noisy matches (as a user would have them)."""
+    from selfcal.twoview import fundamental
+
+    r = fundamental(sample.x1, sample.x2, robust=False)
+    return r.F, r.covariance
+
+
+def _noisy_general(seed, n=3):
+    rng = np.random.default_rng(seed)
+    return [_estimated(two_view(rng, n_points=150, noise=0.5)) for _ in range(n)]
+
+
+def test_noisy_pure_translation_is_recognised_from_its_covariance():
+    est = _noisy_general(2)
+    T = two_view(np.random.default_rng(3), n_points=150, noise=0.5, motion="translation")
+    F_t, C_t = _estimated(T)
+    assert np.linalg.norm(F_t + F_t.T) > 1e-3  # far above the exact tolerance: only the chi-square test tells
+    Fs, Cs = [F for F, _ in est] + [F_t], [C for _, C in est] + [C_t]
+    with pytest.raises(DegenerateError, match="displacement 3 is a pure translation .*within its covariance"):
+        calibrate(Fs, covariances=Cs, image_size=(512, 512))
+    res = calibrate(Fs[:3], covariances=Cs[:3], image_size=(512, 512))  # the general ones pass the test
+    assert abs(res.intrinsics.fx / lf_intrinsics().fx - 1) < 0.05
+
+
+def test_noisy_repeated_displacement_is_recognised_from_the_covariances():
+    est = _noisy_general(4)
+    first = two_view(np.random.default_rng(4), n_points=150, noise=0.5)
+    again = two_view(np.random.default_rng(40), n_points=150, noise=0.5, R=first.R, t=first.t)
+    (F0, C0), (F1, C1) = _estimated(first), _estimated(again)
+    assert np.linalg.norm(F0 - F1) > 100 * SAME_TOL  # the exact test alone would not fire
+    Fs, Cs = [F0, est[1][0], F1, est[2][0]], [C0, est[1][1], C1, est[2][1]]
+    with pytest.raises(
+        DegenerateError, match="displacements 0 and 2 are the same .*within their covariances"
+    ):
+        calibrate(Fs, covariances=Cs, image_size=(512, 512))

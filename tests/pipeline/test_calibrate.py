@@ -109,3 +109,47 @@ def test_correspondence_file_gives_the_same_path(tmp_path, moving_small):
 
 def test_top_level_export():
     assert selfcal.calibrate is calibrate and "calibrate" in selfcal.__all__
+
+
+def test_distortion_evidence_and_refusal(rng):
+    from types import SimpleNamespace as NS
+
+    from selfcal.pipeline.calibrate import _wants_distortion
+
+    def pairs(frac, rms):
+        inl = np.arange(100) < 100 * frac
+        return [NS(F_inliers=inl, F_rms=rms, n_matches=100)] * 3
+
+    warnings = []
+    assert (
+        not _wants_distortion("auto", pairs(0.65, 0.6), 1.0, [], warnings)
+        and "lens distortion" in warnings[0]
+    )
+    warnings = []
+    assert not _wants_distortion("auto", pairs(0.95, 0.25), 1.0, [], warnings) and not warnings
+    assert not _wants_distortion("none", pairs(0.5, 0.9), 1.0, [], warnings) and not warnings
+    reasons = []
+    assert _wants_distortion("discrete", pairs(0.95, 0.25), 1.0, reasons, []) and "as asked" in reasons[0]
+    noise = [(rng.random((120, 160)) * 255).astype(np.uint8) for _ in range(2)]
+    with pytest.raises(DegenerateError, match="radial distortion undetermined"):
+        calibrate(noise, mode="distortion", progress=False)
+
+
+def test_video_is_tracked_with_klt(tmp_path):
+    from selfcal.simulate import rotating_sequence
+
+    seq = rotating_sequence(
+        9, n_views=8, image_size=(320, 240), pan_deg=14, tilt_deg=4, zoom=(1.0, 1.2), n_points=0
+    )
+    path = tmp_path / "clip.avi"
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (320, 240))
+    for im in seq.images:
+        vw.write(cv2.cvtColor(im, cv2.COLOR_GRAY2BGR))
+    vw.release()
+    r = calibrate(path, progress=False)
+    assert r.input["kind"] == "video" and r.input["used"][0] == "clip.avi#0"
+    assert r.method.startswith("rotating") and len(r.frames) == 8
+    f = np.array([k.fx for k in r.frames])
+    f_true = np.array([k.fx for k in seq.intrinsics])
+    assert np.max(np.abs(f / f_true - 1)) < 0.1
+    assert abs((f[-1] / f[0]) / (f_true[-1] / f_true[0]) - 1) < 0.02

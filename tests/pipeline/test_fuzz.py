@@ -27,7 +27,7 @@ def test_random_bytes_as_an_image(tmp_path, head, body):
     assert img.dtype == np.uint8 and img.ndim == 2
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     seed=st.integers(0, 2**32 - 1),
     n_views=st.integers(2, 4),

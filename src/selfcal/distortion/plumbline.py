@@ -11,6 +11,7 @@ lines (section 4.3), call :meth:`RadialModel.with_focal` once it is known.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,16 @@ from .model import RadialModel
 __all__ = ["plumbline", "LineSet", "prepare_lines", "triplet_cofactors", "solve_polynomial", "solve_discrete"]
 
 MODELS = ("discrete", "polynomial")
+
+try:  # optional: these small dense solves run many times, and threaded BLAS only oversubscribes the cores
+    from threadpoolctl import threadpool_limits
+except ImportError:  # pragma: no cover
+    threadpool_limits = None
+
+
+def single_threaded_blas():
+    """Context limiting BLAS to one thread (a no-op without threadpoolctl)."""
+    return threadpool_limits(limits=1, user_api="blas") if threadpool_limits else contextlib.nullcontext()
 
 
 @dataclass(frozen=True)
@@ -263,15 +274,16 @@ def plumbline(
         c0 = (np.asarray(image_size, dtype=np.float64) - 1) / 2
     else:
         c0 = (ls.points.min(axis=0) + ls.points.max(axis=0)) / 2
-    return search_center(
-        ls,
-        c0,
-        model=model,
-        degree=int(degree),
-        search=center_search,
-        grid_radius=float(grid_radius),
-        grid_step=float(grid_step),
-        smoothness=float(smoothness),
-        max_iter=int(max_iter),
-        tol=float(tol),
-    )
+    with single_threaded_blas():
+        return search_center(
+            ls,
+            c0,
+            model=model,
+            degree=int(degree),
+            search=center_search,
+            grid_radius=float(grid_radius),
+            grid_step=float(grid_step),
+            smoothness=float(smoothness),
+            max_iter=int(max_iter),
+            tol=float(tol),
+        )

@@ -23,7 +23,7 @@ import numpy as np
 from .._validate import as_point_pairs
 from ..errors import DegenerateError, InputError
 from .model import RadialModel
-from .plumbline import plumbline
+from .plumbline import plumbline, single_threaded_blas
 
 __all__ = ["from_plane", "from_tracks", "radial_line_images", "hough_line_images"]
 
@@ -267,7 +267,8 @@ def from_plane(
     # 4.2): a coarse grid, then a compass search down to ``tol``.
     g = np.arange(-grid_radius, grid_radius + 1e-9, grid_step)
     nodes = c0 + np.array([(a, b) for a in g for b in g if np.hypot(a, b) <= grid_radius + 1e-9])
-    costs = np.array([score(p) for p in nodes])
+    with single_threaded_blas():
+        costs = np.array([score(p) for p in nodes])
     if not np.isfinite(costs).any():
         raise DegenerateError(
             "fewer than 3 line images found through any candidate centre (too little texture)"

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import chi2
 
 from .._validate import as_matrix
 from ..camera import Intrinsics
@@ -21,7 +22,10 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
     """Unit-norm copies of the fundamental matrices and their 9x9 covariances (scaled alike).
 
     Raises ``InputError`` for a wrong shape, NaN/inf or a matrix that is not of rank 2, and ``DegenerateError``
-    for a zero ``F`` (pure rotation), an antisymmetric one (pure translation) and two equal displacements.
+    for a zero ``F`` (pure rotation), an antisymmetric one (pure translation) and two equal displacements. The
+    last two are decided exactly (``ANTISYMMETRIC_TOL``, ``SAME_TOL``) or, where covariances are given, by a
+    chi-square test (:func:`_consistent`): an estimated ``F`` whose symmetric part is within its noise, or two
+    whose difference is, raises.
     """
     if isinstance(Fs, np.ndarray) and Fs.ndim == 2:
         Fs = [Fs]
@@ -42,23 +46,39 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
             raise InputError(f"Fs[{i}] is not of rank 2 (singular values {sv}); enforce rank 2 first")
         if sv[1] <= 1e-10 * sv[0]:
             raise InputError(f"Fs[{i}] has rank 1 (singular values {sv}): not a fundamental matrix")
-        F = F / sv[0] / np.sqrt(1.0 + (sv[1] / sv[0]) ** 2)
-        if np.linalg.norm(F + F.T) < ANTISYMMETRIC_TOL:
+        out.append(F / sv[0] / np.sqrt(1.0 + (sv[1] / sv[0]) ** 2))
+    covs = _covariances(Fs, covariances)
+    for i, (F, C) in enumerate(zip(out, covs, strict=True)):
+        sym = (F + F.T)[np.triu_indices(3)]
+        exact = np.linalg.norm(F + F.T) < ANTISYMMETRIC_TOL
+        if exact or (C is not None and _consistent(sym, _SYM @ C @ _SYM.T)):
             raise DegenerateError(
-                f"displacement {i} is a pure translation (F is antisymmetric): its Kruppa equations are tautologies"
+                f"displacement {i} is a pure translation (F is antisymmetric"
+                + ("" if exact else " within its covariance")
+                + "): its Kruppa equations are tautologies"
             )
-        out.append(F)
     for i in range(len(out)):
         for j in range(i):
-            if min(np.linalg.norm(out[i] - out[j]), np.linalg.norm(out[i] + out[j])) < SAME_TOL:
+            d = min(out[i] - out[j], out[i] + out[j], key=np.linalg.norm)
+            exact = np.linalg.norm(d) < SAME_TOL
+            if exact or (
+                covs[i] is not None and covs[j] is not None and _consistent(d.ravel(), covs[i] + covs[j])
+            ):
                 raise DegenerateError(
-                    f"displacements {j} and {i} are the same: they give only two independent equations"
+                    f"displacements {j} and {i} are the same"
+                    + ("" if exact else " (their difference is within their covariances)")
+                    + ": they give only two independent equations"
                 )
+    return out, covs
+
+
+def _covariances(Fs, covariances) -> list[np.ndarray | None]:
+    """The 9x9 covariances of ``vec(F / |F|)``, validated, from those of ``vec(F)`` as given."""
     if covariances is None:
-        return out, [None] * len(out)
+        return [None] * len(Fs)
     covariances = list(covariances)
-    if len(covariances) != len(out):
-        raise InputError(f"got {len(covariances)} covariances for {len(out)} fundamental matrices")
+    if len(covariances) != len(Fs):
+        raise InputError(f"got {len(covariances)} covariances for {len(Fs)} fundamental matrices")
     covs = []
     for i, (F_raw, C) in enumerate(zip(Fs, covariances, strict=True)):
         if C is None:
@@ -69,7 +89,28 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
             raise InputError(f"covariances[{i}] is not symmetric")
         scale = 1.0 / np.linalg.norm(np.asarray(F_raw, dtype=np.float64))
         covs.append(0.5 * (C + C.T) * scale**2)
-    return out, covs
+    return covs
+
+
+# Rows taking vec(F) (row-major) to the upper triangle of F + F^T.
+_SYM = np.zeros((6, 9))
+for _r, (_i, _j) in enumerate(zip(*np.triu_indices(3), strict=True)):
+    _SYM[_r, 3 * _i + _j] += 1.0
+    _SYM[_r, 3 * _j + _i] += 1.0
+CONSISTENT_LEVEL = 0.999  # chi-square quantile below which a deviation is taken as noise
+
+
+def _consistent(d: np.ndarray, C: np.ndarray) -> bool:
+    """Whether the deviation ``d`` from zero is explained by its covariance ``C``: ``d^T C^+ d`` below the
+    ``CONSISTENT_LEVEL`` quantile of chi-square with ``rank C`` degrees of freedom (over the range of ``C``, to
+    first order where noise lives). Measured on simulated 0.5 px matches: pure translations and repeated
+    displacements give the chi-square values of noise, general ones 1e5 and more."""
+    w, V = np.linalg.eigh(C)
+    if w[-1] <= 0:
+        return False
+    keep = w > 1e-9 * w[-1]
+    y = V.T @ d
+    return bool((y[keep] ** 2 / w[keep]).sum() < chi2.ppf(CONSISTENT_LEVEL, int(keep.sum())))
 
 
 @dataclass(frozen=True)

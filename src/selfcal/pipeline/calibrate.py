@@ -71,8 +71,10 @@ def calibrate(
         ``"auto"`` decides from the pairs' configurations (see :func:`selfcal.pipeline.choose.choose_mode`);
         the others force a path.
     distortion : {"auto", "none", "polynomial", "discrete"}, default "auto"
-        Estimate radial distortion first (``selfcal.distortion``) and calibrate the rest on rectified points.
-        ``"auto"`` does so when the pairs' residuals are too large for a pinhole camera.
+        ``"polynomial"``/``"discrete"``: estimate radial distortion first (``selfcal.distortion``: from point
+        tracks when the camera translates, from the best pair when it rotates or sees a plane) and calibrate the
+        rest on rectified points; refused, naming why, when the motion does not determine it. ``"auto"``: a
+        pinhole camera, with a warning when the pairs' residuals suggest distortion. ``"none"``: a pinhole.
     focal_guess : float, optional
         A prior focal length in pixels (initial value of the methods; used alone when they cannot start).
     fix_principal_point : bool, default False
@@ -152,13 +154,16 @@ def calibrate(
         warnings.extend(decision.warnings)
         reasons = list(decision.reasons)
         model = None
-        if decision.mode == "distortion" or _wants_distortion(distortion, pairs, threshold, reasons):
-            model, corr, pairs = _distortion_first(
-                corr, pairs, decision, distortion, threshold, rng, reasons, warnings, diag
-            )
+        if decision.mode == "distortion" or _wants_distortion(
+            distortion, pairs, threshold, reasons, warnings
+        ):
+            model, corr, pairs = _distortion_first(corr, matches, pairs, distortion, opts, reasons, diag)
+            matches = corr.matches  # the rectified keypoints' matches (rows behind the camera dropped)
+            if decision.mode != "distortion":
+                decision = choose_mode(pairs, mode=mode, names=corr.names, threshold=threshold)
         size = corr.image_size
         if decision.mode == "distortion":
-            res = _distortion_only(model, size, decision, reasons, warnings)
+            res = _distortion_only(model)
         elif decision.mode == "rotating":
             res = _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar)
         else:
@@ -529,16 +534,109 @@ def _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar):
 
 
 # ------------------------------------------------------------------------------------------------ distortion
-def _wants_distortion(distortion, pairs, threshold, reasons) -> bool:
+#: Evidence of lens distortion for ``distortion="auto"``: the median pair keeps fewer inliers than this fraction
+#: and its inlier RMS exceeds this fraction of the threshold (a pinhole's robust fits keep ~95% at ~0.3 px).
+DISTORTION_INLIER_FRACTION = 0.8
+DISTORTION_RMS_FRACTION = 0.45
+#: Tracks (longest first) given to the translation self-calibration of the distortion (its cost grows fast).
+MAX_DISTORTION_TRACKS = 60
+
+
+def _wants_distortion(distortion, pairs, threshold, reasons, warnings) -> bool:
     if distortion in ("polynomial", "discrete"):
         reasons.append(f"radial distortion ({distortion}) estimated first, as asked")
         return True
+    if distortion == "none":
+        return False
+    fitted = [p for p in pairs if p.F_inliers is not None and p.n_matches >= MIN_MATCHES]
+    if not fitted:
+        return False
+    frac = float(np.median([p.F_inliers.mean() for p in fitted]))
+    rms = float(np.median([p.F_rms for p in fitted]))
+    if frac < DISTORTION_INLIER_FRACTION and rms > DISTORTION_RMS_FRACTION * threshold:
+        # the distortion solvers take minutes and need a translation, a rotation or a plane: say so, do not guess
+        warnings.append(
+            f"the pairs keep only {100 * frac:.0f}% of their matches at {rms:.2f} px, which suggests lens "
+            "distortion: calibrated as a pinhole camera; rerun with --distortion polynomial if the lens is wide"
+        )
     return False
 
 
-def _distortion_first(corr, pairs, decision, distortion, threshold, rng, reasons, warnings, diag):
-    raise SelfCalError("radial distortion estimation is not available yet in this build of selfcal")
+def _distortion_first(corr, matches, pairs, distortion, opts, reasons, diag):
+    """Estimate the radial model from the motion the pairs allow (pure translation: tracks are line images,
+    ``selfcal.distortion.from_tracks``; pure rotation or a plane: ``from_plane`` on the best pair), then
+    rectify every keypoint (virtual pinhole of focal f(0) at the distortion centre) and refit the pairs."""
+    from .. import distortion as dist
+
+    kind = "discrete" if distortion == "discrete" else "polynomial"
+    size = corr.image_size
+    model, how = None, ""
+    obs = build_tracks(corr.keypoints, matches, min_length=3)[:, :MAX_DISTORTION_TRACKS]
+    tries = []
+    if obs.shape[1] >= 3:
+        tries.append(
+            (
+                "point tracks of a translating camera",
+                lambda: dist.from_tracks(obs, model=kind, image_size=size),
+            )
+        )
+    best = max(pairs, key=lambda p: p.n_matches, default=None)
+    if best is not None and best.n_matches >= 30:
+        tries.append(
+            (
+                "two views of a plane or a rotation",
+                lambda: dist.from_plane(matches=(best.x1, best.x2), image_size=size, model=kind),
+            )
+        )
+    failures = []
+    for what, fit in tries:
+        try:
+            candidate = fit()
+        except SelfCalError as exc:
+            failures.append(f"{what}: {exc}")
+            continue
+        new_corr, new_pairs = _rectified(candidate, corr, matches, opts)
+        if _explained(new_pairs):
+            model, how, corr, pairs = candidate, what, new_corr, new_pairs
+            break
+        failures.append(f"{what}: the rectified matches still do not fit a pinhole camera")
+    if model is None:
+        raise DegenerateError(
+            "radial distortion undetermined: " + "; ".join(failures or ["no usable tracks or pair"])
+        )
+    reasons.append(f"radial distortion ({kind}) from {how}; the rest is calibrated on rectified points")
+    diag["distortion_source"] = how
+    return model, corr, pairs
 
 
-def _distortion_only(model, size, decision, reasons, warnings):
-    raise SelfCalError("radial distortion estimation is not available yet in this build of selfcal")
+def _rectified(model, corr, matches, opts):
+    """Keypoints through ``model.rectify_points`` (NaN rows and their matches dropped), pairs refitted."""
+    kps = [model.rectify_points(k) if len(k) else k for k in corr.keypoints]
+    good = [np.all(np.isfinite(k), axis=1) for k in kps]
+    new_matches = {}
+    for (i, j), m in matches.items():
+        keep = good[i][m[:, 0]] & good[j][m[:, 1]]
+        new_matches[(i, j)] = m[keep]
+    kps = [np.where(g[:, None], k, 0.0) for k, g in zip(kps, good, strict=True)]
+    new = Correspondences(kps, new_matches, corr.names, corr.image_size)
+    pairs, _ = _pair_geometries(new, None, Progress(False), opts.threshold, opts.rng, sequential=False)
+    return new, pairs
+
+
+def _explained(pairs) -> bool:
+    """The rectified pairs fit a pinhole model: the median pair keeps enough inliers."""
+    fitted = [p for p in pairs if p.F_inliers is not None and p.n_matches >= MIN_MATCHES]
+    return (
+        bool(fitted) and float(np.median([p.F_inliers.mean() for p in fitted])) >= DISTORTION_INLIER_FRACTION
+    )
+
+
+def _distortion_only(model):
+    """``mode="distortion"``: the radial model alone; the intrinsics are its virtual pinhole (f(0), centre)."""
+    f0 = float(model.f(np.array([0.0]))[0])
+    cx, cy = (float(v) for v in model.center)
+    return {
+        "intrinsics": Intrinsics(f0, f0, cx, cy),
+        "stddev": {},
+        "method": "distortion: " + str(getattr(model, "configuration", "radial model")),
+    }

@@ -41,6 +41,8 @@ MAX_UNKNOWNS = 12  # 4096 paths: beyond this total-degree homotopy is the wrong 
 _PREDICTOR_TOL = 3e-3
 _CONTRACTION = 0.1
 _HMAX = 0.5
+_ORDER = 4  # Taylor predictor order
+_STRAIGHT_STEPS = 40  # batched steps allowed from 1 - endgame_start straight to t = 1 before the end game
 
 
 class PathStatus(IntEnum):
@@ -104,6 +106,30 @@ def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
         return out
 
 
+def _inv(M: np.ndarray) -> np.ndarray:
+    """Batched inverse; an exactly singular matrix (probability zero) gets the pseudo-inverse."""
+    try:
+        return np.linalg.inv(M)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(M)
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """Row norms of a complex (b, m) array (a real dot product on the float view: no conjugate copy)."""
+    w = np.ascontiguousarray(v).view(np.float64)
+    return np.sqrt(np.einsum("ij,ij->i", w, w))
+
+
+def _bilinear(Cz: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``(C_i z) . w`` per equation: (b, n, m), (b, m) -> (b, n)."""
+    return np.einsum("bij,bj->bi", Cz, w)
+
+
+def _apply(Ji: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``Ji (r; 0)``: the inverse Jacobian applied to equation residuals ``r`` (b, n), zero on the patch row."""
+    return np.einsum("bij,bj->bi", Ji[:, :, :-1], r)
+
+
 class _Homotopy:
     """``H(z, t) = z^T C_i(t) z`` with ``C(t) = t Q1 + (1 - t) gamma Q0`` and the patch row ``a . z - 1``; its
     Jacobian (with the patch row) and ``dH/dt`` for any subset of the flattened paths.
@@ -126,12 +152,16 @@ class _Homotopy:
         """The coefficient block of the given paths, (b, n+1, 2n(n+1)), or one shared (n+1, 2n(n+1)) block."""
         return self.E[0] if len(self.E) == 1 else self.E[idx // self.P]
 
+    def products(self, z, Ea):
+        """Rows ``Q1_i z`` and ``gamma Q0_i z``, each (b, n, n+1)."""
+        # A stacked (b, 1, N) product: one small gemv per path, never a multithreaded gemm (slow under load).
+        W = np.matmul(z[:, None, :], Ea).reshape(len(z), 2, self.n, self.n + 1)
+        return W[:, 0], W[:, 1]
+
     def _parts(self, z, t, Ea):
         n = self.n
         b = len(z)
-        # A stacked (b, 1, N) product: one small gemv per path, never a multithreaded gemm (slow under load).
-        W = np.matmul(z[:, None, :], Ea).reshape(b, 2, n, n + 1)
-        A, B = W[:, 0], W[:, 1]  # rows Q1_i z and gamma Q0_i z
+        A, B = self.products(z, Ea)
         tt = t[:, None, None]
         Cz = tt * A + (1.0 - tt) * B
         M = np.empty((b, n + 1, n + 1), dtype=np.complex128)
@@ -156,6 +186,45 @@ class _Homotopy:
         np.einsum("bij,bj->bi", B - A, z, out=rhs[:, :-1])
         return _solve(M, rhs)
 
+    def taylor(self, z, t, Ji, Ea, order):
+        """Taylor coefficients ``z_1 .. z_order`` of the path ``z(t + s) = sum_k z_k s^k`` through ``(z, t)``.
+
+        ``H`` is quadratic in ``z`` and ``C(t + s) = C(t) + s D`` with ``D = Q1 - gamma Q0``, so the order-``k``
+        coefficient of ``H(z(t + s), t + s) = 0`` is linear in ``z_k`` with the Jacobian ``J`` at ``z``:
+        ``J z_k = -(sum_{a+b=k; a,b>0} z_a^T C z_b + sum_{a+b=k-1} z_a^T D z_b)``, solved with the (possibly
+        slightly stale) inverse ``Ji`` and one step of iterative refinement against the exact ``J``.
+        """
+        tt = t[:, None, None]
+        Cz, Dz, zs = [], [], [z]
+        for k in range(1, order + 1):
+            A, B = self.products(zs[-1], Ea)
+            Cz.append(tt * A + (1.0 - tt) * B)
+            Dz.append(A - B)
+            rhs = -sum(_bilinear(Cz[a], zs[k - a]) for a in range(1, k))
+            rhs = rhs - sum(_bilinear(Dz[a], zs[k - 1 - a]) for a in range(k))
+            zk = _apply(Ji, rhs)
+            # Refine against J = (2 C z; patch): the inverse comes from the predicted point of the last step.
+            r = np.empty_like(zk)
+            r[:, :-1] = rhs - 2.0 * _bilinear(Cz[0], zk)
+            r[:, -1] = -np.einsum("bj,j->b", zk, self.patch)
+            zs.append(zk + np.einsum("bij,bj->bi", Ji, r))
+        return zs[1:]
+
+    def corrector(self, z, t, Ea):
+        """Two Newton corrections at fixed ``t`` sharing one Jacobian inverse (the second is a chord step, of
+        the same quadratic order); returns the iterate, both correction norms and the inverse."""
+        _, _, Cz, M = self._parts(z, t, Ea)
+        Ji = _inv(M)
+        dz = np.einsum("bij,bj->bi", Ji, -self._residual(z, Cz))
+        z = z + dz
+        _, _, Cz, _ = self._parts(z, t, Ea)
+        dz2 = np.einsum("bij,bj->bi", Ji, -self._residual(z, Cz))
+        return z + dz2, _norm(dz), _norm(dz2), Ji
+
+    def inverse(self, z, t, Ea):
+        """Inverse of the Jacobian (with the patch row) at ``(z, t)``."""
+        return _inv(self._parts(z, t, Ea)[3])
+
     def newton(self, z, t, Ea, iterations):
         """``iterations`` Newton steps at fixed ``t``; returns the iterate and the norm of every correction."""
         norms = []
@@ -163,7 +232,7 @@ class _Homotopy:
             _, _, Cz, M = self._parts(z, t, Ea)
             dz = _solve(M, -self._residual(z, Cz))
             z = z + dz
-            norms.append(np.linalg.norm(dz, axis=-1))
+            norms.append(_norm(dz))
         return z, norms
 
 
@@ -177,9 +246,33 @@ def _rk4(hom: _Homotopy, z, t, step, Qa):
     return z + hs / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, counter):
-    """Advance the ``pending`` paths to ``t_end`` (adaptive RK4 + Newton), in place on the flat arrays
-    ``z (B, n+1)``, ``t``, ``h``; returns the mask of paths that failed and the iteration count."""
+def _pade(coef, step):
+    """The Pade approximant of type [L/1] (``L = len(coef) - 1``) of ``sum_k coef_k s^k`` at ``s = step``, per
+    coordinate, minus its constant term: a pole of the path nearby (a close branch point) is modelled instead
+    of being averaged into the polynomial. Falls back to the Taylor polynomial where the pole is too close."""
+    h = step[:, None]
+    *head, c_last, c_next = coef
+    ratio = np.divide(c_next, c_last, out=np.zeros_like(c_last), where=c_last != 0)
+    damp = 1.0 - ratio * h
+    poly = c_last
+    for c in head[::-1]:
+        poly = c + h * poly
+    # sum_{k<L} c_k h^k + c_L h^L / (1 - r h), with the sum built by Horner above (poly = sum c_k h^(k-1)).
+    tail = c_last * h ** len(head)
+    good = np.abs(damp) > 0.5
+    taylor = h * poly + c_next * h ** (len(head) + 1)
+    pade = h * (poly - c_last * h ** (len(head) - 1)) + tail / np.where(good, damp, 1.0)
+    return np.where(good, pade, taylor)
+
+
+def _track(hom: _Homotopy, z, t, h, Ji, pending, t_end, hmin, hmax, max_steps, counter):
+    """Advance the ``pending`` paths to ``t_end`` in place on the flat arrays ``z (B, n+1)``, ``t``, ``h`` and
+    ``Ji (B, n+1, n+1)`` (the Jacobian inverse at the last predicted point); returns the mask of paths that
+    failed and the iteration count.
+
+    Predictor: the order-4 Taylor polynomial of the path (:meth:`_Homotopy.taylor`); corrector: two Newton
+    steps with one inverse, which is then reused by the next step's predictor (one inversion per step).
+    """
     failed = np.zeros(t.shape, dtype=bool)
     active = pending & (t < t_end)
     while np.any(active) and counter < max_steps:
@@ -189,13 +282,15 @@ def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, count
         step = np.minimum(h[a], t_end - ta)
         # Snap to the target so that rounding never leaves a path an ulp short of it.
         t_new = np.where(t_end - (ta + step) < 1e-14, t_end, ta + step)
-        z_new, (d1, d2) = hom.newton(_rk4(hom, za, ta, step, Qa), t_new, Qa, 2)
-        nz = np.linalg.norm(z_new, axis=-1)
+        coef = hom.taylor(za, ta, Ji[a], Qa, _ORDER)
+        z_new, d1, d2, Ji_new = hom.corrector(za + _pade(coef, step), t_new, Qa)
+        nz = _norm(z_new)
         # A predictor already within 1e-9 of the path needs no contraction test (its corrections are rounding).
         ok = np.isfinite(nz) & (d1 <= _PREDICTOR_TOL * nz) & ((d2 <= _CONTRACTION * d1) | (d1 <= 1e-9 * nz))
         z[a[ok]] = z_new[ok]
         t[a[ok]] = t_new[ok]
-        # RK4's error grows like h^5: aim the next predictor error at a fraction of the tolerance.
+        Ji[a[ok]] = Ji_new[ok]
+        # The predictor's error grows like h^5: aim the next one at a fraction of the tolerance.
         ratio = 0.6 * (_PREDICTOR_TOL * nz / np.maximum(d1, 1e-300)) ** 0.2
         ratio = np.where(np.isfinite(ratio), ratio, 0.5)
         h[a] = np.where(
@@ -216,6 +311,15 @@ def _total_degree_start(n: int) -> tuple[np.ndarray, np.ndarray]:
     return G, np.hstack([np.ones((len(signs), 1)), signs]).astype(np.complex128)
 
 
+def _converged(z, norms, tol):
+    """Newton converged: the last correction is tiny and either contracted quadratically or was already at the
+    rounding floor one step earlier (a singular root only creeps linearly, so it passes neither)."""
+    nz = np.linalg.norm(z, axis=-1)
+    return (
+        np.isfinite(nz) & (norms[-1] <= tol * nz) & ((norms[-1] <= 0.1 * norms[-2]) | (norms[-2] <= tol * nz))
+    )
+
+
 def _run(target, start, z0, gamma, patch, tol, endgame_start, endgame_ratio, endgame_samples, max_steps):
     """Track the paths from the start points ``z0`` (S, P, n+1) of ``start`` to ``target`` (S, n, n+1, n+1) and
     classify their endpoints; returns ``(points, status, residual, cond, iterations)`` flattened to ``S P``."""
@@ -226,34 +330,40 @@ def _run(target, start, z0, gamma, patch, tol, endgame_start, endgame_ratio, end
     t = np.zeros(B)
     h = np.full(B, 0.05)
     hmin, hmax = 1e-12, _HMAX
-    everything = np.ones(B, dtype=bool)
-    failed, count = _track(hom, z, t, h, everything, 1.0 - endgame_start, hmin, hmax, max_steps, 0)
+    everything = np.arange(B)
+    Ji = hom.inverse(z, t, hom.rows(everything))
+    failed, count = _track(hom, z, t, h, Ji, everything >= 0, 1.0 - endgame_start, hmin, hmax, max_steps, 0)
+    # Nonsingular endpoints need no end game: track them on to t = 1 and polish. A singular one makes the step
+    # collapse (or exhausts a few dozen steps) and is handed to the end game from its state at 1 - endgame_start.
+    zt, tt, ht, Jt = z.copy(), t.copy(), h.copy(), Ji.copy()
+    cap = min(max_steps, count + _STRAIGHT_STEPS)
+    stuck, count = _track(hom, zt, tt, ht, Jt, ~failed, 1.0, 1e-3 * endgame_start, hmax, cap, count)
+    a = np.flatnonzero(~(failed | stuck))
+    zn, norms = hom.newton(zt[a], np.ones(len(a)), hom.rows(a), 3)
     done = np.zeros(B, dtype=bool)
     final = z.copy()
+    conv = _converged(zn, norms, tol)
+    final[a[conv]] = zn[conv]
+    done[a[conv]] = True
     samples = [z.copy()]
     for k in range(endgame_samples + 1):
+        if np.all(done | failed):
+            break
         if k:
             s_k = endgame_start * endgame_ratio**k
             h = np.minimum(h, s_k * (1.0 / endgame_ratio - 1.0))
-            fail_k, count = _track(hom, z, t, h, ~(done | failed), 1.0 - s_k, hmin, hmax, max_steps, count)
+            fail_k, count = _track(
+                hom, z, t, h, Ji, ~(done | failed), 1.0 - s_k, hmin, hmax, max_steps, count
+            )
             failed |= fail_k
             samples = (samples + [z.copy()])[-3:]
         a = np.flatnonzero(~(done | failed))
         Qa = hom.rows(a)
         # Newton on the target from one RK4 step to t = 1 (error O(s^5) for a nonsingular root).
         zn, norms = hom.newton(_rk4(hom, z[a], t[a], 1.0 - t[a], Qa), np.ones(len(a)), Qa, 4)
-        nz = np.linalg.norm(zn, axis=-1)
-        # Converged: the last correction is tiny and either contracted quadratically or was already at the
-        # rounding floor one step earlier (a singular root only creeps linearly, so it passes neither).
-        conv = (
-            np.isfinite(nz)
-            & (norms[-1] <= tol * nz)
-            & ((norms[-1] <= 0.1 * norms[-2]) | (norms[-2] <= tol * nz))
-        )
+        conv = _converged(zn, norms, tol)
         final[a[conv]] = zn[conv]
         done[a[conv]] = True
-        if np.all(done | failed):
-            break
     status = np.full(B, PathStatus.FINITE, dtype=np.int8)
     rest = ~done
     if np.any(rest) and len(samples) == 3:

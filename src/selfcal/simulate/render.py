@@ -814,6 +814,17 @@ def render_sequence(
     ``rotations`` ``(V, 3, 3)``, ``translations`` ``(V, 3)``. Ground-truth points are hits of random pixels'
     rays (equally many from each view), kept when seen unoccluded in at least two views (at most
     ``n_points``); ``noise`` is Gaussian pixel noise on their observations (the images are not affected).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from selfcal import Intrinsics
+    >>> from selfcal.simulate import look_at, make_scene, render_sequence
+    >>> poses = [look_at([x, 0.0, -2.0], [1.0, 0.5, 2.5]) for x in (0.0, 0.8)]
+    >>> seq = render_sequence(make_scene(0), Intrinsics(500, 500, 319.5, 239.5), [p[0] for p in poses],
+    ...                       [p[1] for p in poses], n_points=100)
+    >>> seq.images[0].shape, seq.pair(0, 1)[0].shape[1]
+    ((480, 640), 2)
     """
     rng = as_rng(rng)
     rotations = np.asarray(rotations, dtype=np.float64)
@@ -1004,6 +1015,13 @@ def fisheye_sequence(
     ``K`` scaled so that the image circle fits the image height; ``motion`` is ``"general"`` (an arc around
     the boxes) or ``"translation"`` (fixed orientation, the degenerate case distortion self-calibration
     from tracks uses). ``supersample`` defaults to 2 here (the periphery is strongly minified).
+
+    Examples
+    --------
+    >>> from selfcal.simulate import fisheye_sequence
+    >>> seq = fisheye_sequence(0, n_views=2, n_points=50)
+    >>> round(float(seq.lens.max_angle), 4), int(seq.images[0][0, 0])  # 90 degrees; the corner sees nothing
+    (1.5708, 0)
     """
     rng = as_rng(rng)
     _check_views(n_views, 2)
@@ -1044,7 +1062,16 @@ def translation_sequence(
     **kwargs,
 ) -> RenderedSequence:
     """A camera translating without rotating (steps of ``step`` metres in random directions): the degenerate
-    motion of Kruppa self-calibration (every F is ``[e']_x``, it carries no information on K)."""
+    motion of Kruppa self-calibration (every F is ``[e']_x``, it carries no information on K).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from selfcal.simulate import translation_sequence
+    >>> seq = translation_sequence(0, n_views=2, n_points=50)
+    >>> bool(np.allclose(seq.rotations[0], seq.rotations[1]))
+    True
+    """
     rng = as_rng(rng)
     _check_views(n_views, 2)
     scene = make_scene(rng)
@@ -1065,7 +1092,14 @@ def plane_sequence(
 ) -> RenderedSequence:
     """A camera moving in front of one textured wall (``make_scene(kind="plane")``), 3.5-4.5 m away on an arc
     of ``arc_deg`` degrees: the planar degenerate case (every pair is related by a homography, F is not
-    unique, the Kruppa equations are not determined). The wall fills the view."""
+    unique, the Kruppa equations are not determined). The wall fills the view.
+
+    Examples
+    --------
+    >>> from selfcal.simulate import plane_sequence
+    >>> plane_sequence(0, n_views=2, n_points=50).scene.n_planes
+    1
+    """
     rng = as_rng(rng)
     _check_views(n_views, 2)
     scene = make_scene(rng, kind="plane")

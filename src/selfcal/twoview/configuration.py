@@ -206,11 +206,10 @@ def select_model(
             except (DegenerateError, InputError):
                 cov = None
         rot, spread = is_rotation_homography(H, covariance=cov)
-    moved = np.median(np.linalg.norm(x2[inliers] - x1[inliers], axis=1)) if inliers.any() else np.inf
-    if gH < gF and moved < threshold:
-        config = Configuration.DEGENERATE
-    elif gH < gF:
-        config = Configuration.PANORAMIC if rot else Configuration.PLANAR
-    else:
+    if gH >= gF:
         config = Configuration.GENERAL
+    elif inliers.any() and np.median(np.linalg.norm(x2[inliers] - x1[inliers], axis=1)) < threshold:
+        config = Configuration.DEGENERATE  # the views did not move
+    else:
+        config = Configuration.PANORAMIC if rot else Configuration.PLANAR
     return ModelSelection(config, gF, gH, sigma, spread)

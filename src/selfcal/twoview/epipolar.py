@@ -139,13 +139,16 @@ def _residual_jacobians(F: np.ndarray, x1: np.ndarray, x2: np.ndarray, kind: str
     if not jacobian:
         return r
     n = len(x1)
-    h1 = np.c_[x1, np.ones(n)]
-    h2 = np.c_[x2, np.ones(n)]
+    h1 = np.ones((n, 3))
+    h1[:, :2] = x1
+    h2 = np.ones((n, 3))
+    h2[:, :2] = x2
     de = (h2[:, :, None] * h1[:, None, :]).reshape(n, 9)
-    a = np.c_[l2[:, :2], np.zeros(n)]  # rows i = 0, 1 of F carry l2x, l2y
-    b = np.c_[l1[:, :2], np.zeros(n)]  # columns j = 0, 1 carry l1x, l1y
-    dn2 = (a[:, :, None] * h1[:, None, :]).reshape(n, 9)  # d(|l2|^2) / dF / 2
-    dn1 = (h2[:, :, None] * b[:, None, :]).reshape(n, 9)  # d(|l1|^2) / dF / 2
+    dn2 = np.zeros((n, 3, 3))  # d(|l2|^2) / dF / 2: rows i = 0, 1 of F carry l2x, l2y
+    dn2[:, :2, :] = l2[:, :2, None] * h1[:, None, :]
+    dn1 = np.zeros((n, 3, 3))  # d(|l1|^2) / dF / 2: columns j = 0, 1 carry l1x, l1y
+    dn1[:, :, :2] = h2[:, :, None] * l1[:, None, :2]
+    dn1, dn2 = dn1.reshape(n, 9), dn2.reshape(n, 9)
     if kind == "sampson":
         return r, de / g[:, None] - (r / g**2)[:, None] * (dn1 + dn2)
     J1 = de / n1[:, None] - (d1 / n1sq)[:, None] * dn1

@@ -35,6 +35,11 @@ SUPPORT = 2.0
 # The second model, fitted only to decide the configuration, gets fewer samples (any model supported by
 # >= 24 % of the matches is still found with 99.9 % confidence) and no support re-check.
 _QUICK = {"rechecks": 0, "iters": 2000}
+# The homography that GRIC weighs against F is sought among F's support only. Under GRIC (see
+# .configuration) H beats F only if it fits about 3/4 of those matches: a homography supported by fewer than
+# CONTENDER of them cannot win, so it is not refined; and 300 samples find any H supported by half of them
+# with 99.9 % confidence (USAC stops earlier once a large support makes that confidence).
+_SELECTION = {"rechecks": 0, "iters": 300, "contender": 0.5}
 # Its refinement budget: the model that does not hold (F on a plane, H on a 3D scene) makes LM wander.
 _QUICK_NFEV = 20
 
@@ -62,7 +67,8 @@ class FundamentalResult:
     selection : ModelSelection
         GRIC scores of F and H, noise level and eigenvalue spread behind ``configuration``.
     H : ndarray (3, 3) or None
-        The homography fitted to the same matches for the model selection (``None`` if none could be).
+        The homography fitted to F's support for the model selection (``None`` if none could be; OpenCV's
+        unrefined one when it fits under half of that support and so cannot win).
     """
 
     F: np.ndarray
@@ -127,10 +133,24 @@ def _check_threshold(threshold) -> float:
 
 
 def _fit(
-    a, b, *, fit, error, init_robust, robust, threshold, rng, min_count, what, rechecks=_RECHECKS, iters=None
+    a,
+    b,
+    *,
+    fit,
+    error,
+    init_robust,
+    robust,
+    threshold,
+    rng,
+    min_count,
+    what,
+    rechecks=_RECHECKS,
+    iters=None,
+    contender=None,
 ):
     """Shared robust loop: USAC's model, ``fit(support, init)`` on the matches it puts within ``SUPPORT *
-    threshold``, then refit while the refined model changes that support.
+    threshold``, then refit while the refined model changes that support. With ``contender``, USAC's model
+    is returned unrefined when it keeps fewer than that fraction of the matches as inliers.
 
     Returns the model, the inliers (``error < threshold``) and the support it was fitted to (all matches
     when not robust).
@@ -144,6 +164,8 @@ def _fit(
         raise DegenerateError(
             f"robust {what} estimation kept {inl.sum()} inliers, at least {min_count} are needed"
         )
+    if contender is not None and inl.sum() < contender * len(a):
+        return M_cv, inl, inl
     support = error(M_cv, a, b) < SUPPORT * threshold
     if support.sum() < min_count:
         support = inl
@@ -200,7 +222,7 @@ def _fit_f(a, b, method, robust, threshold, rng, *, quick=False):
     )
 
 
-def _fit_h(a, b, method, robust, threshold, rng, *, quick=False):
+def _fit_h(a, b, method, robust, threshold, rng, *, quick=False, options=_QUICK):
     def fit(x1, x2, init):
         H = _dlt(x1, x2)
         return H if method == "dlt" else _refine_h(x1, x2, H, method, _QUICK_NFEV if quick else None)
@@ -217,7 +239,7 @@ def _fit_h(a, b, method, robust, threshold, rng, *, quick=False):
         rng=rng,
         min_count=4,
         what="H",
-        **(_QUICK if quick else {}),
+        **(options if quick else {}),
     )
 
 
@@ -237,7 +259,8 @@ def fundamental(
     over the minimal rank-2 chart on the matches within ``2 * threshold`` of it (4 sigma if the threshold
     is a 2-sigma gate: the inliers' noise is not truncated), and refits while the refined F changes that
     support. The reported inliers are the matches whose Sampson distance to the final F is below
-    ``threshold``. A homography is fitted to the same matches and GRIC decides the :class:`Configuration`
+    ``threshold``. A homography is fitted to the matches supporting F (refined only when it fits at least
+    half of them, else it cannot win) and GRIC decides the :class:`Configuration`
     (:func:`selfcal.twoview.select_model`, which reads the threshold as 2 sigma of the pixel noise).
 
     Parameters
@@ -286,7 +309,7 @@ def fundamental(
     rng = as_rng(rng)
     F, inl, sup = _fit_f(a, b, method, robust, threshold, rng)
     try:
-        H = _fit_h(a, b, "sampson", robust, threshold, rng, quick=True)[0]
+        H = _fit_h(a[sup], b[sup], "sampson", robust, threshold, rng, quick=True, options=_SELECTION)[0]
     except DegenerateError:
         H = None
     sel = select_model(a, b, F, H, threshold=threshold)
