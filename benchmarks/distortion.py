@@ -29,7 +29,7 @@ from rich.progress import Progress  # noqa: E402
 from rich.table import Table  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
-from selfcal.distortion import plumbline  # noqa: E402
+from selfcal.distortion import RadialModel, plumbline  # noqa: E402
 from selfcal.errors import SelfCalError  # noqa: E402
 from selfcal.simulate import radial_camera, radial_cameras, random_lines  # noqa: E402
 
@@ -50,9 +50,9 @@ def iqr(a) -> tuple[float, float, float]:
 
 # ----------------------------------------------------------------------------- Figure 5
 def figure5(quick: bool, progress: Progress) -> dict:
-    noises = (0.0, 1.0, 3.0, 6.0) if quick else (0.0, 1.0, 2.0, 3.0, 4.0, 6.0)
+    noises = (0.0, 1.0, 6.0) if quick else (0.0, 1.0, 2.0, 3.0, 4.0, 6.0)
     n_lines = (5, 8, 11) if quick else (3, 5, 7, 9, 11)
-    inits = 2 if quick else 10
+    inits = 1 if quick else 10
     pts = 50 if quick else 100
     rng = np.random.default_rng(2006)
     rows = []
@@ -120,14 +120,14 @@ def classical_fit(kind: str, lines: list[np.ndarray], c0: np.ndarray, scale: flo
         und = [_undistort(kind, (p - c) / scale, q) for p in lines]
         return np.concatenate([_line_distances([u]) for u in und]) * scale
 
-    sol = least_squares(resid, x0, method="trf", x_scale="jac", max_nfev=400)
+    sol = least_squares(resid, x0, method="trf", x_scale="jac", max_nfev=200)
     return sol.x[:2] * scale, sol.x[2:]
 
 
 def table1(quick: bool, progress: Progress) -> dict:
     n_cal = 20 if quick else 30
     pts = 100 if quick else 200
-    reps = 2 if quick else 5
+    reps = 1 if quick else 5
     out = {}
     task = progress.add_task("Table 1 (rectified line residuals)", total=3 * reps)
     for name in PAPER_TABLE1:
@@ -215,6 +215,77 @@ def chessboard(progress: Progress) -> dict | None:
     out["opencv"] = {"mean": float(d.mean()), "max": float(d.max()), "center": K[:2, 2].tolist()}
     d = _line_distances(held)
     out["raw"] = {"mean": float(d.mean()), "max": float(d.max())}
+    progress.advance(task)
+    return out
+
+
+# ----------------------------------------------------------------------------- Kalibr references
+def _read_params(path: Path) -> dict:
+    """The ``parameter:`` block of a Kalibr-style YAML file (flat ``name: number`` lines)."""
+    out, inside = {}, False
+    for line in path.read_text().splitlines():
+        if line.strip().startswith("#") or not line.strip():
+            continue
+        if not line.startswith(" "):
+            inside = line.strip() == "parameter:"
+            continue
+        if inside and ":" in line:
+            key, val = line.split(":", 1)
+            out[key.strip()] = float(val)
+    return out
+
+
+def kalibr(progress: Progress) -> dict | None:
+    """The same wide-angle camera calibrated by Kalibr in the KB, DS and EUCM models: each implied as a
+    RadialModel (theta(r) sampled), compared with each other, and our KB conversion against cv2.fisheye."""
+    folder = DATA / "fisheye-kalibr" / "kalibr"
+    if not folder.is_dir():
+        return None
+    task = progress.add_task("Kalibr reference models", total=1)
+    P = {k: _read_params(folder / f"{k}.yml") for k in ("KB", "DS", "EUCM")}
+    th = np.linspace(1e-4, np.deg2rad(85), 3000)
+    s, c = np.sin(th), np.cos(th)
+    kb = P["KB"]
+    radius = {
+        "KB": kb["fx"] * th * (1 + kb["k1"] * th**2 + kb["k2"] * th**4 + kb["k3"] * th**6 + kb["k4"] * th**8),
+        "DS": P["DS"]["fx"]
+        * s
+        / (
+            P["DS"]["alpha"] * np.sqrt(s**2 + (P["DS"]["xi"] + c) ** 2)
+            + (1 - P["DS"]["alpha"]) * (P["DS"]["xi"] + c)
+        ),
+        "EUCM": P["EUCM"]["fx"]
+        * s
+        / (P["EUCM"]["alpha"] * np.sqrt(P["EUCM"]["beta"] * s**2 + c**2) + (1 - P["EUCM"]["alpha"]) * c),
+    }
+    R = 440.0  # the image corners of 752x480 around the centre
+    models = {}
+    for k, r in radius.items():
+        keep = r <= R
+        grid = np.arange(0.0, np.floor(r[keep].max()) + 1)
+        f = np.interp(grid, r[keep], r[keep] / np.tan(th[keep]))
+        f[0] = P[k]["fx"] if k != "DS" else f[1]
+        models[k] = RadialModel.discrete((P[k]["cx"], P[k]["cy"]), f)
+    rr = np.linspace(1.0, 430.0, 400)
+    ang = {k: np.degrees(np.arctan2(rr, m.f(rr))) for k, m in models.items()}
+    out = {
+        k: {
+            "max_angle_difference_deg_vs_KB": float(np.abs(ang[k] - ang["KB"]).max()),
+            "center": list(m.center),
+        }
+        for k, m in models.items()
+    }
+    K = np.array([[kb["fx"], 0, kb["cx"]], [0, kb["fy"], kb["cy"]], [0, 0, 1.0]])
+    D = np.array([kb["k1"], kb["k2"], kb["k3"], kb["k4"]])
+    ours = RadialModel.from_fisheye(K, D, image_size=(752, 480), kind="discrete")
+    x = np.column_stack([a.ravel() for a in np.meshgrid(np.linspace(0, 751, 20), np.linspace(0, 479, 12))])
+    ref = cv2.fisheye.undistortPoints(x[:, None], K, D, P=K)[:, 0]
+    out["from_fisheye_vs_cv2"] = {
+        "fit_rms_px": ours.fit_rms,
+        "max_rectification_difference_px": float(np.abs(ours.rectify_points(x, kb["fx"]) - ref).max()),
+        "to_fisheye_coefficients": ours.to_fisheye().coeffs.tolist(),
+        "reference_coefficients": D.tolist(),
+    }
     progress.advance(task)
     return out
 
@@ -332,6 +403,28 @@ def write_readme(res: dict, path: Path) -> None:
             f"| ratio discrete / OpenCV (mean) | {c['discrete']['mean'] / c['opencv']['mean']:.2f} | | |"
         )
         L.append("")
+    if res.get("kalibr"):
+        k = res["kalibr"]
+        L.append(
+            "## Real references: Kalibr's KB, DS and EUCM calibrations of one wide-angle camera (752x480)"
+        )
+        L.append("")
+        L.append("| reference model | max angle difference to KB over r <= 430 px (deg) | centre |")
+        L.append("|---|---|---|")
+        for name in ("KB", "DS", "EUCM"):
+            v = k[name]
+            L.append(
+                f"| {name} | {v['max_angle_difference_deg_vs_KB']:.3f} | ({v['center'][0]:.1f}, {v['center'][1]:.1f}) |"
+            )
+        v = k["from_fisheye_vs_cv2"]
+        L.append("")
+        L.append(
+            f"`RadialModel.from_fisheye(KB)` (discrete): fit rms {v['fit_rms_px']:.4f} px; rectified points differ "
+            f"from `cv2.fisheye.undistortPoints` by at most {v['max_rectification_difference_px']:.3f} px; "
+            f"`to_fisheye()` gives back k = {np.round(v['to_fisheye_coefficients'], 4).tolist()} "
+            f"(reference {np.round(v['reference_coefficients'], 4).tolist()})."
+        )
+        L.append("")
     L.append("## Speed: plumbline with centre search, 11 lines x 100 points (3.5 mm fisheye, 1 px noise)")
     L.append("")
     L.append("| method | median s [IQR] | ratio to classical |")
@@ -349,14 +442,26 @@ def main(argv=None) -> int:
         "--quick", action="store_true", help="fewer repetitions (< ~2 min on a free 2-core machine)"
     )
     ap.add_argument("--json", type=Path, help="write the raw figures as JSON")
+    ap.add_argument("--resume", type=Path, help="a previous --json file: only its missing sections are run")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     res = {"quick": args.quick}
+    if args.resume and args.resume.is_file():
+        res = json.loads(args.resume.read_text())
     with Progress(console=console, transient=True) as progress:
-        res["figure5"] = figure5(args.quick, progress)
-        res["table1"] = table1(args.quick, progress)
-        res["chessboard"] = chessboard(progress)
-        res["speed"] = speed(args.quick, progress)
+        for key, run in (
+            ("chessboard", lambda: chessboard(progress)),
+            ("speed", lambda: speed(args.quick, progress)),
+            ("table1", lambda: table1(args.quick, progress)),
+            ("figure5", lambda: figure5(args.quick, progress)),
+            ("kalibr", lambda: kalibr(progress)),
+        ):
+            if key in res:
+                continue
+            res[key] = run()
+            console.print(f"{key} done after {time.perf_counter() - t0:.0f} s")
+            if args.json:  # partial results survive an interrupted run
+                args.json.write_text(json.dumps(res, indent=1, default=float))
     res["seconds"] = time.perf_counter() - t0
     tab = Table(title="Table 1 protocol (mean / worst px)")
     tab.add_column("model")

@@ -38,6 +38,7 @@ class _Summary:
     """Rows of the final table and whether any stage failed with an unexpected error."""
 
     rows: list = field(default_factory=list)
+    refusals: list = field(default_factory=list)
     failed: bool = False
 
 
@@ -233,9 +234,9 @@ def _run_stage(name, fn, summary, console, quiet) -> None:
     try:
         rows = fn()
     except SelfCalError as exc:
-        summary.rows.append((name, f"refused: {exc}", "", "", "", "", f"{time.perf_counter() - t0:.1f} s"))
-        if not quiet:
-            console.print(f"[yellow]{name}: refused[/yellow] ({type(exc).__name__}): {exc}")
+        short = f"refused ({type(exc).__name__}, see below)"
+        summary.rows.append((name, short, "", "", "", "", f"{time.perf_counter() - t0:.1f} s"))
+        summary.refusals.append(f"{name}: {exc}")  # printed in full under the summary table
         return
     except Exception as exc:  # a bug in one stage must not hide the others' results
         summary.failed = True
@@ -339,6 +340,8 @@ def run_demo(
     for row in summary.rows:
         table.add_row(*row)
     console.print(table)
+    for line in summary.refusals:
+        console.print(f"[yellow]refused[/yellow], {line}")
     status = " with errors" if summary.failed else ""
     console.print(f"demo finished in {time.perf_counter() - t0:.1f} s{status}")
     return 1 if summary.failed else 0

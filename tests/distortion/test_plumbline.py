@@ -22,7 +22,7 @@ def _f_error(cam, m, lines):
 )
 def test_noise_free_recovery_each_family(name):
     cam = radial_camera(name)
-    s = random_lines(cam, 11, 50, rng=11)
+    s = random_lines(cam, 11, 30, rng=11)
     m = plumbline(s.lines, model="polynomial", center=np.array(cam.center) + [20.0, -15.0])
     assert np.hypot(*(m.center - cam.center)) < 0.05
     assert _f_error(cam, m, s.clean) < 1e-3

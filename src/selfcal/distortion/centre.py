@@ -185,12 +185,14 @@ def search_center(
     history = []
     status = "fixed centre"
     if search != "none":
+        pb.check_determined(c)  # fail fast on straight line images, before any search
         # The alternation runs on the smoothed discrete f: the odd powers of eq. (1) let a polynomial absorb
         # part of a centre offset, which makes its eq. (6) steps unreliable far from the optimum.
         params, fv = pb.fit(c)
         C = pb.cost(c, fv)
         history.append(C)
         status = f"{search}: stopped after {max_iter} iterations"
+        compass_left = 5
         for it in range(max_iter):
             delta = center_update(pb.centred(c), fv, ls.triplets)[0] * pb.scale
             best = None
@@ -207,12 +209,12 @@ def search_center(
                                 break
                             best, C, t = cand2, C2, t2
                     break
-            if best is None:
+            if best is None and compass_left > 0:
                 # eq. (6) stalls in narrow valleys of the cost (e.g. tracks sharing one vanishing point): try a
-                # compass move of the centre before declaring convergence
-                best, C = pb.compass(
-                    c, C, radius=float(np.clip(np.hypot(*delta), 1.0, 8.0)), stop=max(tol, 0.05)
-                )
+                # few compass moves of the centre before declaring convergence
+                compass_left -= 1
+                radius = float(np.clip(np.hypot(*delta), 1.0, 4.0))
+                best, C = pb.compass(c, C, radius=radius, stop=max(tol, 0.5))
             if best is None:
                 status = f"{search}: converged in {it} iterations (no step lowers the cost)"
                 break

@@ -41,7 +41,8 @@ MAX_UNKNOWNS = 12  # 4096 paths: beyond this total-degree homotopy is the wrong 
 _PREDICTOR_TOL = 3e-3
 _CONTRACTION = 0.1
 _HMAX = 0.5
-_ORDER = 4  # Taylor predictor order
+_SAFETY = 0.6  # next step aims the predictor error at _SAFETY^5 of the tolerance
+_GROWTH = 2.0  # largest step growth after a success
 _STRAIGHT_STEPS = 40  # batched steps allowed from 1 - endgame_start straight to t = 1 before the end game
 
 
@@ -106,28 +107,10 @@ def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
         return out
 
 
-def _inv(M: np.ndarray) -> np.ndarray:
-    """Batched inverse; an exactly singular matrix (probability zero) gets the pseudo-inverse."""
-    try:
-        return np.linalg.inv(M)
-    except np.linalg.LinAlgError:
-        return np.linalg.pinv(M)
-
-
 def _norm(v: np.ndarray) -> np.ndarray:
     """Row norms of a complex (b, m) array (a real dot product on the float view: no conjugate copy)."""
     w = np.ascontiguousarray(v).view(np.float64)
     return np.sqrt(np.einsum("ij,ij->i", w, w))
-
-
-def _bilinear(Cz: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """``(C_i z) . w`` per equation: (b, n, m), (b, m) -> (b, n)."""
-    return np.einsum("bij,bj->bi", Cz, w)
-
-
-def _apply(Ji: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """``Ji (r; 0)``: the inverse Jacobian applied to equation residuals ``r`` (b, n), zero on the patch row."""
-    return np.einsum("bij,bj->bi", Ji[:, :, :-1], r)
 
 
 class _Homotopy:
@@ -186,44 +169,17 @@ class _Homotopy:
         np.einsum("bij,bj->bi", B - A, z, out=rhs[:, :-1])
         return _solve(M, rhs)
 
-    def taylor(self, z, t, Ji, Ea, order):
-        """Taylor coefficients ``z_1 .. z_order`` of the path ``z(t + s) = sum_k z_k s^k`` through ``(z, t)``.
-
-        ``H`` is quadratic in ``z`` and ``C(t + s) = C(t) + s D`` with ``D = Q1 - gamma Q0``, so the order-``k``
-        coefficient of ``H(z(t + s), t + s) = 0`` is linear in ``z_k`` with the Jacobian ``J`` at ``z``:
-        ``J z_k = -(sum_{a+b=k; a,b>0} z_a^T C z_b + sum_{a+b=k-1} z_a^T D z_b)``, solved with the (possibly
-        slightly stale) inverse ``Ji`` and one step of iterative refinement against the exact ``J``.
-        """
-        tt = t[:, None, None]
-        Cz, Dz, zs = [], [], [z]
-        for k in range(1, order + 1):
-            A, B = self.products(zs[-1], Ea)
-            Cz.append(tt * A + (1.0 - tt) * B)
-            Dz.append(A - B)
-            rhs = -sum(_bilinear(Cz[a], zs[k - a]) for a in range(1, k))
-            rhs = rhs - sum(_bilinear(Dz[a], zs[k - 1 - a]) for a in range(k))
-            zk = _apply(Ji, rhs)
-            # Refine against J = (2 C z; patch): the inverse comes from the predicted point of the last step.
-            r = np.empty_like(zk)
-            r[:, :-1] = rhs - 2.0 * _bilinear(Cz[0], zk)
-            r[:, -1] = -np.einsum("bj,j->b", zk, self.patch)
-            zs.append(zk + np.einsum("bij,bj->bi", Ji, r))
-        return zs[1:]
-
-    def corrector(self, z, t, Ea):
-        """Two Newton corrections at fixed ``t`` sharing one Jacobian inverse (the second is a chord step, of
-        the same quadratic order); returns the iterate, both correction norms and the inverse."""
+    def correct(self, z, t, Ea):
+        """One Newton step at fixed ``t``; returns the iterate, the correction's norm and the residual norms
+        before and after (the second costs an evaluation, not a solve)."""
         _, _, Cz, M = self._parts(z, t, Ea)
-        Ji = _inv(M)
-        dz = np.einsum("bij,bj->bi", Ji, -self._residual(z, Cz))
+        r0 = self._residual(z, Cz)
+        dz = _solve(M, -r0)
         z = z + dz
-        _, _, Cz, _ = self._parts(z, t, Ea)
-        dz2 = np.einsum("bij,bj->bi", Ji, -self._residual(z, Cz))
-        return z + dz2, _norm(dz), _norm(dz2), Ji
-
-    def inverse(self, z, t, Ea):
-        """Inverse of the Jacobian (with the patch row) at ``(z, t)``."""
-        return _inv(self._parts(z, t, Ea)[3])
+        A, B = self.products(z, Ea)
+        tt = t[:, None, None]
+        r1 = self._residual(z, tt * A + (1.0 - tt) * B)
+        return z, _norm(dz), _norm(r0), _norm(r1)
 
     def newton(self, z, t, Ea, iterations):
         """``iterations`` Newton steps at fixed ``t``; returns the iterate and the norm of every correction."""
@@ -246,33 +202,9 @@ def _rk4(hom: _Homotopy, z, t, step, Qa):
     return z + hs / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def _pade(coef, step):
-    """The Pade approximant of type [L/1] (``L = len(coef) - 1``) of ``sum_k coef_k s^k`` at ``s = step``, per
-    coordinate, minus its constant term: a pole of the path nearby (a close branch point) is modelled instead
-    of being averaged into the polynomial. Falls back to the Taylor polynomial where the pole is too close."""
-    h = step[:, None]
-    *head, c_last, c_next = coef
-    ratio = np.divide(c_next, c_last, out=np.zeros_like(c_last), where=c_last != 0)
-    damp = 1.0 - ratio * h
-    poly = c_last
-    for c in head[::-1]:
-        poly = c + h * poly
-    # sum_{k<L} c_k h^k + c_L h^L / (1 - r h), with the sum built by Horner above (poly = sum c_k h^(k-1)).
-    tail = c_last * h ** len(head)
-    good = np.abs(damp) > 0.5
-    taylor = h * poly + c_next * h ** (len(head) + 1)
-    pade = h * (poly - c_last * h ** (len(head) - 1)) + tail / np.where(good, damp, 1.0)
-    return np.where(good, pade, taylor)
-
-
-def _track(hom: _Homotopy, z, t, h, Ji, pending, t_end, hmin, hmax, max_steps, counter):
-    """Advance the ``pending`` paths to ``t_end`` in place on the flat arrays ``z (B, n+1)``, ``t``, ``h`` and
-    ``Ji (B, n+1, n+1)`` (the Jacobian inverse at the last predicted point); returns the mask of paths that
-    failed and the iteration count.
-
-    Predictor: the order-4 Taylor polynomial of the path (:meth:`_Homotopy.taylor`); corrector: two Newton
-    steps with one inverse, which is then reused by the next step's predictor (one inversion per step).
-    """
+def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, counter):
+    """Advance the ``pending`` paths to ``t_end`` (adaptive RK4 + Newton), in place on the flat arrays
+    ``z (B, n+1)``, ``t``, ``h``; returns the mask of paths that failed and the iteration count."""
     failed = np.zeros(t.shape, dtype=bool)
     active = pending & (t < t_end)
     while np.any(active) and counter < max_steps:
@@ -282,19 +214,18 @@ def _track(hom: _Homotopy, z, t, h, Ji, pending, t_end, hmin, hmax, max_steps, c
         step = np.minimum(h[a], t_end - ta)
         # Snap to the target so that rounding never leaves a path an ulp short of it.
         t_new = np.where(t_end - (ta + step) < 1e-14, t_end, ta + step)
-        coef = hom.taylor(za, ta, Ji[a], Qa, _ORDER)
-        z_new, d1, d2, Ji_new = hom.corrector(za + _pade(coef, step), t_new, Qa)
+        z_new, d1, r0, r1 = hom.correct(_rk4(hom, za, ta, step, Qa), t_new, Qa)
         nz = _norm(z_new)
-        # A predictor already within 1e-9 of the path needs no contraction test (its corrections are rounding).
-        ok = np.isfinite(nz) & (d1 <= _PREDICTOR_TOL * nz) & ((d2 <= _CONTRACTION * d1) | (d1 <= 1e-9 * nz))
+        # Accept: a small correction whose residual contracted (quadratic convergence: the predictor was in
+        # the basin of this path); below 1e-9 the residuals are rounding and need no contraction test.
+        ok = np.isfinite(nz) & (d1 <= _PREDICTOR_TOL * nz) & ((r1 <= _CONTRACTION * r0) | (d1 <= 1e-9 * nz))
         z[a[ok]] = z_new[ok]
         t[a[ok]] = t_new[ok]
-        Ji[a[ok]] = Ji_new[ok]
-        # The predictor's error grows like h^5: aim the next one at a fraction of the tolerance.
-        ratio = 0.6 * (_PREDICTOR_TOL * nz / np.maximum(d1, 1e-300)) ** 0.2
+        # RK4's error grows like h^5: aim the next predictor error at a fraction of the tolerance.
+        ratio = _SAFETY * (_PREDICTOR_TOL * nz / np.maximum(d1, 1e-300)) ** 0.2
         ratio = np.where(np.isfinite(ratio), ratio, 0.5)
         h[a] = np.where(
-            ok, np.minimum(step * np.clip(ratio, 0.3, 2.0), hmax), step * np.clip(ratio, 0.1, 0.5)
+            ok, np.minimum(step * np.clip(ratio, 0.3, _GROWTH), hmax), step * np.clip(ratio, 0.1, 0.5)
         )
         failed[a] = h[a] < hmin
         active = pending & (t < t_end) & ~failed
@@ -330,14 +261,13 @@ def _run(target, start, z0, gamma, patch, tol, endgame_start, endgame_ratio, end
     t = np.zeros(B)
     h = np.full(B, 0.05)
     hmin, hmax = 1e-12, _HMAX
-    everything = np.arange(B)
-    Ji = hom.inverse(z, t, hom.rows(everything))
-    failed, count = _track(hom, z, t, h, Ji, everything >= 0, 1.0 - endgame_start, hmin, hmax, max_steps, 0)
+    everything = np.ones(B, dtype=bool)
+    failed, count = _track(hom, z, t, h, everything, 1.0 - endgame_start, hmin, hmax, max_steps, 0)
     # Nonsingular endpoints need no end game: track them on to t = 1 and polish. A singular one makes the step
     # collapse (or exhausts a few dozen steps) and is handed to the end game from its state at 1 - endgame_start.
-    zt, tt, ht, Jt = z.copy(), t.copy(), h.copy(), Ji.copy()
+    zt, tt, ht = z.copy(), t.copy(), h.copy()
     cap = min(max_steps, count + _STRAIGHT_STEPS)
-    stuck, count = _track(hom, zt, tt, ht, Jt, ~failed, 1.0, 1e-3 * endgame_start, hmax, cap, count)
+    stuck, count = _track(hom, zt, tt, ht, ~failed, 1.0, 1e-3 * endgame_start, hmax, cap, count)
     a = np.flatnonzero(~(failed | stuck))
     zn, norms = hom.newton(zt[a], np.ones(len(a)), hom.rows(a), 3)
     done = np.zeros(B, dtype=bool)
@@ -352,9 +282,7 @@ def _run(target, start, z0, gamma, patch, tol, endgame_start, endgame_ratio, end
         if k:
             s_k = endgame_start * endgame_ratio**k
             h = np.minimum(h, s_k * (1.0 / endgame_ratio - 1.0))
-            fail_k, count = _track(
-                hom, z, t, h, Ji, ~(done | failed), 1.0 - s_k, hmin, hmax, max_steps, count
-            )
+            fail_k, count = _track(hom, z, t, h, ~(done | failed), 1.0 - s_k, hmin, hmax, max_steps, count)
             failed |= fail_k
             samples = (samples + [z.copy()])[-3:]
         a = np.flatnonzero(~(done | failed))

@@ -915,8 +915,8 @@ def _orbit_poses(rng, n_views, radius, arc_deg, target=_CONTENT):
 
 
 def _check_views(n_views, least):
-    if int(n_views) != n_views or n_views < least:
-        raise InputError(f"n_views must be an integer >= {least}, got {n_views}")
+    if not isinstance(n_views, (int, np.integer)) or n_views < least:
+        raise InputError(f"n_views must be an integer >= {least}, got {n_views!r}")
 
 
 def moving_sequence(
