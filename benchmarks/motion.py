@@ -526,6 +526,9 @@ def main(argv=None):
     ap.add_argument(
         "--parts", default=",".join(PARTS), help=f"comma-separated subset of {PARTS} (default all)"
     )
+    ap.add_argument(
+        "--views", default=None, help="comma-separated view counts of the peer comparison (default 5,8)"
+    )
     args = ap.parse_args(argv)
     out = Path(__file__).with_name("README.motion.md")
     if args.render:

@@ -429,7 +429,7 @@ def report(t1, vy, zm, sp, bt, n_runs):
     line = "- tracemalloc peak: " + ", ".join(f"{k[9:]} frames {sp[k]:.0f} KiB" for k in mem)
     console.print(line)
     md += ["", line, ""]
-    return "\n".join(md[:3] + targets(t1, zm, sp) + md[3:])
+    return "\n".join(md[:3] + [""] + targets(t1, zm, sp) + md[3:])
 
 
 def targets(t1, zm, sp):

@@ -136,7 +136,9 @@ def test_noisy_pure_translation_is_recognised_from_its_covariance():
     Fs, Cs = [F for F, _ in est] + [F_t], [C for _, C in est] + [C_t]
     with pytest.raises(DegenerateError, match="displacement 3 is a pure translation .*within its covariance"):
         calibrate(Fs, covariances=Cs, image_size=(512, 512))
-    res = calibrate(Fs[:3], covariances=Cs[:3], image_size=(512, 512), method="optimize")  # they pass the test
+    res = calibrate(
+        Fs[:3], covariances=Cs[:3], image_size=(512, 512), method="optimize"
+    )  # they pass the test
     assert abs(res.intrinsics.fx / lf_intrinsics().fx - 1) < 0.05
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from selfcal.errors import InputError
-from selfcal.polysolve import PathStatus, QuadraticSystem, solve
+from selfcal.polysolve import PathStatus, QuadraticSystem, homotopy, solve
 
 
 def _hidden_product_system(rng, n):
@@ -108,3 +108,71 @@ def test_result_does_not_depend_on_gamma(rng):
 def test_too_many_unknowns_raise():
     with pytest.raises(InputError, match="4096|paths"):
         solve(np.zeros((13, 14, 14)))
+
+
+@pytest.mark.parametrize("n", [3, 5])
+def test_parameter_homotopy_finds_the_total_degree_roots(rng, n):
+    systems = [_hidden_product_system(rng, n) for _ in range(2)]
+    res = solve([s for s, _ in systems], rng=2, method="parameter")
+    assert not np.any(res.total_degree)  # generic systems: no fallback needed
+    assert np.all(res.status == PathStatus.FINITE)
+    for found, (_, roots) in zip(res.real_roots(1e-8), systems, strict=True):
+        err, distinct = _match(found, roots, 1e-9)
+        assert len(found) == 2**n and distinct == 2**n
+        assert err < 1e-9 * max(1.0, np.abs(roots).max())
+    assert res.residual.max() < 1e-13
+
+
+def test_parameter_homotopy_on_complex_roots_matches_total_degree(rng):
+    # Dense random coefficients: 16 finite roots, mostly complex.
+    Q = rng.normal(size=(4, 5, 5))
+    ref = solve(Q, rng=3).finite_roots()
+    res = solve(Q, rng=3, method="parameter")
+    assert not res.total_degree
+    assert len(ref) == 16
+    err, distinct = _match(res.finite_roots(), ref, 1e-9)
+    assert distinct == 16 and err < 1e-9 * np.abs(ref).max()
+
+
+def test_parameter_falls_back_to_total_degree_on_roots_at_infinity():
+    # x^2 - 1 = 0, x y - 1 = 0: two roots at infinity, which the generic start system does not have.
+    A = np.zeros((2, 2, 2))
+    A[0, 0, 0] = 1.0
+    A[1, 0, 1] = A[1, 1, 0] = 0.5
+    sys = QuadraticSystem.from_affine(A, np.zeros((2, 2)), np.array([-1.0, -1.0]))
+    res = solve([sys, _hidden_product_system(np.random.default_rng(0), 2)[0]], method="parameter")
+    np.testing.assert_array_equal(res.total_degree, [True, False])
+    assert np.sum(res.status[0] == PathStatus.INFINITE) == 2
+    np.testing.assert_allclose(np.sort(res.real_roots()[0][:, 0]), [-1.0, 1.0], atol=1e-12)
+
+
+def test_parameter_falls_back_when_two_paths_meet(monkeypatch, rng):
+    # A corrupted start set (one root listed twice): two paths end on one root and one root is missed;
+    # the duplicate check must catch it and total degree must recover every root.
+    Q0, roots = homotopy.generic_start(3)
+    monkeypatch.setitem(homotopy._GENERIC, 3, (Q0, np.vstack([roots[:-1], roots[:1]])))
+    sys, expected = _hidden_product_system(rng, 3)
+    res = solve(sys, method="parameter")
+    assert res.total_degree
+    assert _match(res.real_roots(1e-8), expected, 1e-9)[1] == 8
+
+
+def test_generic_start_is_cached_and_solved():
+    Q0, roots = homotopy.generic_start(4)
+    assert homotopy.generic_start(4)[0] is Q0
+    assert roots.shape == (16, 5) and np.iscomplexobj(Q0)
+    values = np.einsum("ijk,pj,pk->pi", Q0, roots, roots)
+    assert np.abs(values).max() < 1e-12
+    assert not homotopy._duplicates(roots[None], np.zeros((1, 16), dtype=np.int8))[0]
+
+
+def test_duplicates_flags_coinciding_finite_endpoints():
+    pts = np.array([[[1.0, 2.0], [1.0, 3.0], [2.0, 4.0 + 1e-12]]], dtype=complex)
+    assert homotopy._duplicates(pts, np.zeros((1, 3), dtype=np.int8))[0]  # (2) twice, projectively
+    status = np.array([[0, 0, PathStatus.SINGULAR]], dtype=np.int8)
+    assert not homotopy._duplicates(pts, status)[0]  # a singular endpoint is not a duplicate root
+
+
+def test_unknown_method_raises():
+    with pytest.raises(InputError, match="method"):
+        solve(np.eye(2)[None], method="newton")

@@ -80,6 +80,24 @@ def test_fundamental_no_motion_is_degenerate():
     assert r.configuration is Configuration.DEGENERATE
 
 
+def test_random_matches_are_degenerate_not_a_model():
+    """USAC always returns a model; on unrelated matches its support is what chance gives, and we say so."""
+    flagged_f = flagged_h = 0
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        x1, x2 = rng.uniform(0, 500, (100, 2)), rng.uniform(0, 500, (100, 2))
+        r = fundamental(x1, x2, rng=seed)
+        flagged_f += r.configuration is Configuration.DEGENERATE and r.covariance is None
+        flagged_h += homography(x1, x2, rng=seed).configuration is Configuration.DEGENERATE
+        if r.configuration is Configuration.DEGENERATE:
+            with pytest.raises(DegenerateError, match="DEGENERATE"):
+                fundamental(x1, x2, rng=seed, require_general=True)
+    assert flagged_f >= 5 and flagged_h == 6
+    # Few but real matches stay GENERAL: 15 matches, 30 % outliers.
+    s = two_view(15, n_points=15, noise=0.5, outliers=0.3)
+    assert fundamental(s.x1, s.x2, rng=0).configuration is Configuration.GENERAL
+
+
 def test_fundamental_bad_input():
     s = two_view(4, n_points=20)
     with pytest.raises(InputError, match="at least 8"):

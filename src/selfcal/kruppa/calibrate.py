@@ -120,6 +120,8 @@ def calibrate(
         Fewer displacements than the model needs; a pure translation (antisymmetric ``F``); a pure rotation
         (zero ``F``); two equal displacements; no admissible root (continuation); or a set of displacements
         that leaves parameters undetermined (named, from the singular values of the constraint Jacobian).
+        With ``covariances``, "antisymmetric" and "equal" are chi-square tests against the noise of ``F``
+        (an estimated ``F`` is never exactly either); without them only exact data are recognised.
 
     Examples
     --------

@@ -2,10 +2,11 @@
 (total-degree start system, random complex gamma, projective patch, batched path tracking with an end game).
 
 - :mod:`.system` — :class:`QuadraticSystem`, the coefficient-tensor representation.
-- :mod:`.homotopy` — :func:`solve`, :class:`HomotopyResult`, :class:`PathStatus`.
+- :mod:`.homotopy` — :func:`solve`, :class:`HomotopyResult`, :class:`PathStatus`, :func:`generic_start` (the
+  cached start system of the parameter homotopy).
 """
 
-from .homotopy import HomotopyResult, PathStatus, solve
+from .homotopy import HomotopyResult, PathStatus, generic_start, solve
 from .system import QuadraticSystem, as_coefficients
 
-__all__ = ["QuadraticSystem", "as_coefficients", "solve", "HomotopyResult", "PathStatus"]
+__all__ = ["QuadraticSystem", "as_coefficients", "solve", "HomotopyResult", "PathStatus", "generic_start"]

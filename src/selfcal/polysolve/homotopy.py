@@ -1,24 +1,30 @@
 """All roots of square quadratic systems by homotopy continuation, every path of every system tracked as one
 numpy batch.
 
-The homotopy is the total-degree one with the "gamma trick" (Sommese & Wampler, *The Numerical Solution of
-Systems of Polynomials*, 2005, ch. 8; the tutorial the Luong–Faugeras paper cites is Wampler et al. 1988):
+The default homotopy is the total-degree one with the "gamma trick" (Sommese & Wampler, *The Numerical Solution
+of Systems of Polynomials*, 2005, ch. 8; the tutorial the Luong–Faugeras paper cites is Wampler et al. 1988):
 
     H(z, t) = (1 - t) * gamma * G(z) + t * F(z),   G_i(z) = z_i^2 - z_0^2,   i = 1..n,
 
 in homogeneous coordinates ``z = (z_0, x)`` restricted to a random complex affine patch ``a . z = 1``, so that paths
 whose affine coordinates diverge (roots at infinity, ``z_0 = 0``) stay bounded. ``gamma`` is a random unit complex
 number: with probability one no path meets a singularity for ``t`` in ``[0, 1)``. The ``2^n`` start points are
-``x_i = +-1``.
+``x_i = +-1``. ``method="parameter"`` replaces ``G`` by a generic complex system solved once and cached (a
+coefficient-parameter homotopy, Morgan & Sommese 1989), re-solving by total degree any system on which it loses
+a path. Both are ``z^T ((1 - t) gamma Q0 + t Q1) z``: one stacked coefficient tensor, one matrix product per
+evaluation.
 
-Tracking: a fourth-order Runge–Kutta predictor on the Davidenko equation ``H_z dz/dt = -H_t``, two Newton
-corrector steps, and an adaptive step per path from the size of the first correction (RK4's error ~ h^5).
-Only the paths still moving are evaluated, so the batch shrinks as paths finish.
-End game: from ``t = 1 - s0`` the paths are sampled at ``s_k = 1 - t = s0 q^k``; at each sample Newton's method on
-the target system is tried from the tangent's extrapolation to ``t = 1``, and a path whose Newton iterates
-converge quadratically is finished. A path that never does (a singular endpoint: a multiple root, or a positive-dimensional solution
-set) gets the geometric-series extrapolation of its samples, valid for any winding number ``c`` since
-``z(s) - z(0) ~ s^(1/c)``, and is flagged ``SINGULAR``.
+Tracking: a fourth-order Runge–Kutta predictor on the Davidenko equation ``H_z dz/dt = -H_t``, one Newton
+corrector step solved together with the tangent at the new point (two right-hand sides of one factorisation;
+that tangent is the next step's first stage), accepted when the correction is small and the residual
+contracted; an adaptive step per path from the size of the correction (RK4's error ~ h^5). Only the paths still
+moving are evaluated, so the batch shrinks as paths finish.
+End game: the paths are tracked on from ``t = 1 - s0`` to ``t = 1`` and polished by Newton's method; a path whose
+Newton iterates do not converge quadratically there (a singular endpoint: a multiple root, or a
+positive-dimensional solution set) is sampled from ``1 - s0`` at ``s_k = 1 - t = s0 q^k``, Newton on the target
+being tried at each sample from an RK4 step to ``t = 1``; if it never converges it gets the geometric-series
+extrapolation of its samples, valid for any winding number ``c`` since ``z(s) - z(0) ~ s^(1/c)``, and is flagged
+``SINGULAR``.
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from .._validate import as_rng
 from ..errors import InputError
 from .system import as_coefficients
 
-__all__ = ["PathStatus", "HomotopyResult", "solve"]
+__all__ = ["PathStatus", "HomotopyResult", "solve", "generic_start"]
 
 MAX_UNKNOWNS = 12  # 4096 paths: beyond this total-degree homotopy is the wrong tool
 # Step control: the first Newton correction after the predictor must be below _PREDICTOR_TOL |z| (guards
@@ -96,15 +102,17 @@ class HomotopyResult:
 
 
 def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Batched ``M x = b``; an exactly singular matrix (probability zero) gets a least-squares answer instead of
-    aborting the whole batch."""
+    """Batched ``M x = b`` for ``b`` (..., m) or several right-hand sides (..., m, k); an exactly singular
+    matrix (probability zero) gets a least-squares answer instead of aborting the whole batch."""
+    vec = b.ndim == M.ndim - 1
+    rhs = b[..., None] if vec else b
     try:
-        return np.linalg.solve(M, b[..., None])[..., 0]
+        x = np.linalg.solve(M, rhs)
     except np.linalg.LinAlgError:
-        out = np.empty_like(b)
+        x = np.empty_like(rhs)
         for idx in np.ndindex(M.shape[:-2]):
-            out[idx] = np.linalg.lstsq(M[idx], b[idx], rcond=None)[0]
-        return out
+            x[idx] = np.linalg.lstsq(M[idx], rhs[idx], rcond=None)[0]
+    return x[..., 0] if vec else x
 
 
 def _norm(v: np.ndarray) -> np.ndarray:
@@ -119,14 +127,18 @@ class _Homotopy:
 
     Path ``b`` belongs to system ``b // P``; every method takes the coefficient block of the paths it is given
     (:meth:`rows`), so that finished paths cost nothing (the batch shrinks as paths end). The target ``Q1`` and
-    the start ``gamma Q0`` are one stacked tensor, so that ``Q1 z`` and ``Q0 z`` are a single matrix product.
+    the start ``gamma Q0`` are one stacked tensor, so that the Jacobian and ``dH/dt`` come from a single matrix
+    product.
     """
 
     def __init__(self, target: np.ndarray, start: np.ndarray, P: int, gamma: complex, patch: np.ndarray):
         S, self.n = target.shape[:2]
         N = self.n + 1
-        E = np.concatenate([target, gamma * np.broadcast_to(start, target.shape)], axis=1)
-        # z @ E[s] = (Q1_1 z, ..., Q1_n z, gamma Q0_1 z, ...) flattened, the forms being symmetric.
+        start = gamma * np.broadcast_to(start, target.shape)
+        # z @ E[s] = (-D_1 z, ..., -D_n z, 2 gamma Q0_1 z, ...) flattened (the forms are symmetric), with
+        # D = Q1 - gamma Q0 = dC/dt: then the Jacobian rows are 2 C z = 2 gamma Q0 z - 2 t (-D z) and
+        # -dH/dt = (-D z) . z, with no further products.
+        E = np.concatenate([start - target, 2.0 * start], axis=1)
         self.E = np.ascontiguousarray(E.reshape(S, 2 * self.n * N, N).transpose(0, 2, 1), dtype=np.complex128)
         self.P = P
         self.patch = patch
@@ -135,67 +147,67 @@ class _Homotopy:
         """The coefficient block of the given paths, (b, n+1, 2n(n+1)), or one shared (n+1, 2n(n+1)) block."""
         return self.E[0] if len(self.E) == 1 else self.E[idx // self.P]
 
-    def products(self, z, Ea):
-        """Rows ``Q1_i z`` and ``gamma Q0_i z``, each (b, n, n+1)."""
-        # A stacked (b, 1, N) product: one small gemv per path, never a multithreaded gemm (slow under load).
-        W = np.matmul(z[:, None, :], Ea).reshape(len(z), 2, self.n, self.n + 1)
-        return W[:, 0], W[:, 1]
-
     def _parts(self, z, t, Ea):
+        """``-D z`` rows (b, n, n+1) and the Jacobian with the patch row (b, n+1, n+1)."""
         n = self.n
-        b = len(z)
-        A, B = self.products(z, Ea)
-        tt = t[:, None, None]
-        Cz = tt * A + (1.0 - tt) * B
-        M = np.empty((b, n + 1, n + 1), dtype=np.complex128)
-        np.multiply(Cz, 2.0, out=M[:, :n])
+        # A stacked (b, 1, N) product: one small gemv per path, never a multithreaded gemm (slow under load).
+        W = np.matmul(z[:, None, :], Ea).reshape(len(z), 2, n, n + 1)
+        M = np.empty((len(z), n + 1, n + 1), dtype=np.complex128)
+        np.multiply(W[:, 0], (-2.0 * t)[:, None, None], out=M[:, :n])
+        M[:, :n] += W[:, 1]
         M[:, n] = self.patch
-        return A, B, Cz, M
+        return W[:, 0], M
 
-    def _residual(self, z, Cz):
-        r = np.empty((len(z), self.n + 1), dtype=np.complex128)
-        np.einsum("bij,bj->bi", Cz, z, out=r[:, :-1])
-        r[:, -1] = np.einsum("bj,j->b", z, self.patch) - 1.0
+    def _residual(self, z, M):
+        """``(H(z, t); a . z - 1)`` from the Jacobian (``H_i = (2 C_i z) . z / 2``)."""
+        r = np.einsum("bij,bj->bi", M, z)
+        r[:, :-1] *= 0.5
+        r[:, -1] -= 1.0
         return r
 
     def __call__(self, z: np.ndarray, t: np.ndarray, idx: np.ndarray):
-        _, _, Cz, M = self._parts(z, t, self.rows(idx))
-        return self._residual(z, Cz), M
+        M = self._parts(z, t, self.rows(idx))[1]
+        return self._residual(z, M), M
 
     def tangent(self, z, t, Ea):
         """``dz/dt`` from ``H_z dz/dt = -H_t`` (the patch row keeps ``a . dz = 0``)."""
-        A, B, _, M = self._parts(z, t, Ea)
+        Dz, M = self._parts(z, t, Ea)
+        return _solve(M, self._minus_ht(z, Dz))
+
+    def _minus_ht(self, z, Dz):
         rhs = np.zeros((len(z), self.n + 1), dtype=np.complex128)
-        np.einsum("bij,bj->bi", B - A, z, out=rhs[:, :-1])
-        return _solve(M, rhs)
+        np.einsum("bij,bj->bi", Dz, z, out=rhs[:, :-1])
+        return rhs
 
     def correct(self, z, t, Ea):
-        """One Newton step at fixed ``t``; returns the iterate, the correction's norm and the residual norms
-        before and after (the second costs an evaluation, not a solve)."""
-        _, _, Cz, M = self._parts(z, t, Ea)
-        r0 = self._residual(z, Cz)
-        dz = _solve(M, -r0)
+        """One Newton step at fixed ``t``, solved together with the tangent there (two right-hand sides, one
+        factorisation); returns the iterate, the tangent, the correction's norm and the residual norms before
+        and after (the second costs an evaluation, not a solve)."""
+        Dz, M = self._parts(z, t, Ea)
+        r0 = self._residual(z, M)
+        sol = _solve(M, np.stack([-r0, self._minus_ht(z, Dz)], axis=-1))
+        dz, k = sol[..., 0], sol[..., 1]
         z = z + dz
-        A, B = self.products(z, Ea)
-        tt = t[:, None, None]
-        r1 = self._residual(z, tt * A + (1.0 - tt) * B)
-        return z, _norm(dz), _norm(r0), _norm(r1)
+        r1 = self._residual(z, self._parts(z, t, Ea)[1])
+        return z, k, _norm(dz), _norm(r0), _norm(r1)
 
     def newton(self, z, t, Ea, iterations):
         """``iterations`` Newton steps at fixed ``t``; returns the iterate and the norm of every correction."""
         norms = []
         for _ in range(iterations):
-            _, _, Cz, M = self._parts(z, t, Ea)
-            dz = _solve(M, -self._residual(z, Cz))
+            M = self._parts(z, t, Ea)[1]
+            dz = _solve(M, -self._residual(z, M))
             z = z + dz
             norms.append(_norm(dz))
         return z, norms
 
 
-def _rk4(hom: _Homotopy, z, t, step, Qa):
-    """One fourth-order Runge-Kutta step of ``dz/dt`` from ``(z, t)`` to ``t + step``."""
+def _rk4(hom: _Homotopy, z, t, step, Qa, k1=None):
+    """One fourth-order Runge-Kutta step of ``dz/dt`` from ``(z, t)`` to ``t + step`` (``k1``: the tangent at
+    the start, when known)."""
     hs = step[:, None]
-    k1 = hom.tangent(z, t, Qa)
+    if k1 is None:
+        k1 = hom.tangent(z, t, Qa)
     k2 = hom.tangent(z + 0.5 * hs * k1, t + 0.5 * step, Qa)
     k3 = hom.tangent(z + 0.5 * hs * k2, t + 0.5 * step, Qa)
     k4 = hom.tangent(z + hs * k3, t + step, Qa)
@@ -207,6 +219,9 @@ def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, count
     ``z (B, n+1)``, ``t``, ``h``; returns the mask of paths that failed and the iteration count."""
     failed = np.zeros(t.shape, dtype=bool)
     active = pending & (t < t_end)
+    K1 = np.zeros_like(z)
+    a = np.flatnonzero(active)
+    K1[a] = hom.tangent(z[a], t[a], hom.rows(a))
     while np.any(active) and counter < max_steps:
         counter += 1
         a = np.flatnonzero(active)
@@ -214,13 +229,15 @@ def _track(hom: _Homotopy, z, t, h, pending, t_end, hmin, hmax, max_steps, count
         step = np.minimum(h[a], t_end - ta)
         # Snap to the target so that rounding never leaves a path an ulp short of it.
         t_new = np.where(t_end - (ta + step) < 1e-14, t_end, ta + step)
-        z_new, d1, r0, r1 = hom.correct(_rk4(hom, za, ta, step, Qa), t_new, Qa)
+        z_new, k_new, d1, r0, r1 = hom.correct(_rk4(hom, za, ta, step, Qa, K1[a]), t_new, Qa)
         nz = _norm(z_new)
         # Accept: a small correction whose residual contracted (quadratic convergence: the predictor was in
         # the basin of this path); below 1e-9 the residuals are rounding and need no contraction test.
         ok = np.isfinite(nz) & (d1 <= _PREDICTOR_TOL * nz) & ((r1 <= _CONTRACTION * r0) | (d1 <= 1e-9 * nz))
         z[a[ok]] = z_new[ok]
         t[a[ok]] = t_new[ok]
+        # The tangent at the predicted point serves as the next step's first stage (one solve fewer per step).
+        K1[a[ok]] = k_new[ok]
         # RK4's error grows like h^5: aim the next predictor error at a fraction of the tolerance.
         ratio = _SAFETY * (_PREDICTOR_TOL * nz / np.maximum(d1, 1e-300)) ** 0.2
         ratio = np.where(np.isfinite(ratio), ratio, 0.5)
@@ -369,7 +386,7 @@ def solve(
     Q,
     *,
     rng=None,
-    method: str = "auto",
+    method: str = "total-degree",
     gamma: complex | None = None,
     tol: float = 1e-10,
     endgame_start: float = 0.01,
@@ -386,11 +403,12 @@ def solve(
         Batched systems are tracked together.
     rng : numpy.random.Generator, int or None
         Draws ``gamma`` and the affine patch (``None``: a fixed seed, reproducible).
-    method : {"auto", "parameter", "total-degree"}
-        ``"total-degree"``: from ``z_i^2 - z_0^2 = 0``. ``"parameter"``: a coefficient-parameter homotopy
-        (Morgan & Sommese 1989) from a cached generic complex system (:func:`generic_start`), whose ``2^n``
-        paths are shorter. ``"auto"`` (default): parameter, then total degree for every system with a
-        failed, singular, infinite or duplicated endpoint.
+    method : {"total-degree", "parameter"}
+        ``"total-degree"`` (default): from ``z_i^2 - z_0^2 = 0``. ``"parameter"``: a coefficient-parameter
+        homotopy from the cached generic complex system of :func:`generic_start`; every system with a failed,
+        singular, infinite or duplicated endpoint is then re-solved by total degree (``total_degree`` in the
+        result says which were). On the Kruppa systems it took as many steps as total degree (measured), so it
+        is not the default.
     gamma : complex, optional
         Override the random ``gamma`` (tests).
     tol : float
@@ -417,8 +435,8 @@ def solve(
     [(1.0, -2.0), (1.0, 2.0), (2.0, -2.0), (2.0, 2.0)]
     """
     Q = as_coefficients(Q)
-    if method not in ("auto", "parameter", "total-degree"):
-        raise InputError(f"method must be 'auto', 'parameter' or 'total-degree', got {method!r}")
+    if method not in ("parameter", "total-degree"):
+        raise InputError(f"method must be 'total-degree' or 'parameter', got {method!r}")
     single = Q.ndim == 3
     if single:
         Q = Q[None]
@@ -439,8 +457,7 @@ def solve(
         out = _run(Q, Q0[None], np.broadcast_to(roots, (S,) + roots.shape), gamma, patch, *options)
         points, status, residual, cond = (a.reshape((S, len(roots)) + a.shape[1:]) for a in out[:4])
         count = out[4]
-        if method == "auto":
-            fallback = np.any(status != PathStatus.FINITE, axis=1) | _duplicates(points, status)
+        fallback = np.any(status != PathStatus.FINITE, axis=1) | _duplicates(points, status)
         if np.any(fallback):
             redo = _total_degree(Q[fallback], gamma, patch, *options)
             points[fallback], status[fallback], residual[fallback], cond[fallback] = redo[:4]

@@ -8,6 +8,7 @@
   (:func:`homography_dlt`) then :func:`refine_homography`.
 - :func:`epipoles`, :func:`epipolar_lines`, :func:`epipolar_distances`, :func:`sampson_distance`,
   :func:`transfer_errors`, :func:`sampson_homography_error`.
+- :func:`significant` — whether a robust model has more support than random matches would give it.
 - :func:`fundamental_covariance`, :func:`homography_covariance` — first-order 9x9 covariances.
 - :class:`Configuration`, :func:`select_model` (GRIC, F against H), :func:`gric`,
   :func:`is_rotation_homography`.
@@ -16,7 +17,7 @@
 from .configuration import Configuration, ModelSelection, gric, is_rotation_homography, select_model
 from .covariance import fundamental_covariance, homography_covariance
 from .epipolar import epipolar_distances, epipolar_lines, epipoles, sampson_distance, symmetric_epipolar_rms
-from .estimate import FundamentalResult, HomographyResult, fundamental, homography
+from .estimate import FundamentalResult, HomographyResult, fundamental, homography, significant
 from .fundamental import METHODS, eight_point, refine_fundamental, seven_point
 from .homography import H_METHODS, homography_dlt, refine_homography
 from .transfer import sampson_homography_error, transfer_errors
@@ -38,6 +39,7 @@ __all__ = [
     "HomographyResult",
     "fundamental",
     "homography",
+    "significant",
     "METHODS",
     "H_METHODS",
     "eight_point",

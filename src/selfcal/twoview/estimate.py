@@ -9,9 +9,10 @@ Conventions: ``x2^T F x1 = 0`` and ``x2 ~ H x1`` for ``(N, 2)`` pixel matches ``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.stats import binom
 
 from .._validate import as_rng
 from ..errors import DegenerateError, InputError
@@ -61,7 +62,8 @@ class FundamentalResult:
         matches do not determine F (planar scene, pure rotation, no motion).
     configuration : Configuration
         GENERAL, PLANAR, PANORAMIC or DEGENERATE (:func:`selfcal.twoview.select_model`). Only GENERAL means
-        F is unique; otherwise ``F`` is one member of the family that fits the matches.
+        F is unique; otherwise ``F`` is one member of the family that fits the matches. DEGENERATE also when
+        the robust inliers are no more than random matches would give (:func:`significant`).
     method : str
         The criterion that produced ``F``.
     selection : ModelSelection
@@ -102,7 +104,8 @@ class HomographyResult:
         First-order covariance of ``H.ravel()``; ``None`` with exactly 4 inliers (no redundancy).
     configuration : Configuration or None
         PANORAMIC (``H ~ K R K^-1``), PLANAR, GENERAL (F explains the matches better: ``H`` only fits a
-        subset) or DEGENERATE; ``None`` when ``classify=False`` or there are fewer than 8 matches.
+        subset) or DEGENERATE (no motion, or no more robust inliers than chance: :func:`significant`);
+        ``None`` when ``classify=False`` or there are fewer than 8 matches.
     method : str
         The criterion that produced ``H``.
     selection : ModelSelection or None
@@ -132,22 +135,30 @@ def _check_threshold(threshold) -> float:
     return t
 
 
-def _fit(
-    a,
-    b,
-    *,
-    fit,
-    error,
-    init_robust,
-    robust,
-    threshold,
-    rng,
-    min_count,
-    what,
-    rechecks=_RECHECKS,
-    iters=None,
-    contender=None,
-):
+def _inputs(x1, x2, method, methods, threshold, rng, min_count):
+    """Validated matches, threshold and generator of a public estimator (``InputError`` on bad input)."""
+    if method not in methods:
+        raise InputError(f"method must be one of {methods}, got {method!r}")
+    threshold = _check_threshold(threshold)
+    a, b = point_pairs(x1, x2, min_count)
+    return a, b, threshold, as_rng(rng)
+
+
+def _f_error(F, x1, x2):
+    return np.abs(_sampson(F, x1, x2))
+
+
+def _h_error(H, x1, x2):
+    return np.linalg.norm(_sampson_h(H, x1, x2), axis=1)
+
+
+# Per model: its error (px) for the support and inliers, its minimal count, and whether USAC's own model
+# is offered to the refinement as a start (the F fit keeps the better of it and the 8-point estimate; the
+# H fit always starts from its DLT).
+_MODELS = {"F": (_f_error, 8, True), "H": (_h_error, 4, False)}
+
+
+def _fit(a, b, what, fit, *, robust, threshold, rng, rechecks=_RECHECKS, iters=None, contender=None):
     """Shared robust loop: USAC's model, ``fit(support, init)`` on the matches it puts within ``SUPPORT *
     threshold``, then refit while the refined model changes that support. With ``contender``, USAC's model
     is returned unrefined when it keeps fewer than that fraction of the matches as inliers.
@@ -155,6 +166,7 @@ def _fit(
     Returns the model, the inliers (``error < threshold``) and the support it was fitted to (all matches
     when not robust).
     """
+    error, min_count, init_robust = _MODELS[what]
     if not robust:
         inl = np.ones(len(a), bool)
         return fit(a, b, None), inl, inl
@@ -206,20 +218,7 @@ def _fit_f(a, b, method, robust, threshold, rng, *, quick=False):
             F = init
         return _refine(x1, x2, F, method, _QUICK_NFEV if quick else None)
 
-    err = lambda F, x1, x2: np.abs(_sampson(F, x1, x2))
-    return _fit(
-        a,
-        b,
-        fit=fit,
-        error=err,
-        init_robust=True,
-        robust=robust,
-        threshold=threshold,
-        rng=rng,
-        min_count=8,
-        what="F",
-        **(_QUICK if quick else {}),
-    )
+    return _fit(a, b, "F", fit, robust=robust, threshold=threshold, rng=rng, **(_QUICK if quick else {}))
 
 
 def _fit_h(a, b, method, robust, threshold, rng, *, quick=False, options=_QUICK):
@@ -227,20 +226,32 @@ def _fit_h(a, b, method, robust, threshold, rng, *, quick=False, options=_QUICK)
         H = _dlt(x1, x2)
         return H if method == "dlt" else _refine_h(x1, x2, H, method, _QUICK_NFEV if quick else None)
 
-    err = lambda H, x1, x2: np.linalg.norm(_sampson_h(H, x1, x2), axis=1)
-    return _fit(
-        a,
-        b,
-        fit=fit,
-        error=err,
-        init_robust=False,
-        robust=robust,
-        threshold=threshold,
-        rng=rng,
-        min_count=4,
-        what="H",
-        **(options if quick else {}),
-    )
+    return _fit(a, b, "H", fit, robust=robust, threshold=threshold, rng=rng, **(options if quick else {}))
+
+
+# A robust fit is significant when random matches would give USAC's search a support as large with a
+# probability below CHANCE (USAC draws up to 10^4 hypotheses: 1e-6 is 1 % over all of them), and when it
+# has at least MIN_EXCESS matches beyond the minimal sample.
+CHANCE = 1e-6
+MIN_EXCESS = 3
+_SHIFTS = 8  # unrelated pairings that measure the chance rate
+
+
+def significant(error, M, a, b, inliers, *, minimal: int, threshold: float) -> bool:
+    """Whether more matches support the model ``M`` than chance would: random matches give any model a
+    support of its ``minimal`` sample plus a binomial share, with rate ``p``, of the ``m = N - minimal`` others.
+
+    ``p`` is measured on unrelated pairs (``x1`` against ``x2`` shifted along the list, ``_SHIFTS`` times;
+    at least one such pair counted), so it adapts to the point layout and the threshold. On 100 random
+    matches in a 500-px image ``p`` is about 1 % and USAC's best F has 11-14 inliers: 29 of 30 such sets are
+    rejected (and every H); on real data the inliers exceed the bound many times over.
+    """
+    n = len(a)
+    shifts = np.unique(np.linspace(1, n - 1, _SHIFTS).astype(int))
+    hits = sum(int((error(M, a, np.roll(b, k, axis=0)) < threshold).sum()) for k in shifts)
+    p = max(hits, 1) / (n * len(shifts))
+    excess = int(inliers.sum()) - minimal
+    return bool(excess >= MIN_EXCESS and binom.sf(excess - 1, n - minimal, p) < CHANCE)
 
 
 def fundamental(
@@ -302,17 +313,15 @@ def fundamental(
     >>> r.configuration.name, bool(r.rms < 1.0), bool((r.inliers == ~s.outlier).mean() > 0.9)
     ('GENERAL', True, True)
     """
-    if method not in METHODS:
-        raise InputError(f"method must be one of {METHODS}, got {method!r}")
-    threshold = _check_threshold(threshold)
-    a, b = point_pairs(x1, x2, 8)
-    rng = as_rng(rng)
+    a, b, threshold, rng = _inputs(x1, x2, method, METHODS, threshold, rng, 8)
     F, inl, sup = _fit_f(a, b, method, robust, threshold, rng)
     try:
         H = _fit_h(a[sup], b[sup], "sampson", robust, threshold, rng, quick=True, options=_SELECTION)[0]
     except DegenerateError:
         H = None
     sel = select_model(a, b, F, H, threshold=threshold)
+    if robust and not significant(_f_error, F, a, b, inl, minimal=7, threshold=threshold):
+        sel = replace(sel, configuration=Configuration.DEGENERATE)  # no more support than random matches get
     if require_general and sel.configuration is not Configuration.GENERAL:
         raise DegenerateError(
             f"the matches are {sel.configuration.name}: a homography explains them, F is not unique"
@@ -376,11 +385,7 @@ def homography(
     >>> r.configuration.name, bool(r.rms < 1.0)
     ('PANORAMIC', True)
     """
-    if method not in H_METHODS:
-        raise InputError(f"method must be one of {H_METHODS}, got {method!r}")
-    threshold = _check_threshold(threshold)
-    a, b = point_pairs(x1, x2, 4)
-    rng = as_rng(rng)
+    a, b, threshold, rng = _inputs(x1, x2, method, H_METHODS, threshold, rng, 4)
     H, inl, sup = _fit_h(a, b, method, robust, threshold, rng)
     try:
         cov = _homography_covariance(H, a[sup], b[sup])
@@ -393,5 +398,11 @@ def homography(
             sel = select_model(a, b, F, H, threshold=threshold, h_covariance=cov)
         except DegenerateError:
             sel = None
+        if (
+            sel is not None
+            and robust
+            and not significant(_h_error, H, a, b, inl, minimal=4, threshold=threshold)
+        ):
+            sel = replace(sel, configuration=Configuration.DEGENERATE)
     rms = float(np.sqrt(np.mean(transfer_errors(H, a[inl], b[inl]) ** 2)))
     return HomographyResult(H, inl, rms, cov, sel.configuration if sel else None, method, sel)
