@@ -448,6 +448,7 @@ def main(argv=None) -> int:
     res = {"quick": args.quick}
     if args.resume and args.resume.is_file():
         res = json.loads(args.resume.read_text())
+    res.setdefault("load", os.getloadavg()[0])
     with Progress(console=console, transient=True) as progress:
         for key, run in (
             ("chessboard", lambda: chessboard(progress)),
