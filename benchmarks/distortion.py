@@ -316,6 +316,8 @@ def write_readme(res: dict, path: Path) -> None:
     L.append(
         f"`python benchmarks/distortion.py{' --quick' if res['quick'] else ''}` — seeds pinned; median [IQR]."
     )
+    if "load" in res:
+        L.append(f"Machine load average at the start: {res['load']:.1f} on {os.cpu_count()} cores.")
     L.append("")
     L.append("## Figure 5 protocol: distortion-centre error (px), 1000x1000, inits within 60 px")
     L.append("")
@@ -433,6 +435,22 @@ def write_readme(res: dict, path: Path) -> None:
     for k, v in res["speed"].items():
         L.append(f"| {k} | {v[0]:.3f} [{v[1]:.3f}, {v[2]:.3f}] | {v[0] / base:.2f} |")
     L.append("")
+    L += [
+        "## Notes",
+        "",
+        "- Table 1: the paper's goal (mean residual below 0.16 / 0.35 / 0.51) is met by both of our models; the f(r)",
+        "  goal (within 1% of the truth up to scale over the covered radii) is met only for the 8 mm-like camera; the",
+        "  fisheye and catadioptric errors are largest near the principal circle, where f crosses 0.",
+        "- The classical 6th-order polynomial and division models (Devernay-Faugeras plumbline, scipy least_squares",
+        "  from the identity, 200 evaluations) do not converge on these strong distortions: the paper's '—'",
+        "  (needs careful initialisation). The FOV model converges and is the best classical peer.",
+        "- Figure 5: the centre is weakly determined for mild distortion (8mm, barrel) and few lines; noise-free",
+        "  recovery is exact. In --quick there is one initial centre per configuration (single samples per cell).",
+        "- Kalibr: the 1.2 px difference to cv2.fisheye comes from fx != fy (0.3%), which the radially symmetric",
+        "  model (aspect ratio 1, as the paper assumes) cannot represent.",
+        "- Speed figures were taken on a shared, heavily loaded machine (see the load above).",
+        "",
+    ]
     path.write_text("\n".join(L) + "\n")
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from selfcal import Intrinsics
 from selfcal.errors import DegenerateError, InputError
-from selfcal.kruppa import KruppaResult, calibrate
+from selfcal.kruppa import KruppaResult, calibrate, check_determined
 from selfcal.kruppa._common import SAME_TOL
 from selfcal.linalg import rotation_from_rotvec
 from selfcal.simulate import fundamental_from_motion, lf_intrinsics, two_view
@@ -153,3 +153,28 @@ def test_noisy_repeated_displacement_is_recognised_from_the_covariances():
         DegenerateError, match="displacements 0 and 2 are the same .*within their covariances"
     ):
         calibrate(Fs, covariances=Cs, image_size=(512, 512))
+
+
+def test_noisy_rotations_about_one_axis_are_undetermined_not_garbage():
+    """With noise no singular value vanishes; the parameters' spread says what the constraints leave open."""
+    rng = np.random.default_rng(0)
+    Fs, Cs = [], []
+    for _ in range(4):
+        R = rotation_from_rotvec([0, rng.uniform(0.2, 0.5), 0])
+        F, C = _estimated(two_view(rng, n_points=150, noise=0.5, R=R, t=rng.normal(size=3)))
+        Fs.append(F)
+        Cs.append(C)
+    with pytest.raises(
+        DegenerateError, match=r"undetermined: .*alpha_v \(std .* px\), beyond the image scale"
+    ):
+        calibrate(Fs, image_size=(512, 512), zero_skew=True)
+    with pytest.raises(DegenerateError, match=r"undetermined: .*alpha_v"):
+        calibrate(Fs, image_size=(512, 512), covariances=Cs, method="optimize")
+
+
+def test_check_determined():
+    check_determined(np.diag([100.0, 100.0, 1e-4]), ("alpha_u", "u0", "theta"), 512.0)
+    with pytest.raises(DegenerateError, match=r"undetermined: u0 \(std 600 px\), theta \(std 0.6 rad\)"):
+        check_determined(np.diag([100.0, 600.0**2, 0.36]), ("alpha_u", "u0", "theta"), 512.0)
+    with pytest.raises(DegenerateError, match="alpha_u"):
+        check_determined(np.diag([np.nan, 1.0]), ("alpha_u", "alpha_v"), 512.0)

@@ -192,7 +192,7 @@ def search_center(
         C = pb.cost(c, fv)
         history.append(C)
         status = f"{search}: stopped after {max_iter} iterations"
-        compass_left = 5
+        compass_left = 20
         for it in range(max_iter):
             delta = center_update(pb.centred(c), fv, ls.triplets)[0] * pb.scale
             best = None
@@ -213,7 +213,7 @@ def search_center(
                 # eq. (6) stalls in narrow valleys of the cost (e.g. tracks sharing one vanishing point): try a
                 # few compass moves of the centre before declaring convergence
                 compass_left -= 1
-                radius = float(np.clip(np.hypot(*delta), 1.0, 4.0))
+                radius = float(np.clip(np.hypot(*delta), 1.0, 8.0))
                 best, C = pb.compass(c, C, radius=radius, stop=max(tol, 0.5))
             if best is None:
                 status = f"{search}: converged in {it} iterations (no step lowers the cost)"

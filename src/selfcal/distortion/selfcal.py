@@ -122,7 +122,10 @@ def hough_line_images(
     in image 2 of the points on each of the ``n_lines`` strongest lines (at least ``min_votes`` points)."""
     c = np.asarray(center, dtype=np.float64)
     p = (x1 - c).astype(np.float32).reshape(-1, 1, 2)
-    res = cv2.HoughLinesPointSet(p, 4 * n_lines, min_votes, -rho_tol, rho_tol, 1.0, 0.0, np.pi, np.pi / 180)
+    # rho cells as wide as the tolerance: the votes of a band of points count together
+    res = cv2.HoughLinesPointSet(
+        p, 4 * n_lines, max(3, min_votes // 2), -rho_tol, rho_tol, rho_tol, 0.0, np.pi, np.pi / 180
+    )
     if res is None:
         return []
     res = res.reshape(-1, 3)  # votes, rho, theta

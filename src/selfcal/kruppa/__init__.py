@@ -13,7 +13,7 @@ from .calibrate import METHODS, KruppaResult, calibrate
 from .continuation import Candidate, ContinuationResult, relative_distance, solve_continuation
 from .equations import *  # noqa: F401,F403
 from .equations import __all__ as _eq_all
-from .identifiability import Identifiability, check_identifiable, identifiability
+from .identifiability import Identifiability, check_determined, check_identifiable, identifiability
 from .kalman import KruppaFilter
 from .optimize import OptimizeResult, solve_optimize
 
@@ -30,6 +30,7 @@ __all__ = [
     "KruppaFilter",
     "identifiability",
     "check_identifiable",
+    "check_determined",
     "Identifiability",
     *_eq_all,
 ]

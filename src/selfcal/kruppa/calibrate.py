@@ -13,7 +13,7 @@ from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 from ._common import normalization, validate_fundamentals
 from .continuation import Candidate, solve_continuation
-from .identifiability import check_identifiable
+from .identifiability import check_determined, check_identifiable
 from .kalman import KruppaFilter
 from .optimize import _model, solve_optimize, stacked_errors
 
@@ -119,7 +119,8 @@ def calibrate(
     DegenerateError
         Fewer displacements than the model needs; a pure translation (antisymmetric ``F``); a pure rotation
         (zero ``F``); two equal displacements; no admissible root (continuation); or a set of displacements
-        that leaves parameters undetermined (named, from the singular values of the constraint Jacobian).
+        that leaves parameters undetermined (named, from the singular values of the constraint Jacobian, or,
+        with noise, a standard deviation beyond the image scale: :func:`selfcal.kruppa.check_determined`).
         With ``covariances``, "antisymmetric" and "equal" are chi-square tests against the noise of ``F``
         (an estimated ``F`` is never exactly either); without them only exact data are recognised.
 
@@ -179,6 +180,7 @@ def calibrate(
         cam, cov = opt.intrinsics, opt.covariance
     ident = check_identifiable([Fv[i] for i in used], cam, principal_point=principal_point, **common)
     norm = normalization(Fv, image_size)
+    check_determined(cov, model.names, norm.scale, ident.singular_values)
     mn = model.normalized(norm)
     raw = stacked_errors(mn.params(norm.to_normalized(cam)), [norm.fundamental(F) for F in Fv], mn)
     return KruppaResult(

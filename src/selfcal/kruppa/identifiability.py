@@ -1,7 +1,9 @@
 """Which intrinsic parameters a set of displacements determines: the singular values of the Jacobian of the
 linearised Kruppa constraints (the proportionality errors of every displacement) with respect to the model's
 parameters, at a given solution. A (numerically) zero singular value means a direction of parameter space
-along which all constraints stay satisfied; the parameters carrying that direction are undetermined.
+along which all constraints stay satisfied; the parameters carrying that direction are undetermined. With
+noisy F, where no singular value vanishes, :func:`check_determined` reads the same weakness off the
+parameters' covariance.
 
 Typical causes (section 3.1 of Luong & Faugeras; Sturm 1997 for the critical motions): displacements that
 repeat one another, rotations all about one axis, pure translations.
@@ -18,9 +20,14 @@ from ..errors import DegenerateError
 from ._common import normalization, validate_fundamentals
 from .optimize import _model, stacked_errors
 
-__all__ = ["Identifiability", "identifiability", "check_identifiable"]
+__all__ = ["Identifiability", "identifiability", "check_identifiable", "check_determined"]
 
 RTOL = 1e-6  # sigma_min / sigma_max below this: the direction is undetermined
+# With noisy F no singular value vanishes; a parameter is then undetermined in practice when its standard
+# deviation exceeds the image scale (lengths) or STD_THETA (radians). Measured on 0.5 px simulations: general
+# triples give a few px, rotations all about one axis 1000-50000 px on alpha_v.
+STD_SCALE = 1.0
+STD_THETA = 0.5
 WEIGHT = 0.05  # a parameter is named when its share of the null directions exceeds this
 
 
@@ -102,3 +109,32 @@ def check_identifiable(Fs, intrinsics: Intrinsics, **kwargs) -> Identifiability:
             f"{ident.null_directions.shape[1]} null direction(s); singular values {sv})"
         )
     return ident
+
+
+def check_determined(covariance, parameter_names, scale: float, singular_values=None) -> None:
+    """Raise ``DegenerateError`` naming the parameters whose standard deviation (from ``covariance``,
+    pixels and radians) exceeds ``STD_SCALE * scale`` (``scale``: the image size in pixels) or, for theta,
+    ``STD_THETA`` radians: the constraints leave them undetermined in practice (the noisy counterpart of a
+    zero singular value). ``covariance=None`` passes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> check_determined(np.diag([4.0, 9.0]), ("alpha_u", "alpha_v"), 512.0)  # 2 px and 3 px: determined
+    """
+    if covariance is None:
+        return
+    std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    limits = [STD_THETA if n == "theta" else STD_SCALE * scale for n in parameter_names]
+    bad = [(n, s) for n, s, lim in zip(parameter_names, std, limits, strict=True) if not s <= lim]
+    if bad:
+        names = ", ".join(f"{n} (std {s:.3g}{' rad' if n == 'theta' else ' px'})" for n, s in bad)
+        sv = (
+            ""
+            if singular_values is None
+            else "; singular values " + ", ".join(f"{v:.2e}" for v in singular_values)
+        )
+        raise DegenerateError(
+            f"the displacements leave parameters undetermined: {names}, beyond the image scale {scale:.0f} px "
+            f"(the linearised Kruppa constraints are nearly singular{sv})"
+        )

@@ -143,15 +143,21 @@ class _Homotopy:
         self.P = P
         self.patch = patch
 
-    def rows(self, idx: np.ndarray) -> np.ndarray:
-        """The coefficient block of the given paths, (b, n+1, 2n(n+1)), or one shared (n+1, 2n(n+1)) block."""
-        return self.E[0] if len(self.E) == 1 else self.E[idx // self.P]
+    def rows(self, idx: np.ndarray) -> np.ndarray | None:
+        """The coefficient block of the given paths, (b, n+1, 2n(n+1)), or one shared (n+1, 2n(n+1)) block;
+        ``None`` when every path of a batch is given (then no per-path copy of the blocks is made)."""
+        if len(self.E) == 1:
+            return self.E[0]
+        return None if len(idx) == len(self.E) * self.P else self.E[idx // self.P]
 
     def _parts(self, z, t, Ea):
         """``-D z`` rows (b, n, n+1) and the Jacobian with the patch row (b, n+1, n+1)."""
         n = self.n
         # A stacked (b, 1, N) product: one small gemv per path, never a multithreaded gemm (slow under load).
-        W = np.matmul(z[:, None, :], Ea).reshape(len(z), 2, n, n + 1)
+        if Ea is None:  # the whole batch, path-major within each system
+            W = np.matmul(z.reshape(len(self.E), self.P, n + 1), self.E).reshape(len(z), 2, n, n + 1)
+        else:
+            W = np.matmul(z[:, None, :], Ea).reshape(len(z), 2, n, n + 1)
         M = np.empty((len(z), n + 1, n + 1), dtype=np.complex128)
         np.multiply(W[:, 0], (-2.0 * t)[:, None, None], out=M[:, :n])
         M[:, :n] += W[:, 1]

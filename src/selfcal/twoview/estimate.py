@@ -204,7 +204,7 @@ def _cost(method: str, F: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float((_sampson(F, a, b) ** 2).sum())
 
 
-def _fit_f(a, b, method, robust, threshold, rng, *, quick=False):
+def _fit_f(a, b, method, robust, threshold, rng, *, quick=False, options=_QUICK):
     def fit(x1, x2, init):
         F = _eight_point(x1, x2)
         if method == "8point":
@@ -218,7 +218,7 @@ def _fit_f(a, b, method, robust, threshold, rng, *, quick=False):
             F = init
         return _refine(x1, x2, F, method, _QUICK_NFEV if quick else None)
 
-    return _fit(a, b, "F", fit, robust=robust, threshold=threshold, rng=rng, **(_QUICK if quick else {}))
+    return _fit(a, b, "F", fit, robust=robust, threshold=threshold, rng=rng, **(options if quick else {}))
 
 
 def _fit_h(a, b, method, robust, threshold, rng, *, quick=False, options=_QUICK):
@@ -394,7 +394,13 @@ def homography(
     sel = None
     if classify and len(a) >= 8:
         try:
-            F = _fit_f(a, b, "sampson", robust, threshold, rng, quick=True)[0]
+            # F beats H under GRIC only if it explains some 40 % more matches: below 20 % more, USAC's F
+            # is scored unrefined (refining it would only over-fit the noise), and the samples need only
+            # find an F supported by that many (99.9 % confidence).
+            w = min(0.999, 1.2 * inl.sum() / len(a))
+            iters = np.log(1e-3) / np.log1p(-(w**7))
+            opts = {**_QUICK, "contender": w, "iters": int(np.clip(iters, 50, _QUICK["iters"]))}
+            F = _fit_f(a, b, "sampson", robust, threshold, rng, quick=True, options=opts)[0]
             sel = select_model(a, b, F, H, threshold=threshold, h_covariance=cov)
         except DegenerateError:
             sel = None
