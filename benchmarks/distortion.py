@@ -448,7 +448,7 @@ def write_readme(res: dict, path: Path) -> None:
         "  recovery is exact. In --quick there is one initial centre per configuration (single samples per cell).",
         "- Kalibr: the 1.2 px difference to cv2.fisheye comes from fx != fy (0.3%), which the radially symmetric",
         "  model (aspect ratio 1, as the paper assumes) cannot represent.",
-        "- Speed figures were taken on a shared, heavily loaded machine (see the load above).",
+        "- Timings come from a machine shared with other jobs (load average above).",
         "",
     ]
     path.write_text("\n".join(L) + "\n")

@@ -212,9 +212,11 @@ NOTES = [
     "the ratios are close to 1 and their quartiles straddle it; the per-scene spread is the scene, not the "
     "estimator.",
     f"- Times are wall-clock, best of {REPEATS} runs per call, on a shared 2-core machine under load. "
-    "`fundamental()` also fits "
-    "a homography (2000 USAC samples) and the covariance for the configuration; `homography()` also fits an F "
-    "unless `classify=False`. OpenCV's calls do neither.",
+    "`fundamental()` also fits a homography to F's support (300 USAC samples, refined only if it fits half "
+    "of it), the covariance and the significance test of the support; `homography()` also fits an F (refined "
+    "only if it could win GRIC) unless `classify=False`. OpenCV's calls do neither. Before the audit of "
+    "2026-12-12 (H on all matches with 2000 samples, always refined) `fundamental()` took 10-14 ms here "
+    "against 7-8 ms now, in the same (unloaded) conditions.",
     "- Paper: Luong-Faugeras 1997 (section 4.2) give no figure for F itself under this protocol, only the "
     "ordering: linear (8-point) estimates least precise, MIN-DIST most precise. Here the 8-point estimate is "
     "indeed the least precise; MIN-LIN, MIN-DIST and gold are within a few percent of each other (with ~700 "

@@ -161,7 +161,8 @@ def test_noisy_rotations_about_one_axis_are_undetermined_not_garbage():
     Fs, Cs = [], []
     for _ in range(4):
         R = rotation_from_rotvec([0, rng.uniform(0.2, 0.5), 0])
-        F, C = _estimated(two_view(rng, n_points=150, noise=0.5, R=R, t=rng.normal(size=3)))
+        t = rng.normal(size=3)
+        F, C = _estimated(two_view(rng, n_points=200, noise=0.5, R=R, t=t))
         Fs.append(F)
         Cs.append(C)
     with pytest.raises(

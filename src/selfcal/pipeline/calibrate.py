@@ -179,6 +179,15 @@ def calibrate(
                 )
                 res = _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar)
     _refuse_undetermined(res["stddev"], res["intrinsics"], size, fix_principal_point)
+    if distortion == "auto" and model is None and any("suggests lens distortion" in w for w in warnings):
+        rms = res.get("rms")
+        if rms is not None and rms > DISTORTION_RMS_FRACTION * threshold:
+            raise DegenerateError(
+                f"the images do not fit a pinhole camera (residual RMS {rms:.2f} px, and the pairs keep few "
+                "matches): lens distortion is likely and would bias the focal length; use --distortion "
+                "polynomial (needs a translating or rotating camera, or a plane) or --distortion none to accept "
+                "a pinhole"
+            )
     diag["seconds"] = time.perf_counter() - t0
     return CalibrationResult(
         intrinsics=res["intrinsics"],

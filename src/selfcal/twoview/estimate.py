@@ -1,7 +1,8 @@
 """The public two-view estimators :func:`fundamental` and :func:`homography`: robust inlier selection
 (OpenCV USAC/MAGSAC), our refinement on the support of that model, refits while the refined model changes
 its support, the inliers of the final model, the first-order covariance and the configuration (GRIC, F
-against H), returned as frozen result dataclasses.
+against H; DEGENERATE when the support is no more than chance gives, :func:`significant`), returned as
+frozen result dataclasses.
 
 Conventions: ``x2^T F x1 = 0`` and ``x2 ~ H x1`` for ``(N, 2)`` pixel matches ``x1`` (first image),
 ``x2`` (second image); pixels as OpenCV (centre of the top-left pixel is ``(0, 0)``).
@@ -245,6 +246,31 @@ def significant(error, M, a, b, inliers, *, minimal: int, threshold: float) -> b
     at least one such pair counted), so it adapts to the point layout and the threshold. On 100 random
     matches in a 500-px image ``p`` is about 1 % and USAC's best F has 11-14 inliers: 29 of 30 such sets are
     rejected (and every H); on real data the inliers exceed the bound many times over.
+
+    Parameters
+    ----------
+    error : callable ``(M, x1, x2) -> (N,)``
+        The model's error per match, pixels (as the inliers were selected).
+    M : ndarray (3, 3)
+        The model.
+    a, b : ndarray (N, 2)
+        All matches.
+    inliers : ndarray (N,) bool
+        The model's inliers.
+    minimal : int
+        Size of the minimal sample (7 for F, 4 for H).
+    threshold : float
+        The inlier threshold, pixels.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from selfcal.simulate import two_view
+    >>> from selfcal.twoview import fundamental, sampson_distance
+    >>> s = two_view(rng=0, n_points=100, noise=0.5, outliers=0.3)
+    >>> r = fundamental(s.x1, s.x2, rng=0)
+    >>> significant(sampson_distance, r.F, s.x1, s.x2, r.inliers, minimal=7, threshold=1.0)
+    True
     """
     n = len(a)
     shifts = np.unique(np.linspace(1, n - 1, _SHIFTS).astype(int))
