@@ -404,6 +404,14 @@ def _goal_lines(pr):
         lines.append(
             f"- {V} views: " + "; ".join(f"{t} — {'met' if ok else '**not met**'}" for t, ok in checks)
         )
+    n = sum(v["errors"]["ours"]["n"] for v in pr.values())
+    hits = sum(round(v["coverage_fx"] * v["errors"]["ours"]["n"]) for v in pr.values())
+    if len(pr) > 1 and n:
+        ok = 0.90 <= hits / n <= 0.99
+        lines.append(
+            f"- all {n} trials together: coverage of the 95 % focal interval {100 * hits / n:.0f} % "
+            f"({hits}/{n}) — {'met' if ok else '**not met**'}"
+        )
     return lines
 
 

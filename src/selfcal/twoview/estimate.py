@@ -321,7 +321,9 @@ def fundamental(
     -------
     FundamentalResult
         For a PLANAR or PANORAMIC configuration ``F`` is not unique (any ``[e2]_x H`` fits) and
-        ``covariance`` is ``None``: check ``configuration`` before using ``F``.
+        ``covariance`` is ``None``: check ``configuration`` before using ``F``. With ``robust=True`` a
+        support no larger than random matches would give (fewer than 10 inliers, or 11-14 of 100 unrelated
+        matches) is DEGENERATE too.
 
     Raises
     ------
