@@ -111,3 +111,31 @@ def test_bad_input():
         m.rectify_points([[1.0, 1.0]], rotation=np.ones((3, 3)))
     with pytest.raises(InputError, match="not both"):
         m.rectification_maps((10, 10), 1.0, fov=50)
+
+
+def test_rectification_round_trip_beyond_180_degrees():
+    cam, m = _true_model("para-catadioptric", "polynomial")
+    # pixels beyond the principal circle (backward cone, 90-115 degrees from the axis), around one direction
+    a = np.linspace(-0.3, 0.3, 7)
+    r = np.linspace(345.0, 470.0, 6)
+    x = cam.center + (r[:, None, None] * np.stack([np.cos(a), np.sin(a)], axis=-1)[None]).reshape(-1, 2)
+    assert np.all(m.backproject(x)[:, 2] < 0)
+    # a virtual pinhole turned 100 degrees towards them, 100 degrees field of view
+    z = np.array([np.sin(np.deg2rad(100)), 0.0, np.cos(np.deg2rad(100))])
+    R = np.vstack([np.cross([0.0, 1.0, 0.0], z), [0.0, 1.0, 0.0], z])
+    size = (300, 300)
+    g = 150 / np.tan(np.deg2rad(50))
+    y = m.rectify_points(x, g, rotation=R, principal_point=(149.5, 149.5))
+    assert np.all(np.isfinite(y)) and np.all((y > 0) & (y < 299))
+    # back through the maps (project of the virtual rays): the original pixels, to interpolation accuracy
+    mx, my = m.rectification_maps(size, fov=100.0, rotation=R)
+    back = np.column_stack(
+        [
+            cv2.remap(mp, y[:, :1].astype(np.float32), y[:, 1:].astype(np.float32), cv2.INTER_LINEAR)
+            for mp in (mx, my)
+        ]
+    ).reshape(-1, 2)
+    assert np.abs(back - x).max() < 0.05
+    # and through rays: virtual pixel -> ray -> camera pixel
+    rays = np.column_stack([y - 149.5, np.full(len(y), g)]) @ R
+    assert np.allclose(m.project(rays), x, atol=1e-6)

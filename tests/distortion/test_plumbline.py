@@ -65,7 +65,9 @@ def test_grid_search_from_far():
     m = plumbline(
         s.lines, model="polynomial", center=np.array(cam.center) + [50.0, 40.0], center_search="grid"
     )
-    assert np.hypot(*(m.center - cam.center)) < 0.05
+    # the degree-6 polynomial cannot represent the equisolid f exactly: noise-free, the centre is as good as
+    # the model (0.04 px linear, 0.07 px after the refinement on the image distance)
+    assert np.hypot(*(m.center - cam.center)) < 0.1
     assert m.configuration.startswith("grid")
 
 
@@ -99,5 +101,35 @@ def test_bad_input():
         plumbline([])
     with pytest.raises(InputError, match="model"):
         plumbline(good, model="spline")
+    with pytest.raises(InputError, match="search_step"):
+        plumbline(good, search_step=0.0)
+    with pytest.raises(InputError, match="center"):
+        plumbline(good, center=[1.0, np.inf])
     with pytest.raises(InputError, match="triplets"):
         plumbline([np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.5]])] * 3, model="polynomial")
+
+
+def _image_cost(m, lines):
+    """Sum of squared Sampson image distances (px^2) of the points to their lines' curves (the refined cost)."""
+    from selfcal.distortion.refine import sampson_residuals
+
+    pts = np.concatenate(lines)
+    starts = np.cumsum([0] + [len(p) for p in lines[:-1]])
+    lop = np.repeat(np.arange(len(lines)), [len(p) for p in lines])
+    s = np.hypot(*(pts - m.center).T).max()
+    mu = m.coeffs * s ** np.arange(m.coeffs.size) / m.coeffs[0]
+    return float(np.sum((s * sampson_residuals((pts - m.center) / s, mu, starts, lop)[0]) ** 2))
+
+
+def test_refinement_improves_the_linear_solution():
+    cam = radial_camera("3.5mm-fisheye")
+    s = random_lines(cam, 11, 100, noise=1.0, rng=0)
+    lin = plumbline(s.lines, model="polynomial", image_size=(1000, 1000), refine=False)
+    ref = plumbline(s.lines, model="polynomial", image_size=(1000, 1000))
+    assert "refined" in ref.configuration and "refined" not in lin.configuration
+    assert np.hypot(*(ref.center - lin.center)) <= 10.0 + 1e-9  # the trust region
+    assert _image_cost(ref, s.lines) < _image_cost(lin, s.lines)
+    # about the noise: 1 px per point
+    assert _image_cost(ref, s.lines) / 1100 < 1.2
+    assert np.hypot(*(ref.center - cam.center)) < 1.5  # linear: 5 px
+    assert _f_error(cam, ref, s.clean) < 0.005  # linear: 1.3%

@@ -1,5 +1,7 @@
 """``calibrate``: every method end to end, the degenerate cases with their reasons, bad input."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -179,3 +181,20 @@ def test_check_determined():
         check_determined(np.diag([100.0, 600.0**2, 0.36]), ("alpha_u", "u0", "theta"), 512.0)
     with pytest.raises(DegenerateError, match="alpha_u"):
         check_determined(np.diag([np.nan, 1.0]), ("alpha_u", "alpha_v"), 512.0)
+
+
+def test_the_inverse_displacement_is_the_same_displacement(random_fundamentals):
+    Fs = random_fundamentals(np.random.default_rng(1), lf_intrinsics(), 3)
+    Fs.append(-3.0 * Fs[1].T)  # the camera moved back: F^T, the same Kruppa equations
+    with pytest.raises(DegenerateError, match=r"displacements 1 and 3 are the same \(one is the inverse"):
+        calibrate(Fs)
+    # Noisy: the same motion seen again with the images swapped.
+    est = _noisy_general(5)
+    first = two_view(np.random.default_rng(5), n_points=150, noise=0.5)
+    back = two_view(np.random.default_rng(50), n_points=150, noise=0.5, R=first.R, t=first.t)
+    (F0, C0), (Fb, Cb) = _estimated(first), _estimated(dataclasses.replace(back, x1=back.x2, x2=back.x1))
+    Fs, Cs = [F0, est[1][0], est[2][0], Fb], [C0, est[1][1], est[2][1], Cb]
+    with pytest.raises(
+        DegenerateError, match=r"displacements 0 and 3 are the same \(one is the inverse.*covariances"
+    ):
+        calibrate(Fs, covariances=Cs, image_size=(512, 512))

@@ -43,6 +43,7 @@ def test_rotating_zooming_camera(rotating_small):
     r = calibrate(list(rotating_small.images), progress=False)
     assert r.method.startswith("rotating") and r.configuration in ("PANORAMIC", "PLANAR")
     assert len(r.frames) == 5 and r.intrinsics == r.frames[0]
+    assert any(x.startswith("maximum-likelihood refinement on") for x in r.reasons)
     f_true = np.array([k.fx for k in rotating_small.intrinsics])
     f = np.array([k.fx for k in r.frames])
     assert np.max(np.abs(f / f_true - 1)) < 0.06

@@ -41,6 +41,22 @@ def test_ratio_and_mutual_check_beat_plain_opencv_matching(moving_seq):
     assert len(np.unique(ours[:, 1])) == len(ours)
 
 
+def test_mutual_check_on_kept_targets_equals_the_full_reverse_search(moving_seq):
+    # few enough descriptors for the exact brute-force matcher in both directions
+    f0, f1 = (detect(moving_seq.images[v], max_features=600) for v in (0, 1))
+    d0, d1 = (f.descriptors.astype(np.float32) for f in (f0, f1))
+    bf = cv2.BFMatcher(cv2.NORM_L2)
+    fwd = bf.knnMatch(d0, d1, k=2)
+    back = {m[0].queryIdx: m[0].trainIdx for m in bf.knnMatch(d1, d0, k=1)}
+    full = [
+        (m[0].queryIdx, m[0].trainIdx)
+        for m in fwd
+        if m[0].distance < 0.8 * m[1].distance and back[m[0].trainIdx] == m[0].queryIdx
+    ]
+    assert len(full) > 100
+    np.testing.assert_array_equal(match(f0, f1), np.array(sorted(full)))
+
+
 def test_downscaled_detection_returns_full_resolution_pixels(moving_seq):
     f0, f1 = (detect(moving_seq.images[v], max_side=320) for v in (0, 1))
     assert f0.image_size == (640, 480)

@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import DegenerateError
 from .model import RadialModel
 from .plumbline import LineSet, solve_discrete, solve_polynomial, triplet_cofactors
+from .refine import refine as refine_nonlinear
 
 __all__ = ["line_angles", "center_update", "search_center"]
 
@@ -39,12 +40,18 @@ def center_update(d: np.ndarray, fv: np.ndarray, triplets: np.ndarray) -> tuple[
 
     Returns the offset (normalised units, relative to the current centre) and the ratio of the smallest to the
     largest singular value of the 2-column system (0 when the centre is not constrained)."""
-    X, Y, F = (np.take(a, triplets) for a in (d[:, 0], d[:, 1], fv))
+    X, Y, F = (np.take(a, triplets) for a in (d[:, 0], d[:, 1], fv))  # (T, 3) each
+
+    def det3(c0, c1, c2):  # determinants of the (T, 3, 3) matrices with these columns, by cofactors
+        return (
+            c0[:, 0] * (c1[:, 1] * c2[:, 2] - c1[:, 2] * c2[:, 1])
+            - c0[:, 1] * (c1[:, 0] * c2[:, 2] - c1[:, 2] * c2[:, 0])
+            + c0[:, 2] * (c1[:, 0] * c2[:, 1] - c1[:, 1] * c2[:, 0])
+        )
+
     one = np.ones_like(X)
-    b = np.linalg.det(np.stack([X, Y, F], axis=1))
-    B = np.column_stack(
-        [np.linalg.det(np.stack([one, Y, F], axis=1)), np.linalg.det(np.stack([X, one, F], axis=1))]
-    )
+    b = det3(X, Y, F)
+    B = np.column_stack([det3(one, Y, F), det3(X, one, F)])
     sv = np.linalg.svd(B, compute_uv=False)
     if sv[0] == 0:
         return np.zeros(2), 0.0
@@ -67,28 +74,33 @@ class _Problem:
         self.ls, self.model, self.degree, self.smoothness = ls, model, degree, smoothness
         self.scale = float(np.hypot(*(ls.points - c0).T).max())
         self.line_of_point = ls.line_of_point
+        self.step = 1.0  # px between the samples of the discrete f (coarser while searching the centre)
 
     def centred(self, c: np.ndarray) -> np.ndarray:
         return (self.ls.points - c) / self.scale
 
-    def _check_radial(self, d: np.ndarray) -> None:
+    def _check_radial(self, d: np.ndarray) -> np.ndarray:
+        """The triplet cofactors of eq. (4) at ``d``; raise if they all vanish (every line through the centre)."""
         a = triplet_cofactors(d, self.ls.triplets)
         if np.abs(a).max() < 1e-10:
             raise DegenerateError(
                 "all line images pass through the distortion centre (radial lines): they constrain neither "
                 "the distortion function nor the centre"
             )
+        return a
 
     def fit(self, c: np.ndarray, model: str | None = None):
         """``(params, f at the points)`` for centre ``c`` (pixels)."""
         d = self.centred(c)
-        self._check_radial(d)
+        a = self._check_radial(d)
         r = np.hypot(d[:, 0], d[:, 1])
         if (model or self.model) == "polynomial":
             mu = solve_polynomial(d, self.ls.triplets, self.degree)[0]
             return mu, np.polynomial.polynomial.polyval(r, mu)
-        v = solve_discrete(d, self.ls.triplets, 1.0 / self.scale, self.smoothness)
-        return v, np.interp(r * self.scale, np.arange(v.size), v)
+        # the same smoothness prior at any sample step: |D2 v|^2 grows as step^3, trace(N) / K as step
+        h = self.step
+        v = solve_discrete(d, self.ls.triplets, h / self.scale, self.smoothness / h**4, cofactors=a)
+        return v, np.interp(r * self.scale, h * np.arange(v.size), v)
 
     def cost(self, c: np.ndarray, fv: np.ndarray) -> float:
         d = self.centred(c)
@@ -121,21 +133,13 @@ class _Problem:
             radius /= 2
         return None, C
 
-    def polish(self, c: np.ndarray, tol: float, trust: float = 5.0) -> np.ndarray:
-        """Compass search of the geometric cost of the polynomial fit (vectorised rings of 8 centres), kept
-        within ``trust`` px of ``c``: far from it the odd powers let the polynomial absorb the offset."""
-        ring = np.column_stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)])
-        c0, step, C = c, 0.25, self.grid_costs(c[None])[0]
-        while step >= tol:
-            cand = c + step * ring
-            Cs = self.grid_costs(cand)
-            Cs[np.hypot(*(cand - c0).T) > trust] = np.inf
-            k = int(np.argmin(Cs))
-            if Cs[k] < C:
-                c, C = cand[k], Cs[k]
-            else:
-                step /= 2
-        return c
+    def refine(self, c: np.ndarray, params: np.ndarray):
+        """Non-linear refinement (:mod:`.refine`) of the centre and the polynomial f from the linear solution
+        at ``c``, the centre kept within 10 px of it (far from it the odd powers absorb the offset)."""
+        s = self.scale
+        cn, mu = refine_nonlinear(self.ls, self.ls.points / s, c / s, params, trust=10.0 / s)
+        d = self.centred(cn * s)
+        return cn * s, mu, np.polynomial.polynomial.polyval(np.hypot(d[:, 0], d[:, 1]), mu)
 
     def check_determined(self, c: np.ndarray) -> None:
         """Raise ``DegenerateError`` if moving the centre by 5% of the scale leaves the cost unchanged: straight
@@ -155,7 +159,7 @@ class _Problem:
         if self.model == "polynomial":
             coeffs = s * params / s ** np.arange(params.size)
             return RadialModel.polynomial(c, coeffs, max_radius=r_max, **info)
-        return RadialModel.discrete(c, s * params, step=1.0, **info)
+        return RadialModel.discrete(c, s * params, step=self.step, **info)
 
 
 def search_center(
@@ -170,10 +174,13 @@ def search_center(
     smoothness: float,
     max_iter: int,
     tol: float,
+    refine: bool = True,
+    search_step: float = 4.0,
 ) -> RadialModel:
     """Distortion function and centre from prepared lines (see :func:`selfcal.distortion.plumbline`)."""
     pb = _Problem(ls, np.asarray(c0, dtype=np.float64), "discrete", degree, smoothness)
     c = np.asarray(c0, dtype=np.float64)
+    pb.step = search_step
     path = [c.copy()]
     if search == "grid":
         g = np.arange(-grid_radius, grid_radius + 1e-9, grid_step)
@@ -225,12 +232,12 @@ def search_center(
             if moved < tol:
                 status = f"{search}: converged in {it + 1} iterations"
                 break
-    pb.model = model
+    pb.model, pb.step = model, 1.0
     params, fv = pb.fit(c)
-    if search != "none" and model == "polynomial":
-        c = pb.polish(c, tol)
-        params, fv = pb.fit(c)
+    if search != "none" and refine and model == "polynomial":
+        c, params, fv = pb.refine(c, params)
         path.append(c.copy())
+        status += ", refined"
     if search != "none":
         pb.check_determined(c)
     history.append(pb.cost(c, fv))

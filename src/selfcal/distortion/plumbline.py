@@ -11,12 +11,12 @@ lines (section 4.3), call :meth:`RadialModel.with_focal` once it is known.
 
 from __future__ import annotations
 
-import contextlib
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.sparse
+from threadpoolctl import threadpool_limits
 
 from .._validate import as_points, as_rng
 from ..errors import DegenerateError, InputError
@@ -26,15 +26,11 @@ __all__ = ["plumbline", "LineSet", "prepare_lines", "triplet_cofactors", "solve_
 
 MODELS = ("discrete", "polynomial")
 
-try:  # optional: these small dense solves run many times, and threaded BLAS only oversubscribes the cores
-    from threadpoolctl import threadpool_limits
-except ImportError:  # pragma: no cover
-    threadpool_limits = None
-
 
 def single_threaded_blas():
-    """Context limiting BLAS to one thread (a no-op without threadpoolctl)."""
-    return threadpool_limits(limits=1, user_api="blas") if threadpool_limits else contextlib.nullcontext()
+    """Context limiting BLAS to one thread: these small dense solves run many times, and threaded BLAS only
+    oversubscribes the cores."""
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 @dataclass(frozen=True)
@@ -131,40 +127,42 @@ def solve_polynomial(d: np.ndarray, triplets: np.ndarray, degree: int) -> tuple[
     return mu / mu[..., :1], s[..., -1]
 
 
-def _second_difference(K: int) -> scipy.sparse.csr_matrix:
-    return scipy.sparse.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(K - 2, K)).tocsr()
+def _gram(cols: np.ndarray, vals: np.ndarray, K: int) -> np.ndarray:
+    """``A^T A`` (dense ``(K, K)``) of the sparse ``A`` whose row ``t`` has ``vals[t]`` at columns ``cols[t]``
+    (both ``(T, k)``): one bincount over the ``k^2`` products per row, much faster than sparse products here."""
+    idx = (cols[:, :, None] * K + cols[:, None, :]).ravel()
+    return np.bincount(idx, (vals[:, :, None] * vals[:, None, :]).ravel(), minlength=K * K).reshape(K, K)
 
 
-def solve_discrete(d: np.ndarray, triplets: np.ndarray, step: float, smoothness: float) -> np.ndarray:
+@functools.lru_cache(maxsize=8)
+def _second_difference_gram(K: int) -> np.ndarray:
+    """``D2^T D2`` (dense ``(K, K)``) for the second differences ``D2`` of ``K`` samples."""
+    rows = np.arange(K - 2)[:, None] + np.arange(3)
+    return _gram(rows, np.broadcast_to([1.0, -2.0, 1.0], rows.shape), K)
+
+
+def solve_discrete(
+    d: np.ndarray, triplets: np.ndarray, step: float, smoothness: float, cofactors: np.ndarray | None = None
+) -> np.ndarray:
     """Eq. (2) + (4): samples ``v`` of ``f`` at radii ``0, step, 2 step, ...`` (normalised) covering the data:
     minimising ``|A v|^2 + w |D2 v|^2`` (``w`` is ``smoothness`` times the mean diagonal of ``A^T A``, ``D2``
     second differences) for a unit mean square of ``f`` over the data points, then scaled so that ``v_0 = 1``
-    (the paper fixes one ``f_r``)."""
+    (the paper fixes one ``f_r``). ``cofactors``: :func:`triplet_cofactors` of ``d``, if already computed."""
     r = np.hypot(d[:, 0], d[:, 1])
     K = int(np.floor(r.max() / step)) + 2
     pos = r / step
     i = np.minimum(np.floor(pos).astype(np.int64), K - 2)
     w = pos - i
-    a = triplet_cofactors(d, triplets)  # (T, 3)
+    a = triplet_cofactors(d, triplets) if cofactors is None else cofactors  # (T, 3)
     T = triplets.shape[0]
-    rows = np.repeat(np.arange(T), 6)
     cols = np.stack([i[triplets], i[triplets] + 1], axis=-1).reshape(T, 6)
     vals = np.stack([a * (1 - w[triplets]), a * w[triplets]], axis=-1).reshape(T, 6)
-    A = scipy.sparse.csr_matrix((vals.ravel(), (rows, cols.ravel())), shape=(T, K))
-    N = (A.T @ A).toarray()
-    D = _second_difference(K)
+    N = _gram(cols, vals, K)
     weight = smoothness * np.trace(N) / K
-    N += weight * (D.T @ D).toarray()
+    N = N + weight * _second_difference_gram(K)
     # Same normalisation as solve_polynomial: the mean square of f over the data points (G) is fixed, and the
     # smallest generalised eigenvector of (N, G) is found by inverse iteration on a Cholesky factor of N.
-    Wd = scipy.sparse.csr_matrix(
-        (
-            np.stack([1 - w, w], axis=1).ravel(),
-            (np.repeat(np.arange(r.size), 2), np.stack([i, i + 1], 1).ravel()),
-        ),
-        shape=(r.size, K),
-    )
-    G = (Wd.T @ Wd).toarray() / r.size
+    G = _gram(np.stack([i, i + 1], axis=1), np.stack([1 - w, w], axis=1), K) / r.size
     shift = 1e-13 * np.trace(N)
     try:
         factor = scipy.linalg.cho_factor(N + shift * np.eye(K))
@@ -194,6 +192,8 @@ def plumbline(
     smoothness: float = 1e2,
     max_iter: int = 50,
     tol: float = 1e-3,
+    refine: bool = True,
+    search_step: float = 4.0,
     min_separation: float | None = None,
     max_triplets: int = 400,
     rng=0,
@@ -220,6 +220,14 @@ def plumbline(
         Weight of the second-difference term of the discrete model (relative to the data term). Default 1e2.
     max_iter, tol
         Alternation limits: at most ``max_iter`` centre updates, stop when one moves less than ``tol`` px.
+    refine : bool
+        Polynomial model with a centre search: finish with a non-linear refinement of the centre and the
+        coefficients on the Sampson image distance of the points to their lines' curves (:mod:`.refine`,
+        ``scipy.optimize.least_squares``), started from the linear solution, the centre kept within 10 px of
+        it. ``False`` returns the paper's linear solution. Default True; ignored for the discrete model.
+    search_step : float
+        Sample spacing (px) of the discrete f while the centre is searched (the final f has one sample per
+        pixel, eq. 2); the smoothness prior is scaled to be the same. Default 4.
     min_separation, max_triplets, rng
         Triplet selection (see :func:`prepare_lines`).
 
@@ -253,6 +261,8 @@ def plumbline(
         raise InputError(f"degree must be an integer in [1, 12], got {degree!r}")
     if center_search not in ("alternate", "grid", "none"):
         raise InputError(f"center_search must be 'alternate', 'grid' or 'none', got {center_search!r}")
+    if not (np.isfinite(search_step) and 0 < search_step <= 64):
+        raise InputError(f"search_step must be in (0, 64] px, got {search_step}")
     if not (np.isfinite(smoothness) and smoothness >= 0):
         raise InputError(f"smoothness must be >= 0, got {smoothness}")
     ls = prepare_lines(lines, min_separation=min_separation, max_triplets=max_triplets, rng=rng)
@@ -286,4 +296,6 @@ def plumbline(
             smoothness=float(smoothness),
             max_iter=int(max_iter),
             tol=float(tol),
+            refine=bool(refine),
+            search_step=float(search_step),
         )

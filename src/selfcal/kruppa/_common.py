@@ -22,10 +22,11 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
     """Unit-norm copies of the fundamental matrices and their 9x9 covariances (scaled alike).
 
     Raises ``InputError`` for a wrong shape, NaN/inf or a matrix that is not of rank 2, and ``DegenerateError``
-    for a zero ``F`` (pure rotation), an antisymmetric one (pure translation) and two equal displacements. The
+    for a zero ``F`` (pure rotation), an antisymmetric one (pure translation) and two equal displacements (or
+    one the inverse of the other, ``F_j ~ F_i^T``: the same Kruppa equations). The
     last two are decided exactly (``ANTISYMMETRIC_TOL``, ``SAME_TOL``) or, where covariances are given, by a
-    chi-square test (:func:`_consistent`): an estimated ``F`` whose symmetric part is within its noise, or two
-    whose difference is, raises.
+    chi-square test in the tangent space of ``F`` (:func:`_consistent`): an estimated ``F`` with an
+    antisymmetric matrix within its noise, or two whose difference is, raises.
     """
     if isinstance(Fs, np.ndarray) and Fs.ndim == 2:
         Fs = [Fs]
@@ -49,9 +50,8 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
         out.append(F / sv[0] / np.sqrt(1.0 + (sv[1] / sv[0]) ** 2))
     covs = _covariances(Fs, covariances)
     for i, (F, C) in enumerate(zip(out, covs, strict=True)):
-        sym = (F + F.T)[np.triu_indices(3)]
         exact = np.linalg.norm(F + F.T) < ANTISYMMETRIC_TOL
-        if exact or (C is not None and _consistent(sym, _SYM @ C @ _SYM.T)):
+        if exact or (C is not None and _antisymmetric_within(F, C)):
             raise DegenerateError(
                 f"displacement {i} is a pure translation (F is antisymmetric"
                 + ("" if exact else " within its covariance")
@@ -59,16 +59,21 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
             )
     for i in range(len(out)):
         for j in range(i):
-            d = min(out[i] - out[j], out[i] + out[j], key=np.linalg.norm)
-            exact = np.linalg.norm(d) < SAME_TOL
-            if exact or (
-                covs[i] is not None and covs[j] is not None and _consistent(d.ravel(), covs[i] + covs[j])
-            ):
-                raise DegenerateError(
-                    f"displacements {j} and {i} are the same"
-                    + ("" if exact else " (their difference is within their covariances)")
-                    + ": they give only two independent equations"
-                )
+            # The inverse displacement has F^T, whose Kruppa equations are the same pair (k and k' swapped).
+            for inverse in (False, True):
+                Fj = out[j].T if inverse else out[j]
+                d = min(out[i] - Fj, out[i] + Fj, key=np.linalg.norm)
+                exact = np.linalg.norm(d) < SAME_TOL
+                Cj = None if covs[j] is None else covs[j][_TRANSPOSE][:, _TRANSPOSE] if inverse else covs[j]
+                if exact or (
+                    covs[i] is not None and Cj is not None and _same_within(out[i], d, covs[i] + Cj)
+                ):
+                    raise DegenerateError(
+                        f"displacements {j} and {i} are the same"
+                        + (" (one is the inverse of the other, F ~ F^T)" if inverse else "")
+                        + ("" if exact else " (their difference is within their covariances)")
+                        + ": they give only two independent equations"
+                    )
     return out, covs
 
 
@@ -92,25 +97,65 @@ def _covariances(Fs, covariances) -> list[np.ndarray | None]:
     return covs
 
 
-# Rows taking vec(F) (row-major) to the upper triangle of F + F^T.
-_SYM = np.zeros((6, 9))
-for _r, (_i, _j) in enumerate(zip(*np.triu_indices(3), strict=True)):
-    _SYM[_r, 3 * _i + _j] += 1.0
-    _SYM[_r, 3 * _j + _i] += 1.0
+_TRANSPOSE = np.arange(9).reshape(3, 3).T.ravel()  # vec(F^T) = vec(F)[_TRANSPOSE]
 CONSISTENT_LEVEL = 0.999  # chi-square quantile below which a deviation is taken as noise
+# The first-order test says nothing of differences this large (unit-norm F): only a very uncertain F makes
+# them "consistent" (measured: repeated displacements at 1.5 px, 100 matches, differ by at most 0.06).
+SAME_LINEAR = 0.1
+# Orthonormal basis (9, 3) of the antisymmetric matrices [e]_x, row-major.
+_ANTISYMMETRIC = np.stack(
+    [np.cross(np.eye(3)[k], -np.eye(3)).T.ravel() / np.sqrt(2.0) for k in range(3)], axis=1
+)
 
 
-def _consistent(d: np.ndarray, C: np.ndarray) -> bool:
-    """Whether the deviation ``d`` from zero is explained by its covariance ``C``: ``d^T C^+ d`` below the
-    ``CONSISTENT_LEVEL`` quantile of chi-square with ``rank C`` degrees of freedom (over the range of ``C``, to
-    first order where noise lives). Measured on simulated 0.5 px matches: pure translations and repeated
-    displacements give the chi-square values of noise, general ones 1e5 and more."""
-    w, V = np.linalg.eigh(C)
-    if w[-1] <= 0:
+def _tangent(F: np.ndarray) -> np.ndarray:
+    """``(9, 7)`` orthonormal basis of the tangent space of unit-norm rank-2 matrices at ``F``: orthogonal to
+    ``vec(F)`` (the norm) and to ``vec(u3 v3^T)`` (the gradient of ``det F``), where a covariance of ``F``
+    lives (it is rank 7)."""
+    U, _, Vt = np.linalg.svd(F)
+    N = np.stack([F.ravel(), np.outer(U[:, 2], Vt[2]).ravel()], axis=1)
+    return np.linalg.svd(N)[0][:, 2:]
+
+
+def _consistent(r: np.ndarray, C: np.ndarray, M: np.ndarray | None = None) -> bool:
+    """Whether ``r`` (tangent coordinates) is noise of covariance ``C``: ``min_c |W (r - M c)|^2`` (``W``
+    whitens ``C``; no ``M``: ``c = 0``) below the ``CONSISTENT_LEVEL`` quantile of chi-square with
+    ``len(r) - M.shape[1]`` degrees of freedom. A direction without noise makes any deviation along it
+    significant. Measured on simulated 0.5 and 1 px matches: pure translations and repeated displacements
+    give the values of noise, distinct general ones 1e4 and more."""
+    w, V = np.linalg.eigh(0.5 * (C + C.T))
+    Wh = V / np.sqrt(np.maximum(w, np.finfo(float).tiny))
+    y = Wh.T @ r
+    dof = len(r)
+    if M is not None:
+        Mw = Wh.T @ M
+        y = y - Mw @ np.linalg.lstsq(Mw, y, rcond=None)[0]
+        dof -= M.shape[1]
+    with np.errstate(over="ignore"):
+        return bool(y @ y < chi2.ppf(CONSISTENT_LEVEL, dof))
+
+
+def _same_within(F: np.ndarray, d: np.ndarray, C: np.ndarray) -> bool:
+    """Whether the difference ``d`` of two unit-norm F (the first ``F``) is noise of covariance ``C``."""
+    if np.linalg.norm(d) > SAME_LINEAR:
         return False
-    keep = w > 1e-9 * w[-1]
-    y = V.T @ d
-    return bool((y[keep] ** 2 / w[keep]).sum() < chi2.ppf(CONSISTENT_LEVEL, int(keep.sum())))
+    B = _tangent(F)
+    return _consistent(B.T @ d.ravel(), B.T @ C @ B)
+
+
+def _antisymmetric_within(F: np.ndarray, C: np.ndarray) -> bool:
+    """Whether some antisymmetric matrix (a pure translation's F) is within the noise ``C`` of ``F``: the
+    deviation from the antisymmetric part of ``F``, minimised over the two directions along which the
+    antisymmetric matrices of unit norm extend (5 degrees of freedom)."""
+    Fa = 0.5 * (F - F.T)
+    na = np.linalg.norm(Fa)
+    if na < 1e-3:
+        return False
+    a = Fa.ravel() / na
+    alpha = _ANTISYMMETRIC.T @ a
+    along = _ANTISYMMETRIC @ np.linalg.svd(alpha[None, :])[2][1:].T  # (9, 2), orthogonal to a
+    B = _tangent(F)
+    return _consistent(B.T @ (F.ravel() - a), B.T @ C @ B, B.T @ along)
 
 
 @dataclass(frozen=True)

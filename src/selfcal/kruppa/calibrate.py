@@ -118,7 +118,7 @@ def calibrate(
         Malformed input: not a 3x3 finite matrix, not rank 2, unknown method, bad covariance shape.
     DegenerateError
         Fewer displacements than the model needs; a pure translation (antisymmetric ``F``); a pure rotation
-        (zero ``F``); two equal displacements; no admissible root (continuation); or a set of displacements
+        (zero ``F``); two equal (or mutually inverse) displacements; no admissible root (continuation); or a set of displacements
         that leaves parameters undetermined (named, from the singular values of the constraint Jacobian, or,
         with noise, a standard deviation beyond the image scale: :func:`selfcal.kruppa.check_determined`).
         With ``covariances``, "antisymmetric" and "equal" are chi-square tests against the noise of ``F``

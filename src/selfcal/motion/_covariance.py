@@ -58,12 +58,17 @@ def parameter_covariance(
     d = np.sqrt(np.clip(np.diag(S), 1e-300, None))
     Sn = S / np.outer(d, d)
     w, V = np.linalg.eigh(Sn)
-    if w[0] <= _RANK_TOL * w[-1]:
-        what = ", ".join(_undetermined(Sn, k, names)) or "the motion (not the intrinsics)"
-        raise DegenerateError(
-            f"the views do not determine {what} (normal matrix rank-deficient, relative eigenvalue {w[0]:.1e})"
-            + (f": {why}" if why else "")
-        )
+    null = w <= _RANK_TOL * w[-1]
+    if null.any():
+        what = _undetermined(Sn, k, names)
+        if what:
+            raise DegenerateError(
+                f"the views do not determine {', '.join(what)} (normal matrix rank-deficient, relative "
+                f"eigenvalue {w[0]:.1e})" + (f": {why}" if why else "")
+            )
+        # Only motion directions are free (e.g. a nearly pure rotation between close views): the intrinsics
+        # are determined, their covariance is the pseudo-inverse's (free directions dropped).
+        w = np.where(null, np.inf, w)
     cov = (V / w) @ V.T / np.outer(d, d)
     dof = max(m - n, 1)
     sigma2 = float(np.sum(np.asarray(residuals) ** 2) / dof)

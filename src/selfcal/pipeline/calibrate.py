@@ -16,6 +16,7 @@ from types import SimpleNamespace
 
 import cv2
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .._validate import as_rng
 from ..camera import Intrinsics
@@ -129,7 +130,9 @@ def calibrate(
     t0 = time.perf_counter()
     warnings: list[str] = []
     source = resolve_inputs(images)
-    with Progress(progress) as bar:
+    # many small dense solves: threaded BLAS only oversubscribes the cores (2.5x slower here, ~200x on the
+    # rotating ML refinement on a loaded machine)
+    with threadpool_limits(limits=1, user_api="blas"), Progress(progress) as bar:
         feats, diag = None, {}
         if source.kind == "matches":
             corr = read_correspondences(source.items[0], image_size=image_size)
@@ -499,6 +502,27 @@ def _rotating_model(n_h, fix_pp, aspect, reasons):
     return model
 
 
+#: Inlier matches per homography given to the maximum-likelihood refinement of a rotating camera (a random,
+#: seeded subset: its cost grows with the number of scene points, and a few hundred per frame pin the intrinsics).
+MAX_ML_MATCHES = 400
+
+
+def _ml_matches(pairs, views, rng):
+    """``[(x0, xk), ...]``: the homography inliers of the direct pair (0, k) of each view k, at most
+    :data:`MAX_ML_MATCHES` each; ``None`` when a view has no direct pair or too few inliers."""
+    direct = {p.j: p for p in pairs if p.i == 0 and p.H_inliers is not None}
+    out = []
+    for v in views:
+        p = direct.get(v)
+        if p is None or p.H_inliers.sum() < MIN_MATCHES:
+            return None
+        idx = np.nonzero(p.H_inliers)[0]
+        if len(idx) > MAX_ML_MATCHES:
+            idx = np.sort(rng.choice(idx, MAX_ML_MATCHES, replace=False))
+        out.append((p.x1[idx], p.x2[idx]))
+    return out
+
+
 def _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar):
     fix_pp, aspect, threshold, rng = opts.fix_principal_point, opts.aspect, opts.threshold, opts.rng
     from .. import rotating
@@ -517,10 +541,26 @@ def _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar):
     # none, and then the transfer error of a grid is refined instead
     covs = [direct[v] for v in views[1:] if v in direct]
     kw = {"covariances": covs} if len(covs) == len(Hs) and all(c is not None for c in covs) else {}
+    ml = _ml_matches(pairs, views[1:], rng) if kw else None
     with bar.stage("rotating camera"):
         rr = rotating.calibrate(
             Hs, model=model, image_size=size, aspect=1.0 if aspect is None else aspect, **kw
         )
+        if ml is not None:
+            try:  # the maximum-likelihood estimate (issue 5) from the weighted one: the same H, plus the matches
+                rr = rotating.calibrate(
+                    Hs,
+                    model=model,
+                    image_size=size,
+                    aspect=1.0 if aspect is None else aspect,
+                    matches=ml,
+                    refine="ml",
+                )
+                reasons.append(
+                    f"maximum-likelihood refinement on {sum(len(a) for a, _ in ml)} matches (reprojection error)"
+                )
+            except SelfCalError as exc:
+                warnings.append(f"the maximum-likelihood refinement failed ({exc}); kept the weighted fit")
     if decision.configuration == "PLANAR" and kw and rr.rms > PLANAR_RMS:
         raise DegenerateError(
             f"planar scene: the homographies between views do not come from one rotating camera (whitened "

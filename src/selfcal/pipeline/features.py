@@ -104,9 +104,9 @@ def _knn(d1: np.ndarray, d2: np.ndarray, norm: int) -> tuple[np.ndarray, np.ndar
     """Best and second-best neighbour in ``d2`` of each row of ``d1``: (index, best distance, second distance)."""
     if norm == cv2.NORM_L2:
         d1, d2 = d1.astype(np.float32), d2.astype(np.float32)
-    if norm == cv2.NORM_L2 and min(len(d1), len(d2)) > FLANN_ABOVE:
+    if norm == cv2.NORM_L2 and len(d2) > FLANN_ABOVE and len(d1) > FLANN_ABOVE // 4:
         # kd-trees: several times faster than brute force on thousands of SIFT descriptors, nearly as exact
-        matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 64})
+        matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 32})
     else:
         matcher = cv2.BFMatcher(norm, crossCheck=False)
     knn = matcher.knnMatch(d1, d2, k=2)
@@ -159,10 +159,11 @@ def match(f1: Features, f2: Features, *, ratio: float = 0.8, mutual: bool = True
     norm = cv2.NORM_HAMMING if f1.method == "orb" else cv2.NORM_L2
     i12, b12, s12 = _knn(f1.descriptors, f2.descriptors, norm)
     keep = (i12 >= 0) & (b12 < ratio * s12)
-    if mutual:
-        i21, b21, s21 = _knn(f2.descriptors, f1.descriptors, norm)
-        back = np.where(i12 >= 0, i21[np.clip(i12, 0, None)], -1)
-        keep &= back == np.arange(len(f1))
+    if mutual and keep.any():
+        # the reverse search only for the targets of the kept matches: the check needs nothing else
+        targets, where = np.unique(i12[keep], return_inverse=True)
+        i21 = _knn(f2.descriptors[targets], f1.descriptors, norm)[0]
+        keep[keep] = i21[where] == np.nonzero(keep)[0]
     q = np.nonzero(keep)[0]
     return np.stack([q, i12[q]], axis=1).astype(np.int64)
 
