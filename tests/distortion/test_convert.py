@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from selfcal.distortion import RadialModel, from_division, from_fisheye, from_opencv
-from selfcal.errors import InputError
+from selfcal.errors import DegenerateError, InputError
 from selfcal.simulate import radial_camera
 
 
@@ -73,3 +73,12 @@ def test_bad_input():
         from_fisheye(K, [0, 0], max_radius=1)
     with pytest.raises(InputError, match="n_terms"):
         _exact("8mm")[1].to_division(n_terms=0)
+
+
+def test_degenerate_conversions():
+    _, m = _exact("8mm")
+    with pytest.raises(DegenerateError, match="fewer than 10 samples"):
+        m.to_opencv(max_angle=0.01)
+    # a k1 so negative that the radius decreases from the start: no range to fit
+    with pytest.raises(DegenerateError, match="no increasing radius"):
+        from_opencv(np.diag([500.0, 500.0, 1.0]), [-1e9, 0, 0, 0], max_radius=300)

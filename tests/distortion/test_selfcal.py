@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from selfcal.distortion import from_plane, from_tracks
-from selfcal.errors import InputError
-from selfcal.simulate import plane_two_views, radial_camera, random_lines, translation_tracks
+from selfcal.errors import DegenerateError, InputError
+from selfcal.simulate import RadialCamera, plane_two_views, radial_camera, random_lines, translation_tracks
 
 
 def _f_error(cam, m, pts):
@@ -76,3 +76,16 @@ def test_bad_input():
         from_plane(matches=(np.zeros((40, 2)), np.ones((40, 2))), method="magic")
     with pytest.raises(InputError, match="uint8"):
         from_plane(np.zeros((50, 50)), np.zeros((50, 50)))
+
+
+def test_degenerate_cases():
+    blank = np.zeros((64, 64), np.uint8)
+    with pytest.raises(DegenerateError, match="interest points"):
+        from_plane(blank, blank, method="sparse")
+    with pytest.raises(DegenerateError, match="too little texture"):
+        from_plane(blank, blank, method="dense")
+    # pure translation of a pinhole camera: straight tracks, no distortion to locate the centre with
+    pin = RadialCamera("pinhole", "pinhole", 800.0, (), (500.0, 500.0), np.deg2rad(50))
+    T = translation_tracks(pin, 25, 12, step=0.15, rng=0)
+    with pytest.raises(DegenerateError, match="undetermined"):
+        from_tracks(T, model="polynomial", image_size=(1000, 1000))
