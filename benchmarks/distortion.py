@@ -35,6 +35,14 @@ from selfcal.simulate import radial_camera, radial_cameras, random_lines  # noqa
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
+TABLE1_MODELS = (
+    "discrete",
+    "poly6",
+    "poly6-linear",
+    "classical-poly6",
+    "classical-division6",
+    "classical-fov",
+)
 PAPER_TABLE1 = {"8mm": (0.16, 1.03), "3.5mm-fisheye": (0.35, 3.7), "para-catadioptric": (0.51, 7.6)}
 console = Console()
 
@@ -65,12 +73,17 @@ def figure5(quick: bool, progress: Progress) -> dict:
         for _ in range(inits):
             rad, ang = 60 * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
             c0 = np.array(cam.center) + rad * np.array([np.cos(ang), np.sin(ang)])
-            try:
-                m = plumbline(s.lines, center=c0)
-                err = float(np.hypot(*(m.center - cam.center)))
-            except SelfCalError:
-                err = float("nan")  # reported as a failure
-            rows.append({"camera": cam.name, "noise": nz, "lines": nl, "init": float(rad), "error": err})
+            row = {"camera": cam.name, "noise": nz, "lines": nl, "init": float(rad)}
+            # the paper's discrete model everywhere; the refined polynomial on the 1 px, 11 lines cell
+            for key, kind in (("error", "discrete"), ("error_poly", "polynomial")):
+                if key == "error_poly" and not (nz == 1.0 and nl == 11):
+                    continue
+                try:
+                    m = plumbline(s.lines, center=c0, model=kind)
+                    row[key] = float(np.hypot(*(m.center - cam.center)))
+                except SelfCalError:
+                    row[key] = float("nan")  # reported as a failure
+            rows.append(row)
             progress.advance(task)
     return {"rows": rows, "noises": noises, "n_lines": n_lines}
 
@@ -149,10 +162,7 @@ def table1(quick: bool, progress: Progress) -> dict:
     task = progress.add_task("Table 1 (rectified line residuals)", total=3 * reps)
     for name in PAPER_TABLE1:
         cam = radial_camera(name)
-        res = {
-            k: [] for k in ("discrete", "poly6", "classical-poly6", "classical-division6", "classical-fov")
-        }
-        res["poly6-linear"] = []
+        res = {k: [] for k in TABLE1_MODELS}
         ferr = {k: [] for k in ("discrete", "poly6", "poly6-linear")}
         for rep in range(reps):
             cal = random_lines(cam, n_cal, pts, noise=1.0, rng=100 + rep)
@@ -367,6 +377,20 @@ def write_readme(res: dict, path: Path) -> None:
         if e.size:
             L.append(f"| {cam.name} | {np.median(e):.2f} | {np.percentile(e, 90):.2f} |")
     L.append("")
+    L.append("Discrete model vs refined polynomial (1 px noise, 11 lines; same lines and initial centres):")
+    L.append("")
+    L.append("| camera | discrete (px) | poly6 refined (px) |")
+    L.append("|---|---|---|")
+    cell = [r for r in f5 if r["noise"] == 1.0 and r["lines"] == 11 and "error_poly" in r]
+    for cam in radial_cameras():
+        e = [(r["error"], r["error_poly"]) for r in cell if r["camera"] == cam.name]
+        if e:
+            a = np.median(np.array(e), axis=0)
+            L.append(f"| {cam.name} | {a[0]:.2f} | {a[1]:.2f} |")
+    if cell:
+        a = np.nanmedian(np.array([(r["error"], r["error_poly"]) for r in cell]), axis=0)
+        L.append(f"| all (median) | {a[0]:.2f} | {a[1]:.2f} |")
+    L.append("")
     L.append("By initial distance (noise 1 px):")
     L.append("")
     L.append("| init distance | " + " | ".join(f"{nl} lines" for nl in res["figure5"]["n_lines"]) + " |")
@@ -390,14 +414,7 @@ def write_readme(res: dict, path: Path) -> None:
     L.append("| model | " + " | ".join(res["table1"]) + " |")
     L.append("|---|" + "---|" * len(res["table1"]))
     L.append("| paper, discrete (2) | " + " | ".join(f"{a} / {b}" for a, b in PAPER_TABLE1.values()) + " |")
-    for key in (
-        "discrete",
-        "poly6",
-        "poly6-linear",
-        "classical-poly6",
-        "classical-division6",
-        "classical-fov",
-    ):
+    for key in TABLE1_MODELS:
         cells = ["{:.3f} / {:.2f}".format(*res["table1"][n]["residual"][key]) for n in res["table1"]]
         L.append(f"| {key} | " + " | ".join(cells) + " |")
     cells = []
@@ -484,6 +501,9 @@ def write_readme(res: dict, path: Path) -> None:
         "  pointwise figure is kept visible: it exceeds 1% on the fisheye and catadioptric cameras near the",
         "  principal circle. poly6 ends with a non-linear refinement of centre + f on the Sampson image distance",
         "  (scipy least_squares, centre within 10 px of the linear solution); poly6-linear is the paper's solution.",
+        "- f(r) of the discrete model on the para-catadioptric camera is at the goal (1.00%), not clearly below;",
+        "  its smoothness weight (10-300 tried) does not change that. The refined polynomial is below it on all",
+        "  three cameras.",
         "- Speed: the centre search runs on a 4-px-step discrete f (same smoothness prior), its Gram matrices are",
         "  built by one bincount; the final f has one sample per pixel.",
         "- The classical 6th-order polynomial and division models (Devernay-Faugeras plumbline, scipy least_squares",
@@ -531,14 +551,7 @@ def main(argv=None) -> int:
     tab.add_column("model")
     for n in res["table1"]:
         tab.add_column(n)
-    for key in (
-        "discrete",
-        "poly6",
-        "poly6-linear",
-        "classical-poly6",
-        "classical-division6",
-        "classical-fov",
-    ):
+    for key in TABLE1_MODELS:
         tab.add_row(
             key, *["{:.3f} / {:.2f}".format(*res["table1"][n]["residual"][key]) for n in res["table1"]]
         )

@@ -1,7 +1,8 @@
 """The distortion centre (Tardif–Sturm–Roy, section 4.2): the geometric cost (sum over lines of the squared
 angles between the rays and the best plane through the optical centre), the exhaustive grid search (vectorised
-over centres with the polynomial f), the alternation of f (eq. 4) with the linearised centre update (eq. 6), and
-the check that the centre is determined at all.
+over centres with the polynomial f), the alternation of f (eq. 4) with the linearised centre update (eq. 6) on a
+coarse-step discrete f (a few compass moves where eq. 6 stalls), the optional non-linear refinement of the
+polynomial model (:mod:`.refine`), and the check that the centre is determined at all.
 
 All arithmetic is in normalised units (pixels divided by the scale ``s`` of :mod:`.plumbline`).
 """
