@@ -574,7 +574,7 @@ def main(argv=None):
             )
         if "peers" in parts:
             views = [int(v) for v in args.views.split(",")] if args.views else ([5] if q else [5, 8])
-            res["peers"] = peers(6 if q else 30, views, progress)
+            res["peers"] = peers(6 if q else 60, views, progress)
     res["seconds"] = time.perf_counter() - t_start
     res["quick"] = q
     if set(parts) == set(PARTS):

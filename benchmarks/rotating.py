@@ -163,6 +163,73 @@ def table1(n_runs, progress):
     return out
 
 
+def table1_ml_large(n_runs, progress):
+    """The ML standard deviations at 0.5 px on a larger sample (another seed): with 100 runs a standard
+    deviation is itself uncertain by ~7%, too coarse for a 10% target."""
+    rng = np.random.default_rng(2024)
+    est, pred = [], []
+    task = progress.add_task("Table 1 ML, large sample", total=n_runs)
+    for _ in range(n_runs):
+        s = table1_scene(rng, noise=0.5)
+        x0, x1 = s.matches(0, 1)
+        fit = homography(x0, x1, robust=False, classify=False)
+        r = calibrate([fit.H], model="fixed-pp-known-aspect", image_size=SH_IMAGE_SIZE, matches=[(x0, x1)])
+        est.append([r.intrinsics[0].fx, r.intrinsics[1].fx, r.intrinsics[0].cx, r.intrinsics[0].cy])
+        pred.append([r.stddev[n] for n in ("f[0]", "f[1]", "cx", "cy")])
+        progress.advance(task)
+    e = np.array(est)
+    return {
+        "runs": n_runs,
+        "mean": dict(zip(KEYS[:4], e.mean(0).tolist(), strict=True)),
+        "std": dict(zip(KEYS[:4], e.std(0).tolist(), strict=True)),
+        "std_se": dict(zip(KEYS[:4], (e.std(0) / np.sqrt(2 * n_runs)).tolist(), strict=True)),
+        "predicted_std": dict(zip(KEYS[:4], np.mean(pred, 0).tolist(), strict=True)),
+    }
+
+
+# ------------------------------------------------------------------------------------------------ ML speed
+ML_MODELS = ("fixed-pp-known-aspect", "fixed-pp", "varying")
+
+
+def ml_speed(n_seeds, progress):
+    """Wall time of ``calibrate(..., matches=...)`` (the maximum-likelihood refinement) on 6 frames of a zoom
+    (focal 800 -> 1600, principal point drifting 3 px/frame, 4 degree pan steps), 170-290 matches of 0.5 px per
+    homography (frame 0 -> k), BLAS not pinned by this function (``calibrate`` guards itself); focal RMS error
+    (%) with and without the matches."""
+    out = {m: {"wall": [], "nfev_conv": [], "ml": [], "transfer": []} for m in ML_MODELS}
+    task = progress.add_task("ML refinement speed", total=n_seeds)
+    for seed in range(n_seeds):
+        z = zoom_sequence(100 + seed, n_frames=6, n_points=50, noise=0.5)
+        pairs, Hs = [], []
+        for k in range(1, 6):
+            ok = np.isfinite(z.observations[0, :, 0]) & np.isfinite(z.observations[k, :, 0])
+            pairs.append((z.observations[0, ok], z.observations[k, ok]))
+            Hs.append(homography(*pairs[-1], robust=False, classify=False).H)
+        f = np.array([k.fy for k in z.intrinsics])
+        for m in ML_MODELS:
+            r0 = calibrate(Hs, model=m, image_size=z.image_size)
+            t0 = time.perf_counter()
+            r = calibrate(Hs, model=m, image_size=z.image_size, matches=pairs)
+            out[m]["wall"].append(time.perf_counter() - t0)
+            out[m]["nfev_conv"].append(r.converged)
+            out[m]["ml"].append(100 * np.sqrt(np.mean((r.focal_lengths[:, 1] / f - 1) ** 2)))
+            out[m]["transfer"].append(100 * np.sqrt(np.mean((r0.focal_lengths[:, 1] / f - 1) ** 2)))
+        out["matches"] = sum(len(a) for a, _ in pairs)
+        progress.advance(task)
+    return {
+        m: {
+            "wall_median": float(np.median(v["wall"])),
+            "wall_max": float(np.max(v["wall"])),
+            "converged": float(np.mean(v["nfev_conv"])),
+            "focal_ml_pct": float(np.median(v["ml"])),
+            "focal_transfer_pct": float(np.median(v["transfer"])),
+        }
+        if m in ML_MODELS
+        else v
+        for m, v in out.items()
+    }
+
+
 # ------------------------------------------------------------------------------------------------ varying
 VARYING_K = [
     Intrinsics((1 + 0.02 * k) * (900 + 40 * k), 900 + 40 * k, 320 + 4 * k, 240 - 3 * k) for k in range(8)
@@ -310,7 +377,7 @@ def _fmt(v, d=1):
     return "-" if v is None or not np.isfinite(v) else f"{v:.{d}f}"
 
 
-def report(t1, vy, zm, sp, bt, n_runs):
+def report(t1, vy, zm, sp, bt, n_runs, big, mls):
     md = [
         "# selfcal.rotating benchmark",
         "",
@@ -429,16 +496,49 @@ def report(t1, vy, zm, sp, bt, n_runs):
     line = "- tracemalloc peak: " + ", ".join(f"{k[9:]} frames {sp[k]:.0f} KiB" for k in mem)
     console.print(line)
     md += ["", line, ""]
-    return "\n".join(md[:3] + [""] + targets(t1, zm, sp) + md[3:])
+    md += [
+        f"## Table 1 ML at 0.5 px, larger sample ({big['runs']} runs, seed 2024)",
+        "",
+        "| | f0 | f1 | u | v |",
+        "|---|---|---|---|---|",
+        "| mean | " + " | ".join(f"{big['mean'][k]:.2f}" for k in ML_TARGET) + " |",
+        "| std | " + " | ".join(f"{big['std'][k]:.2f} ± {big['std_se'][k]:.2f}" for k in ML_TARGET) + " |",
+        "| predicted std (ML covariance) | "
+        + " | ".join(f"{big['predicted_std'][k]:.2f}" for k in ML_TARGET)
+        + " |",
+        "| std / target (10, 11, 4, 4) | "
+        + " | ".join(f"{big['std'][k] / ML_TARGET[k]:.2f}" for k in ML_TARGET)
+        + " |",
+        "",
+        f"## ML refinement speed: `calibrate(..., matches=...)`, 6 frames, {mls['matches']} matches (last seed)",
+        "",
+        "| model | wall s (median) | wall s (max) | converged | focal RMS % ML | focal RMS % H alone |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m in ML_MODELS:
+        v = mls[m]
+        row = (
+            f"| {m} | {v['wall_median']:.3f} | {v['wall_max']:.3f} | {v['converged']:.2f} | "
+            f"{v['focal_ml_pct']:.2f} | {v['focal_transfer_pct']:.2f} |"
+        )
+        md.append(row)
+        console.print(f"ML speed {row}")
+    md.append("")
+    return "\n".join(md[:3] + [""] + targets(t1, zm, sp, big, mls) + md[3:])
 
 
-def targets(t1, zm, sp):
+def targets(t1, zm, sp, big, mls):
     """The issue's goals, each with the measured figure and whether it is met."""
     ml, tr, paper = t1[0.5]["ml"]["std"], t1[0.5]["transfer"]["std"], SH_TABLE1[0.5]["std"]
     rows = []
     for k, lim in ML_TARGET.items():
+        b = big["std"][k]
         rows.append(
-            (f"ML std {k} at 0.5 px within 10% of {lim:g}", f"{ml[k]:.2f}", abs(ml[k] / lim - 1) <= 0.1)
+            (
+                f"ML std {k} at 0.5 px within 10% of {lim:g} ({big['runs']} runs; Table 1 sample in brackets)",
+                f"{b:.2f} ({ml[k]:.2f})",
+                abs(b / lim - 1) <= 0.1,
+            )
         )
     for k in ML_TARGET:
         r = tr[k] / paper[k]
@@ -455,6 +555,10 @@ def targets(t1, zm, sp):
     rows.append(("track >= 100 fps (CPU time)", f"{d['fps_cpu']:.0f}", d["fps_cpu"] >= 100))
     rows.append(
         ("track >= 100 fps (wall clock, machine as loaded)", f"{d['fps_wall']:.0f}", d["fps_wall"] >= 100)
+    )
+    slow = max(v["wall_max"] for k, v in mls.items() if k in ML_MODELS)
+    rows.append(
+        ("calibrate(matches=...) 6 frames x ~300 matches < 1 s (wall, max)", f"{slow:.3f}", slow < 1.0)
     )
     out = ["## Targets", "", "| goal | measured | met |", "|---|---|---|"]
     out += [f"| {g} | {m} | {'yes' if ok else 'NO'} |" for g, m, ok in rows]
@@ -474,8 +578,10 @@ def main(argv=None):
         vy = varying(n_runs, progress)
         zm = zoom(n_seeds, progress)
         sp = speed(n_frames, progress)
+        big = table1_ml_large(4 * n_runs, progress)
+        mls = ml_speed(n_seeds, progress)
     bt = boat()
-    md = report(t1, vy, zm, sp, bt, n_runs)
+    md = report(t1, vy, zm, sp, bt, n_runs, big, mls)
     (Path(__file__).parent / "README.rotating.md").write_text(md + "\n")
     if args.json:
         args.json.write_text(
@@ -486,6 +592,8 @@ def main(argv=None):
                     "zoom": zm,
                     "speed": sp,
                     "boat": bt,
+                    "table1_ml_large": big,
+                    "ml_speed": mls,
                     "quick": args.quick,
                 },
                 indent=2,

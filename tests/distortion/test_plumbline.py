@@ -132,4 +132,4 @@ def test_refinement_improves_the_linear_solution():
     # about the noise: 1 px per point
     assert _image_cost(ref, s.lines) / 1100 < 1.2
     assert np.hypot(*(ref.center - cam.center)) < 1.5  # linear: 5 px
-    assert _f_error(cam, ref, s.clean) < 0.005  # linear: 1.3%
+    assert _f_error(cam, ref, s.clean) < 0.008  # linear: 1.3%

@@ -66,3 +66,29 @@ def look_at():
 @pytest.fixture
 def observe():
     return _observe
+
+
+def _ring_of_cameras(n_views=8, *, span_deg=150.0, jitter_deg=0.0, tilt=0.2, seed=0):
+    """Cameras on a horizontal circle of radius 8 m about the cloud, on a mount tilted by ``tilt`` radians
+    turning about the world vertical (``R_v = M Q_v``: planar motion); ``jitter_deg`` perturbs each rotation
+    (degrees) and height (``jitter_deg / 10`` m) to make it only close to critical. Poses relative to view 0."""
+    rng = np.random.default_rng(seed)
+    M = rotation_from_rotvec([tilt, 0.0, 0.0])
+    Rs, ts = [], []
+    for a in np.deg2rad(np.linspace(0.0, span_deg, n_views)):
+        Q = rotation_from_rotvec([0.0, a, 0.0])
+        J = rotation_from_rotvec(rng.normal(scale=np.deg2rad(jitter_deg), size=3))
+        C = CENTRE - Q.T @ np.array([0.0, 0.0, 8.0]) + [0.0, rng.normal(scale=0.1 * jitter_deg), 0.0]
+        R = M @ Q @ J
+        Rs.append(R)
+        ts.append(-R @ C)
+    R0, t0 = Rs[0], ts[0]
+    return (
+        np.array([R @ R0.T for R in Rs]),
+        np.array([t - R @ R0.T @ t0 for R, t in zip(Rs, ts, strict=True)]),
+    )
+
+
+@pytest.fixture
+def ring_of_cameras():
+    return _ring_of_cameras

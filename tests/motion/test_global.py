@@ -1,3 +1,5 @@
+import warnings
+
 import numpy as np
 import pytest
 
@@ -95,8 +97,10 @@ def test_collinear_centres_with_rotation_are_not_degenerate(observe, look_at):
         Rs.append(R)
         ts.append(-R @ C)
     obs, _ = observe(Rs, ts, noise=0.5)
-    r = calibrate_global(obs, image_size=(512, 512), init=START)
+    with pytest.warns(UserWarning, match="collinear-centres.*determine fx, fy poorly"):
+        r = calibrate_global(obs, image_size=(512, 512), init=START)
     assert r.configuration == "collinear-centres"
+    assert r.weak == ("fx", "fy")
     assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03
 
 
@@ -178,3 +182,36 @@ def test_gross_outliers_are_rejected(general_poses, observe):
     r = calibrate_global(obs, image_size=(512, 512), init=START)
     assert r.inliers[bad[:, 0], bad[:, 1]].mean() < 0.05
     assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03 and r.rms < 0.8
+
+
+def test_ring_of_cameras_names_the_weak_parameters(ring_of_cameras, observe):
+    # Close to planar motion about the cameras' y axes: the vanishing point of the axis (fy, cy) is weak.
+    Rs, ts = ring_of_cameras(8, jitter_deg=2.0)
+    assert describe_configuration(Rs, ts) == "ring: close to critical"
+    obs, _ = observe(Rs, ts, n=150, noise=0.5, seed=1)
+    with pytest.warns(UserWarning, match=r"ring: close to critical.*determine .*cy poorly"):
+        r = calibrate_global(obs, image_size=(512, 512), init=Intrinsics(700.0, 700.0, 256.0, 256.0), rng=0)
+    assert r.configuration == "ring: close to critical"
+    assert set(r.weak) >= {"fy", "cy"} and "cx" not in r.weak
+    assert "cy" in r.warning and "+-" in r.warning
+    K = K_TRUE
+    # Weak but honest: the stated deviations are larger where the data are weaker, and cover the truth.
+    assert r.stddev["cy"] > 3 * r.stddev["cx"]
+    for n in r.parameters:
+        assert abs(getattr(r.intrinsics, n) - getattr(K, n)) < 4 * r.stddev[n], n
+
+
+def test_exact_ring_on_a_tilted_mount_raises(ring_of_cameras, observe):
+    Rs, ts = ring_of_cameras(6)
+    assert describe_configuration(Rs, ts) == "planar-motion"
+    obs, _ = observe(Rs, ts, n=80)
+    with pytest.raises(DegenerateError, match=r"determine .*cy.*planar motion"):
+        calibrate_global(obs, image_size=(512, 512), init=START)
+
+
+def test_general_configuration_has_no_weak_parameter(general_poses, observe):
+    obs, _ = observe(*general_poses, n=120, noise=0.5, seed=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = calibrate_global(obs, image_size=(512, 512), init=START)
+    assert r.configuration == "general" and r.weak == () and r.warning == ""

@@ -245,3 +245,60 @@ def test_result_helpers(rng):
         assert np.allclose(Hm * np.sign(Hm.ravel() @ Hn.ravel()), Hn, atol=1e-9)
     assert res.stddev == {} and res.focal_lengths.shape == (3, 2)
     assert res.parameter_names[:2] == ("cx", "cy") and len(res.parameter_names) == 8
+
+
+@pytest.mark.parametrize(
+    "model,n_h", [("fixed-pp-known-aspect", 1), ("fixed-pp", 2), ("varying", 4), ("constant", 2)]
+)
+def test_noise_free_ml_every_model(model, n_h, rng):
+    """The maximum-likelihood refinement keeps the exact solution of every model (scene points shared)."""
+    Ks, R = _scene(model, n_h + 1, rng)
+    scene = rotating_scene(rng, intrinsics=Ks, rotations=R, n_points=30)
+    pairs = [scene.matches(0, k) for k in range(1, n_h + 1)]
+    res = calibrate(_homographies(Ks, R), model=model, image_size=SIZE, aspect=1.05, matches=pairs)
+    assert res.refinement == "ml" and res.converged and res.rms < 1e-6
+    _assert_same(res, Ks, R, 1e-4)
+
+
+def test_ml_jacobian_is_the_derivative_of_the_residuals(rng):
+    from scipy.optimize._numdiff import approx_derivative
+
+    from selfcal.rotating.refine import _MLProblem, _Model
+
+    n = 3
+    p = np.tile([1.5, 1.6, 0.01, -0.02], n + 1) + 0.01 * rng.normal(size=4 * (n + 1))
+    w = 0.1 * rng.normal(size=(n, 3))
+    u0 = rng.uniform(-0.5, 0.5, (20, 2))
+    point_of = np.concatenate([rng.permutation(20)[:15] for _ in range(n)])
+    frame = np.repeat(np.arange(1, n + 1), 15)
+    ml = _MLProblem(
+        _Model("varying", n + 1, 1.0), p.size, w.size, u0, point_of, frame, rng.normal(size=(45, 2))
+    )
+    x = np.concatenate([p, w.ravel(), u0.ravel() + 0.01])
+    J = ml.jacobian(x).toarray()
+    assert np.allclose(J, approx_derivative(ml.residuals, x, method="3-point"), atol=1e-7)
+
+
+def test_ml_on_a_noisy_zoom_beats_the_homographies_alone():
+    """Six frames of a zoom, a few hundred noisy matches each: the ML refinement converges and improves the
+    focal lengths over the homography-only fit (speed is measured in benchmarks/rotating.py)."""
+    from selfcal.simulate import zoom_sequence
+
+    z = zoom_sequence(3, n_frames=6, n_points=60, noise=0.5, pp_drift=0.0)
+    pairs, Hs = [], []
+    for k in range(1, 6):
+        ok = np.isfinite(z.observations[0, :, 0]) & np.isfinite(z.observations[k, :, 0])
+        pairs.append((z.observations[0, ok], z.observations[k, ok]))
+        Hs.append(cv2.findHomography(*pairs[-1], 0)[0])
+    f = np.array([k.fy for k in z.intrinsics])
+    errs = {}
+    for kw in ({}, {"matches": pairs}):
+        r = calibrate(Hs, model="fixed-pp", image_size=z.image_size, **kw)
+        errs[r.refinement] = np.sqrt(np.mean((r.focal_lengths[:, 1] / f - 1) ** 2))
+    assert r.converged and abs(r.rms - 0.5) < 0.05
+    assert errs["ml"] < 0.5 * errs["transfer"]
+
+
+def test_too_few_homographies_known_aspect():
+    with pytest.raises(InputError, match="needs at least 1 homography .2 frames., got 0"):
+        calibrate(np.zeros((0, 3, 3)), model="fixed-pp-known-aspect", image_size=SIZE)

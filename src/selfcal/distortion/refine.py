@@ -58,8 +58,8 @@ def refine(
     max_nfev: int = 50,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Refine ``center`` (``(2,)``, normalised units like ``points`` ``(M, 2)``) and the polynomial ``mu``
-    (``mu_0 = 1``) by ``scipy.optimize.least_squares`` (trust-region reflective, finite-difference Jacobian of
-    ``2 + d`` columns), the centre bounded to ``trust`` of its start. Returns ``(center, mu)`` with ``mu_0 = 1``;
+    (``mu_0 = 1``) by ``scipy.optimize.least_squares`` (trust-region reflective, exact solver, finite-difference
+    Jacobian of ``2 + d + 2 L`` columns for ``L`` lines), the centre bounded to ``trust`` of its start. Returns ``(center, mu)`` with ``mu_0 = 1``;
     never a worse point than the start."""
     starts, lop = ls.starts, ls.line_of_point
     mu = np.asarray(mu, dtype=np.float64)
@@ -76,19 +76,17 @@ def refine(
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         return sampson_residuals(points - x[:2], np.concatenate([[1.0], x[2 : 2 + p]]), starts, lop, n)[0]
 
-    # the Jacobian's sparsity: a point depends on the centre, f and only its own line's normal
-    sparsity = np.zeros((points.shape[0], 2 + p + 2 * L), dtype=bool)
-    sparsity[:, : 2 + p] = True
-    sparsity[np.arange(points.shape[0])[:, None], 2 + p + 2 * lop[:, None] + np.arange(2)] = True
     x0 = np.concatenate([center, mu[1:], np.zeros(2 * L)])
     lo, hi = np.full(x0.size, -np.inf), np.full(x0.size, np.inf)
     lo[:2], hi[:2] = center - trust, center + trust
+    # dense finite differences and the exact trust-region solver: the sparse (lsmr) one crawls along the flat
+    # valleys of the centre (e.g. tracks sharing one vanishing point)
     sol = least_squares(
         resid,
         x0,
-        jac_sparsity=sparsity,
         bounds=(lo, hi),
         method="trf",
+        tr_solver="exact",
         x_scale="jac",
         max_nfev=max_nfev,
         gtol=1e-12,

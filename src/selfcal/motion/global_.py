@@ -11,6 +11,7 @@ Convention: view ``v`` maps world ``X`` to ``x ~ K (R_v X + t_v)``; view 0 is ``
 from __future__ import annotations
 
 import inspect
+import warnings
 from dataclasses import dataclass
 
 import cv2
@@ -55,8 +56,15 @@ class GlobalCalibration:
         Overall reprojection RMS (pixels) of the inlier observations.
     rms_per_view : (V,) array
     configuration : str
-        ``"general"``, ``"two-views"``, ``"collinear-centres"``, ``"coplanar-centres"``, ``"planar-motion"``
-        (coplanar centres, rotation axes perpendicular to their plane: close to critical for self-calibration).
+        From the final poses: ``"general"``, ``"two-views"``, ``"collinear-centres"``, ``"coplanar-centres"``,
+        ``"planar-motion"`` (coplanar centres, rotation axes perpendicular to their plane: a critical motion
+        for self-calibration), ``"ring: close to critical"`` (nearly so, e.g. a turntable or a ring of views)
+        or ``"nearly-coplanar-centres"`` (see :func:`describe_configuration`).
+    weak : tuple of str
+        Estimated parameters the views determine poorly (large relative standard deviation, see
+        ``warning``); empty when all are well determined.
+    warning : str
+        Which parameters are weakly determined and why (also issued as a ``UserWarning``), else "".
     initial : Intrinsics
         The start of eq. (23).
     init_method : str
@@ -93,6 +101,8 @@ class GlobalCalibration:
     inliers: np.ndarray
     bundle: bool
     converged: bool
+    weak: tuple[str, ...] = ()
+    warning: str = ""
 
     @property
     def rotations(self) -> np.ndarray:
@@ -220,11 +230,9 @@ def _without_outliers(obs, found):
 def _pairwise_planar_motion(motions, tol_deg: float = 3.0) -> str:
     """``"planar-motion"`` when every relative rotation turns about one axis (each in its first camera's frame,
     which is that axis for rotations about parallel world axes) and every translation is perpendicular to it."""
-    w = np.array([rotvec_from_rotation(R) for R, _ in motions])
-    ang = np.linalg.norm(w, axis=1)
+    axes, ang = _rotation_axes([R for R, _ in motions])
     if len(motions) < 2 or np.any(ang < np.deg2rad(1.0)):
         return ""
-    axes = w / ang[:, None]
     a0 = axes[np.argmax(ang)]
     t = np.array([t / np.linalg.norm(t) for _, t in motions])
     parallel = np.abs(axes @ a0) >= np.cos(np.deg2rad(tol_deg))
@@ -232,26 +240,50 @@ def _pairwise_planar_motion(motions, tol_deg: float = 3.0) -> str:
     return "planar-motion" if np.all(parallel & perpendicular) else ""
 
 
-def describe_configuration(rotations, translations) -> str:
-    """Classify camera centres and rotation axes (see :class:`GlobalCalibration.configuration`)."""
+def _rotation_axes(Rs) -> tuple[np.ndarray, np.ndarray]:
+    """Unit axes and angles (radians) of rotations: the null vector of ``R - I`` (stable near pi, where
+    the rotation vector's direction is not), signed by the rotation vector."""
+    axes, angles = [], []
+    for R in Rs:
+        a = null_vector(R - np.eye(3))
+        w = rotvec_from_rotation(R)
+        axes.append(a if a @ w >= 0 else -a)
+        angles.append(np.linalg.norm(w))
+    return np.array(axes).reshape(-1, 3), np.array(angles)
+
+
+def describe_configuration(rotations, translations, *, tol: float = 0.02, near: float = 0.1) -> str:
+    """Classify camera centres and rotation axes (see :class:`GlobalCalibration.configuration`).
+
+    ``tol`` and ``near`` bound the ratio of the centres' smallest to largest spread (singular values): below
+    ``tol`` the centres are collinear (coplanar); below ``near`` coplanar centres with rotation axes within
+    10 degrees of the plane's normal are ``"ring: close to critical"`` (a camera turning about a common axis,
+    e.g. a turntable or the Middlebury rings: close to Sturm's planar critical motion).
+    """
     Rs = np.asarray(rotations)
     ts = np.asarray(translations)
     V = len(Rs)
     if V == 2:
         return "two-views"
     C = -np.einsum("vji,vj->vi", Rs, ts)
-    s = np.linalg.svd(C - C.mean(axis=0), compute_uv=False)
-    if s[1] <= 0.02 * s[0]:
+    _, s, Vt = np.linalg.svd(C - C.mean(axis=0))
+    if s[1] <= tol * s[0]:
         return "collinear-centres"
-    if V >= 4 and s[2] <= 0.02 * s[0]:
-        normal = np.linalg.svd(C - C.mean(axis=0))[2][2]
-        # Rotation axes of all relative rotations (world frame), weighted by their angles.
-        w = np.array([rotvec_from_rotation(Rs[0].T @ R) for R in Rs[1:]])
-        w_perp = np.linalg.norm(w - np.outer(w @ normal, normal), axis=1)
-        if np.all(w_perp <= 0.05 * np.maximum(np.linalg.norm(w, axis=1), 1e-12)):
+    if V < 4 or s[2] > near * s[0]:
+        return "general"
+    normal = Vt[2]
+    # Axes of the relative rotations R_0^T R_v: for R_v = M Q_v (a fixed mount M on a camera turning by Q_v
+    # about a world axis) they are that world axis. Rotations under 2 degrees have no reliable axis.
+    axes, ang = _rotation_axes([Rs[0].T @ R for R in Rs[1:]])
+    big = ang >= np.deg2rad(2.0)
+    cos_off = np.abs(axes[big] @ normal) if big.any() else np.zeros(0)
+    if s[2] <= tol * s[0]:
+        if cos_off.size and np.all(cos_off >= np.cos(np.deg2rad(3.0))):
             return "planar-motion"
         return "coplanar-centres"
-    return "general"
+    if cos_off.size and np.all(cos_off >= np.cos(np.deg2rad(10.0))):
+        return "ring: close to critical"
+    return "nearly-coplanar-centres"
 
 
 _WHY = {
@@ -259,6 +291,9 @@ _WHY = {
     "coplanar-centres": "the camera centres are coplanar",
     "planar-motion": "planar motion: coplanar camera centres with rotation axes perpendicular to their plane "
     "(a critical motion for self-calibration)",
+    "ring: close to critical": "the cameras turn about a common axis with nearly coplanar centres (a ring): "
+    "close to the planar critical motion",
+    "nearly-coplanar-centres": "the camera centres are nearly coplanar",
     "two-views": "a single displacement determines two intrinsic parameters only (fix the principal point)",
     "general": "",
 }
@@ -278,6 +313,33 @@ def _check_determined(stddev: dict, K: Intrinsics, image_size, why: str) -> None
             + ")"
             + (f": {why}" if why else "")
         )
+
+
+def _weak_parameters(stddev: dict, K: Intrinsics, image_size, configuration: str) -> tuple[str, ...]:
+    """Estimated parameters the views determine poorly, by relative standard deviation (focal: of the focal;
+    principal point, skew: of the image width): above 5% anywhere, or, outside the general configuration,
+    above 2.5 times the best-determined parameter's (a near-critical motion leaves one direction weak while
+    the noise keeps the normal matrix regular)."""
+    if not stddev:
+        return ()
+    w = float(image_size[0])
+    rel = {n: s / (abs(getattr(K, n)) if n in ("fx", "fy") else w) for n, s in stddev.items()}
+    best = min(rel.values())
+    special = configuration not in ("general", "two-views")
+    return tuple(n for n, r in rel.items() if r > 0.05 or (special and len(rel) > 1 and r > 2.5 * best))
+
+
+def _weak_warning(weak, stddev, K, configuration, why) -> str:
+    if not weak:
+        return ""
+    return (
+        f"configuration {configuration!r}: the views determine {', '.join(weak)} poorly ("
+        + ", ".join(f"{n} = {getattr(K, n):.1f} +- {stddev[n]:.2g} px" for n in weak)
+        + ")"
+        + (f": {why}" if why else "")
+        + "; treat these values with their stated standard deviations, or fix them (e.g. "
+        "fix_principal_point=True) or add views off the plane / about another axis"
+    )
 
 
 def _validate(observations, image_size):
@@ -486,6 +548,14 @@ def calibrate_global(
         _check_determined(stddev, Kf, size, why)
         Rs, ts, X = ba.rotations, ba.translations, ba.points
         inliers, rms_v, rms, converged = ba.inliers, ba.rms_per_view, ba.rms, ba.success
+        configuration = _pairwise_planar_motion([(m.R, m.t) for m in fit.motions]) or describe_configuration(
+            Rs, ts
+        )
+        why = why_translation or _WHY[configuration]
+    weak = _weak_parameters(stddev, Kf, size, configuration)
+    message = _weak_warning(weak, stddev, Kf, configuration, why)
+    if message:
+        warnings.warn(message, UserWarning, stacklevel=2)
     return GlobalCalibration(
         intrinsics=Kf,
         stddev=stddev,
@@ -505,4 +575,6 @@ def calibrate_global(
         inliers=inliers,
         bundle=bool(bundle),
         converged=bool(converged),
+        weak=weak,
+        warning=message,
     )

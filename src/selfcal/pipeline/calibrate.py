@@ -130,6 +130,9 @@ def calibrate(
     t0 = time.perf_counter()
     warnings: list[str] = []
     source = resolve_inputs(images)
+    # KLT tracks drift along a video, so their (x0, xk) errors are not the independent pixel noise the ML
+    # refinement of a rotating camera assumes (measured: it moved a test clip's focal from -5.6% to -8.7%)
+    opts.ml_refine = source.kind != "video"
     # many small dense solves: threaded BLAS only oversubscribes the cores (2.5x slower here, ~200x on the
     # rotating ML refinement on a loaded machine)
     with threadpool_limits(limits=1, user_api="blas"), Progress(progress) as bar:
@@ -541,7 +544,7 @@ def _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar):
     # none, and then the transfer error of a grid is refined instead
     covs = [direct[v] for v in views[1:] if v in direct]
     kw = {"covariances": covs} if len(covs) == len(Hs) and all(c is not None for c in covs) else {}
-    ml = _ml_matches(pairs, views[1:], rng) if kw else None
+    ml = _ml_matches(pairs, views[1:], rng) if kw and opts.ml_refine else None
     with bar.stage("rotating camera"):
         rr = rotating.calibrate(
             Hs, model=model, image_size=size, aspect=1.0 if aspect is None else aspect, **kw

@@ -107,6 +107,8 @@ def _knn(d1: np.ndarray, d2: np.ndarray, norm: int) -> tuple[np.ndarray, np.ndar
     if norm == cv2.NORM_L2 and len(d2) > FLANN_ABOVE and len(d1) > FLANN_ABOVE // 4:
         # kd-trees: several times faster than brute force on thousands of SIFT descriptors, nearly as exact
         # (32 checks keep ~99% of the matches of 64 in ~2/3 of the time)
+        # the randomised kd-trees draw from OpenCV's global RNG: seeded, matching is reproducible
+        cv2.setRNGSeed(0)
         matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 32})
     else:
         matcher = cv2.BFMatcher(norm, crossCheck=False)

@@ -1,6 +1,7 @@
 """Non-linear refinement of a rotating camera after the algebraic eq. (8) fit of Seo–Hong: per-frame K (in the
 chosen model's parameters), rotations ``R_k`` (rotation vectors, ``R_0 = I``) and, on point matches, one
-direction per scene point. Three error functions, all minimised with ``scipy.optimize.least_squares``:
+direction per scene point. Three error functions, minimised with ``scipy.optimize.least_squares`` except ``"ml"`` (a Levenberg–Marquardt on
+the reduced camera system, :func:`_schur_lm`, with an analytic sparse Jacobian):
 
 - ``"ml"``: reprojection error of the matches in every frame (maximum likelihood under Gaussian pixel noise;
   each scene point is parametrised by its noise-free position in frame 0, i.e. the ray ``K_0^-1 [u, 1]``);
@@ -16,9 +17,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
+from scipy.optimize import OptimizeResult, least_squares
+from scipy.sparse import csr_matrix
 from scipy.spatial.transform import Rotation
+from threadpoolctl import threadpool_limits
 
 from .params import matrices_from_params
 
@@ -26,6 +28,8 @@ __all__ = ["Refined", "refine"]
 
 # A well-posed refinement converges in a few tens of iterations; a degenerate one would wander far longer.
 MAX_NFEV = 200
+# Gauss-Newton steps of the maximum-likelihood refinement (it converges in a handful from the eq. 8 start).
+MAX_ML_ITER = 50
 
 
 @dataclass(frozen=True)
@@ -52,6 +56,77 @@ class _Model:
         (a, s, cx), (_, b, cy) = K[0, 0], K[0, 1]
         K0i = np.array([[1 / a, -s / (a * b), (s * cy - b * cx) / (a * b)], [0, 1 / b, -cy / b], [0, 0, 1.0]])
         return K @ R @ K0i, R
+
+
+class _MLProblem:
+    """Reprojection residuals of the matches and their analytic sparse Jacobian.
+
+    Unknowns ``[p, w, u]``: model parameters, rotation vectors (frames 1..N), and each scene point's noise-free
+    frame-0 position ``u_i``. Residuals: ``u_i - x0_i`` (frame 0), then ``pi(H_k [u_i, 1]) - x_k`` per match.
+    ``dH/d[p, w]`` is a central difference of the 3x3 matrices (cheap, accurate to ~1e-10); the chain rule
+    through the projection is analytic, so one Jacobian costs about two residual evaluations instead of the
+    ~``len(p) + 5`` of a grouped finite difference.
+    """
+
+    def __init__(self, mdl, n_p, n_w, u0, point_of, frame, obs):
+        self.mdl, self.n_p, self.n_w, self.u0 = mdl, n_p, n_w, u0
+        self.point_of, self.frame, self.obs = point_of, frame, obs
+        n_u, n_o, n_cam = len(u0), len(obs), n_p + n_w
+        self.shape = (2 * n_u + 2 * n_o, n_cam + 2 * n_u)
+        # CSR pattern: prior rows hold their point's column; observation rows [p | w_k | u_i], sorted columns.
+        cols_prior = n_cam + np.arange(2 * n_u)
+        per_obs = np.concatenate(
+            [
+                np.broadcast_to(np.arange(n_p), (n_o, n_p)),
+                (n_p + 3 * (frame - 1))[:, None] + np.arange(3),
+                (n_cam + 2 * point_of)[:, None] + np.arange(2),
+            ],
+            axis=1,
+        )
+        self.width = per_obs.shape[1]
+        self.indices = np.concatenate([cols_prior, np.repeat(per_obs, 2, axis=0).ravel()])
+        self.indptr = np.concatenate(
+            [np.arange(2 * n_u + 1), 2 * n_u + self.width * np.arange(1, 2 * n_o + 1)]
+        )
+
+    def _split(self, x):
+        n_p, n_w = self.n_p, self.n_w
+        return x[:n_p], x[n_p : n_p + n_w].reshape(-1, 3), x[n_p + n_w :].reshape(-1, 2)
+
+    def residuals(self, x):
+        p, w, u = self._split(x)
+        H, _ = self.mdl.homographies(p, w)
+        return np.concatenate(
+            [(u - self.u0).ravel(), (_project(H[self.frame], u[self.point_of]) - self.obs).ravel()]
+        )
+
+    def jacobian(self, x):
+        p, w, u = self._split(x)
+        H, _ = self.mdl.homographies(p, w)
+        theta = np.concatenate([p, w.ravel()])
+        step = 1e-6 * np.maximum(1.0, np.abs(theta))
+        dH = np.empty((theta.size, *H.shape))
+        for c in range(theta.size):
+            e = np.zeros(theta.size)
+            e[c] = step[c]
+            tp, tm = theta + e, theta - e
+            Hp, _ = self.mdl.homographies(tp[: self.n_p], tp[self.n_p :].reshape(-1, 3))
+            Hm, _ = self.mdl.homographies(tm[: self.n_p], tm[self.n_p :].reshape(-1, 3))
+            dH[c] = (Hp - Hm) / (2 * step[c])
+        k = self.frame
+        h = np.concatenate([u[self.point_of], np.ones((len(k), 1))], axis=1)
+        y = np.einsum("oij,oj->oi", H[k], h)
+        iz = 1.0 / y[:, 2]
+        P = np.zeros((len(k), 2, 3))  # d pi / d y
+        P[:, 0, 0] = P[:, 1, 1] = iz
+        P[:, :, 2] = -y[:, :2] * iz[:, None] ** 2
+        n_w = self.n_w
+        dHw = dH[self.n_p :].reshape(n_w // 3, 3, *H.shape)[k - 1, :, k]  # (obs, 3, 3, 3): d H_k / d w_k
+        dp = np.einsum("oab,ocb->oac", P, np.einsum("cobd,od->ocb", dH[: self.n_p, k], h))
+        dw = np.einsum("oab,oib->oai", P, np.einsum("oibd,od->oib", dHw, h))
+        du = P @ H[k][:, :, :2]
+        data = np.concatenate([np.ones(2 * len(self.u0)), np.concatenate([dp, dw, du], axis=2).ravel()])
+        return csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
 def _rodrigues(w):
@@ -105,16 +180,67 @@ def _covariance(J, sigma2, n_keep, n_cam=None):
     if n_cam is None:
         JtJ = (J.T @ J).toarray() if hasattr(J, "toarray") else J.T @ J
         return (np.linalg.pinv(JtJ) * sigma2)[:n_keep, :n_keep]
-    Jc, Jp = J[:, :n_cam], J[:, n_cam:]
-    A = (Jc.T @ Jc).toarray()
-    B = (Jc.T @ Jp).toarray()  # (n_cam, 2 M)
-    D = (Jp.T @ Jp).toarray()
-    m = D.shape[0] // 2
-    Dblk = np.stack([D[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(m)])
-    Dinv = np.linalg.inv(Dblk)
-    Bb = B.reshape(n_cam, m, 2)
+    Jc, Jp = J[:, :n_cam].toarray(), J[:, n_cam:]
+    A = Jc.T @ Jc
+    B = (Jp.T @ Jc).T  # (n_cam, 2 M)
+    Dinv = np.linalg.inv(_point_blocks(Jp))
+    Bb = B.reshape(n_cam, -1, 2)
     S = A - np.einsum("cmi,mij,dmj->cd", Bb, Dinv, Bb)
     return (np.linalg.pinv(S) * sigma2)[:n_keep, :n_keep]
+
+
+def _point_blocks(Ju):
+    """The 2x2 diagonal blocks ``(M, 2, 2)`` of ``Ju^T Ju`` for per-point column pairs (block-diagonal)."""
+    D = (Ju.T @ Ju).tocsr()
+    d, off = D.diagonal(), D.diagonal(1)[::2]
+    return np.stack([np.stack([d[0::2], off], -1), np.stack([off, d[1::2]], -1)], 1)
+
+
+def _schur_lm(fun, jac, x0, n_cam):
+    """Levenberg–Marquardt for camera parameters ``x[:n_cam]`` plus per-point pairs ``x[n_cam:]``: each step
+    eliminates the points by the Schur complement of their 2x2 blocks (bundle adjustment's reduced camera
+    system, H&Z A6.3), so a step costs one small dense solve. ``least_squares``' iterative ``lsmr`` steps
+    converge slowly on this coupling (hundreds of evaluations), its exact solver would factor the whole
+    dense Jacobian. Returns a ``least_squares``-like ``OptimizeResult`` (``x``, ``fun``, ``jac``, ``success``,
+    ``nfev``)."""
+    x, r = x0.copy(), fun(x0)
+    cost, lam, success, nfev = float(r @ r), 1e-3, False, 1
+    J = jac(x)
+    for _ in range(MAX_ML_ITER):
+        Jc, Ju = J[:, :n_cam].toarray(), J[:, n_cam:]
+        A, B = Jc.T @ Jc, (Ju.T @ Jc).T  # B: (n_cam, 2M)
+        Dblk = _point_blocks(Ju)
+        gc, gu = Jc.T @ r, (Ju.T @ r).reshape(-1, 2)
+        Bb = B.reshape(n_cam, -1, 2)
+        while True:
+            Dl = Dblk + lam * Dblk * np.eye(2)  # Marquardt: damp the diagonal
+            Di = np.linalg.inv(Dl)
+            BDi = np.einsum("cmi,mij->cmj", Bb, Di)
+            S = A + lam * np.diag(np.diag(A)) - np.einsum("cmj,dmj->cd", BDi, Bb)
+            dc = np.linalg.solve(S, -(gc - np.einsum("cmj,mj->c", BDi, gu)))
+            du = -np.einsum("mij,mj->mi", Di, gu + np.einsum("cmi,c->mi", Bb, dc))
+            step = np.concatenate([dc, du.ravel()])
+            x_new = x + step
+            r_new = fun(x_new)
+            nfev += 1
+            cost_new = float(r_new @ r_new)
+            if cost_new <= cost:
+                break
+            lam *= 10.0
+            if lam > 1e10 or nfev > MAX_NFEV:
+                break
+        small = np.linalg.norm(step) <= 1e-10 * (1e-10 + np.linalg.norm(x))
+        if cost_new > cost:  # no decrease even with a huge damping: at the minimum
+            success = True
+            break
+        drop = cost - cost_new
+        x, r, cost = x_new, r_new, cost_new
+        J = jac(x)
+        lam = max(lam / 10.0, 1e-12)
+        if drop <= 1e-12 * cost or small:
+            success = True
+            break
+    return OptimizeResult(x=x, fun=r, jac=J, success=success, nfev=nfev)
 
 
 def refine(
@@ -146,32 +272,10 @@ def refine(
         point_of = point_of.ravel()
         frame = np.concatenate([np.full(len(m[0]), k + 1) for k, m in enumerate(matches)])
         obs = np.concatenate([m[1] for m in matches])
-        n_u = u0.size
-        x0 = np.concatenate([p0, w0, u0.ravel()])
-
-        def fun(x):
-            H, _ = mdl.homographies(x[:n_p], x[n_p : n_p + n_w].reshape(-1, 3))
-            u = x[n_p + n_w :].reshape(-1, 2)
-            return np.concatenate([(u - u0).ravel(), (_project(H[frame], u[point_of]) - obs).ravel()])
-
-        m0 = u0.size
-        S = lil_matrix((m0 + 2 * len(obs), x0.size), dtype=int)
-        S[np.arange(m0), n_p + n_w + np.arange(n_u)] = 1
-        rows = m0 + 2 * np.arange(len(obs))
-        for r in (rows, rows + 1):
-            S[r[:, None], np.arange(n_p)[None, :]] = 1
-            S[r[:, None], (n_p + 3 * (frame - 1))[:, None] + np.arange(3)[None, :]] = 1
-            S[r[:, None], (n_p + n_w + 2 * point_of)[:, None] + np.arange(2)[None, :]] = 1
-        sol = least_squares(
-            fun,
-            x0,
-            jac_sparsity=S.tocsr(),
-            x_scale="jac",
-            method="trf",
-            xtol=1e-10,
-            ftol=1e-10,
-            max_nfev=MAX_NFEV,
-        )
+        ml = _MLProblem(mdl, n_p, n_w, u0, point_of, frame, obs)
+        # Small dense products in a loop: threaded BLAS only oversubscribes the cores (seconds on a loaded machine).
+        with threadpool_limits(limits=1, user_api="blas"):
+            sol = _schur_lm(ml.residuals, ml.jacobian, np.concatenate([p0, w0, u0.ravel()]), n_p + n_w)
     else:
         x0 = np.concatenate([p0, w0])
         if kind == "weighted":
