@@ -196,7 +196,7 @@ def ml_speed(n_seeds, progress):
     (focal 800 -> 1600, principal point drifting 3 px/frame, 4 degree pan steps), 170-290 matches of 0.5 px per
     homography (frame 0 -> k), BLAS not pinned by this function (``calibrate`` guards itself); focal RMS error
     (%) with and without the matches."""
-    out = {m: {"wall": [], "nfev_conv": [], "ml": [], "transfer": []} for m in ML_MODELS}
+    out = {m: {"wall": [], "cpu": [], "nfev_conv": [], "ml": [], "transfer": []} for m in ML_MODELS}
     task = progress.add_task("ML refinement speed", total=n_seeds)
     for seed in range(n_seeds):
         z = zoom_sequence(100 + seed, n_frames=6, n_points=50, noise=0.5)
@@ -208,9 +208,10 @@ def ml_speed(n_seeds, progress):
         f = np.array([k.fy for k in z.intrinsics])
         for m in ML_MODELS:
             r0 = calibrate(Hs, model=m, image_size=z.image_size)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             r = calibrate(Hs, model=m, image_size=z.image_size, matches=pairs)
             out[m]["wall"].append(time.perf_counter() - t0)
+            out[m]["cpu"].append(time.process_time() - c0)
             out[m]["nfev_conv"].append(r.converged)
             out[m]["ml"].append(100 * np.sqrt(np.mean((r.focal_lengths[:, 1] / f - 1) ** 2)))
             out[m]["transfer"].append(100 * np.sqrt(np.mean((r0.focal_lengths[:, 1] / f - 1) ** 2)))
@@ -220,6 +221,8 @@ def ml_speed(n_seeds, progress):
         m: {
             "wall_median": float(np.median(v["wall"])),
             "wall_max": float(np.max(v["wall"])),
+            "cpu_median": float(np.median(v["cpu"])),
+            "cpu_max": float(np.max(v["cpu"])),
             "converged": float(np.mean(v["nfev_conv"])),
             "focal_ml_pct": float(np.median(v["ml"])),
             "focal_transfer_pct": float(np.median(v["transfer"])),
@@ -512,13 +515,15 @@ def report(t1, vy, zm, sp, bt, n_runs, big, mls):
         "",
         f"## ML refinement speed: `calibrate(..., matches=...)`, 6 frames, {mls['matches']} matches (last seed)",
         "",
-        "| model | wall s (median) | wall s (max) | converged | focal RMS % ML | focal RMS % H alone |",
-        "|---|---|---|---|---|---|",
+        "| model | wall s (median) | wall s (max) | CPU s (median) | CPU s (max) | converged | focal RMS % ML "
+        "| focal RMS % H alone |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for m in ML_MODELS:
         v = mls[m]
         row = (
-            f"| {m} | {v['wall_median']:.3f} | {v['wall_max']:.3f} | {v['converged']:.2f} | "
+            f"| {m} | {v['wall_median']:.3f} | {v['wall_max']:.3f} | {v['cpu_median']:.3f} | {v['cpu_max']:.3f} | "
+            f"{v['converged']:.2f} | "
             f"{v['focal_ml_pct']:.2f} | {v['focal_transfer_pct']:.2f} |"
         )
         md.append(row)

@@ -1,7 +1,8 @@
 """Non-linear refinement of a rotating camera after the algebraic eq. (8) fit of Seo–Hong: per-frame K (in the
 chosen model's parameters), rotations ``R_k`` (rotation vectors, ``R_0 = I``) and, on point matches, one
-direction per scene point. Three error functions, minimised with ``scipy.optimize.least_squares`` except ``"ml"`` (a Levenberg–Marquardt on
-the reduced camera system, :func:`_schur_lm`, with an analytic sparse Jacobian):
+direction per scene point. Three error functions, minimised with ``scipy.optimize.least_squares``, except
+``"ml"``: a Levenberg–Marquardt on the reduced camera system (:func:`_schur_lm`) with an analytic sparse Jacobian.
+
 
 - ``"ml"``: reprojection error of the matches in every frame (maximum likelihood under Gaussian pixel noise;
   each scene point is parametrised by its noise-free position in frame 0, i.e. the ray ``K_0^-1 [u, 1]``);
@@ -180,12 +181,8 @@ def _covariance(J, sigma2, n_keep, n_cam=None):
     if n_cam is None:
         JtJ = (J.T @ J).toarray() if hasattr(J, "toarray") else J.T @ J
         return (np.linalg.pinv(JtJ) * sigma2)[:n_keep, :n_keep]
-    Jc, Jp = J[:, :n_cam].toarray(), J[:, n_cam:]
-    A = Jc.T @ Jc
-    B = (Jp.T @ Jc).T  # (n_cam, 2 M)
-    Dinv = np.linalg.inv(_point_blocks(Jp))
-    Bb = B.reshape(n_cam, -1, 2)
-    S = A - np.einsum("cmi,mij,dmj->cd", Bb, Dinv, Bb)
+    A, Bb, Dblk = _normal_blocks(J, n_cam)
+    S, _, _ = _reduced(A, Bb, Dblk, 0.0)
     return (np.linalg.pinv(S) * sigma2)[:n_keep, :n_keep]
 
 
@@ -194,6 +191,21 @@ def _point_blocks(Ju):
     D = (Ju.T @ Ju).tocsr()
     d, off = D.diagonal(), D.diagonal(1)[::2]
     return np.stack([np.stack([d[0::2], off], -1), np.stack([off, d[1::2]], -1)], 1)
+
+
+def _normal_blocks(J, n_cam):
+    """``J^T J`` of a camera-plus-points Jacobian in blocks: ``A`` (n_cam, n_cam), ``B`` as (n_cam, M, 2), and
+    the points' 2x2 diagonal blocks (M, 2, 2)."""
+    Jc, Ju = J[:, :n_cam].toarray(), J[:, n_cam:]
+    return Jc.T @ Jc, (Ju.T @ Jc).T.reshape(n_cam, -1, 2), _point_blocks(Ju)
+
+
+def _reduced(A, Bb, Dblk, lam):
+    """The reduced camera matrix ``S = A' - B D'^-1 B^T`` with Marquardt damping ``lam`` of both diagonals;
+    also ``B D'^-1`` and ``D'^-1``."""
+    Di = np.linalg.inv(Dblk + lam * Dblk * np.eye(2))
+    BDi = np.einsum("cmi,mij->cmj", Bb, Di)
+    return A + lam * np.diag(np.diag(A)) - np.einsum("cmj,dmj->cd", BDi, Bb), BDi, Di
 
 
 def _schur_lm(fun, jac, x0, n_cam):
@@ -207,37 +219,31 @@ def _schur_lm(fun, jac, x0, n_cam):
     cost, lam, success, nfev = float(r @ r), 1e-3, False, 1
     J = jac(x)
     for _ in range(MAX_ML_ITER):
-        Jc, Ju = J[:, :n_cam].toarray(), J[:, n_cam:]
-        A, B = Jc.T @ Jc, (Ju.T @ Jc).T  # B: (n_cam, 2M)
-        Dblk = _point_blocks(Ju)
-        gc, gu = Jc.T @ r, (Ju.T @ r).reshape(-1, 2)
-        Bb = B.reshape(n_cam, -1, 2)
+        A, Bb, Dblk = _normal_blocks(J, n_cam)
+        gc, gu = J[:, :n_cam].T @ r, (J[:, n_cam:].T @ r).reshape(-1, 2)
         while True:
-            Dl = Dblk + lam * Dblk * np.eye(2)  # Marquardt: damp the diagonal
-            Di = np.linalg.inv(Dl)
-            BDi = np.einsum("cmi,mij->cmj", Bb, Di)
-            S = A + lam * np.diag(np.diag(A)) - np.einsum("cmj,dmj->cd", BDi, Bb)
-            dc = np.linalg.solve(S, -(gc - np.einsum("cmj,mj->c", BDi, gu)))
+            S, BDi, Di = _reduced(A, Bb, Dblk, lam)
+            rhs = -(gc - np.einsum("cmj,mj->c", BDi, gu))
+            try:
+                dc = np.linalg.solve(S, rhs)
+            except np.linalg.LinAlgError:
+                dc = np.linalg.lstsq(S, rhs, rcond=None)[0]
             du = -np.einsum("mij,mj->mi", Di, gu + np.einsum("cmi,c->mi", Bb, dc))
             step = np.concatenate([dc, du.ravel()])
-            x_new = x + step
-            r_new = fun(x_new)
+            r_new = fun(x + step)
             nfev += 1
             cost_new = float(r_new @ r_new)
-            if cost_new <= cost:
+            if cost_new <= cost or lam > 1e10 or nfev > MAX_NFEV:
                 break
             lam *= 10.0
-            if lam > 1e10 or nfev > MAX_NFEV:
-                break
-        small = np.linalg.norm(step) <= 1e-10 * (1e-10 + np.linalg.norm(x))
-        if cost_new > cost:  # no decrease even with a huge damping: at the minimum
-            success = True
+        if cost_new > cost:  # no decrease: at the minimum if even a huge damping fails, else out of budget
+            success = lam > 1e10
             break
         drop = cost - cost_new
-        x, r, cost = x_new, r_new, cost_new
+        x, r, cost = x + step, r_new, cost_new
         J = jac(x)
         lam = max(lam / 10.0, 1e-12)
-        if drop <= 1e-12 * cost or small:
+        if drop <= 1e-12 * cost or np.linalg.norm(step) <= 1e-10 * (1e-10 + np.linalg.norm(x)):
             success = True
             break
     return OptimizeResult(x=x, fun=r, jac=J, success=success, nfev=nfev)
@@ -314,7 +320,8 @@ def refine(
     dof = max(r.size - sol.x.size, 1)
     cov = None
     if kind == "ml":
-        cov = _covariance(sol.jac, float(r @ r) / dof, n_p, n_cam=n_p + n_w)
+        with threadpool_limits(limits=1, user_api="blas"):
+            cov = _covariance(sol.jac, float(r @ r) / dof, n_p, n_cam=n_p + n_w)
     else:  # whitened residuals; for "transfer" the covariance a unit (conditioned) noise would give
         cov = _covariance(sol.jac, 1.0, n_p)
     # ML: the noise estimate sqrt(SSR / dof) (the point parameters absorb part of the raw residual).
