@@ -6,7 +6,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["as_points", "as_point_pairs", "as_matrix", "as_rng"]
+__all__ = ["as_points", "as_point_pairs", "as_matrix", "as_rng", "as_image_size"]
 
 
 def as_points(x, name: str = "x", *, min_count: int = 1, dim: int = 2) -> np.ndarray:
@@ -57,3 +57,14 @@ def as_rng(rng) -> np.random.Generator:
     if isinstance(rng, (int, np.integer)):
         return np.random.default_rng(int(rng))
     raise InputError(f"rng must be a numpy.random.Generator, an int seed or None, got {type(rng).__name__}")
+
+
+def as_image_size(image_size, name: str = "image_size") -> tuple[float, float]:
+    """``(width, height)`` as two positive finite floats, or raise ``InputError``."""
+    try:
+        w, h = (float(v) for v in image_size)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be (width, height), got {image_size!r}") from None
+    if not (w > 0 and h > 0 and np.isfinite(w) and np.isfinite(h)):
+        raise InputError(f"{name} must be positive, got {image_size!r}")
+    return w, h

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import chi2
 
-from .._validate import as_matrix
+from .._validate import as_image_size, as_matrix
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 
@@ -200,7 +200,7 @@ def normalization(Fs: list[np.ndarray], image_size=None) -> Normalization:
     scale suggested by the entries of ``F = A^-T E A^-1`` (its last row and column are ``~1/f``, its upper-left
     block ``~1/f^2``)."""
     if image_size is not None:
-        w, h = _image_size(image_size)
+        w, h = as_image_size(image_size)
         return Normalization(float(max(w, h)), (w - 1) / 2.0, (h - 1) / 2.0)
     est = []
     for F in Fs:
@@ -210,16 +210,6 @@ def normalization(Fs: list[np.ndarray], image_size=None) -> Normalization:
             est.append(edge / block)
     s = float(np.median(est)) if est else 1.0
     return Normalization(s if np.isfinite(s) and s > 0 else 1.0)
-
-
-def _image_size(image_size) -> tuple[float, float]:
-    try:
-        w, h = (float(v) for v in image_size)
-    except (TypeError, ValueError):
-        raise InputError(f"image_size must be (width, height), got {image_size!r}") from None
-    if not (w > 0 and h > 0 and np.isfinite(w) and np.isfinite(h)):
-        raise InputError(f"image_size must be positive, got {image_size!r}")
-    return w, h
 
 
 @dataclass(frozen=True)
@@ -269,6 +259,6 @@ def default_guess(image_size=None) -> Intrinsics:
     for its 512x512 images; for another ``image_size`` the same focal-to-size ratio and the image centre."""
     if image_size is None:
         return Intrinsics(800.0, 800.0, 255.0, 255.0)
-    w, h = _image_size(image_size)
+    w, h = as_image_size(image_size)
     f = 800.0 / 512.0 * max(w, h)
     return Intrinsics(f, f, (w - 1) / 2.0, (h - 1) / 2.0)
