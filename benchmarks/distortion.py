@@ -559,7 +559,7 @@ def main(argv=None) -> int:
             key, *["{:.3f} / {:.2f}".format(*res["table1"][n]["residual"][key]) for n in res["table1"]]
         )
     console.print(tab)
-    readme = ROOT / "benchmarks" / "README.distortion.md"
+    readme = ROOT / "benchmarks" / "results" / "distortion.md"
     write_readme(res, readme)
     console.print(readme.read_text())
     console.print(f"total {res['seconds']:.0f} s")

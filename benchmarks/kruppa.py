@@ -15,7 +15,7 @@ No public library implements Kruppa self-calibration (OpenCV, COLMAP and PoseLib
 assume known principal point and square pixels), so the reference is the paper's own figures.
 
 Usage: ``python benchmarks/kruppa.py [--quick] [--json PATH]``; seeds are pinned. Writes
-``benchmarks/README.kruppa.md``.
+``benchmarks/results/kruppa.md``.
 """
 
 from __future__ import annotations
@@ -500,7 +500,7 @@ def main(argv=None):
     md += print_tables_45(results["tables_4_5"])
     md += print_tables_12(results["tables_1_2"])
     md.append(f"Total run time {results['seconds']:.0f} s.")
-    Path(__file__).with_name("README.kruppa.md").write_text("\n".join(md) + "\n")
+    (Path(__file__).parent / "results" / "kruppa.md").write_text("\n".join(md) + "\n")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
     console.print(f"done in {results['seconds']:.0f} s")

@@ -317,7 +317,7 @@ def main(argv=None) -> int:
     p.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
     p.add_argument("--real", action="store_true", help="also run the real images of ../shared/data")
     p.add_argument("--no-peers", action="store_true", help="skip COLMAP and the stitcher")
-    p.add_argument("--markdown", type=Path, default=ROOT / "benchmarks" / "README.pipeline.md")
+    p.add_argument("--markdown", type=Path, default=ROOT / "benchmarks" / "results" / "pipeline.md")
     args = p.parse_args(argv)
     if args.memory_child:
         memory_child(args.memory_child, 12.0)
