@@ -25,6 +25,7 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import cv2
@@ -366,6 +367,53 @@ def peers(trials, views, progress):
     return out
 
 
+def ring(trials, progress, n_views=8, jitter_deg=2.0, noise=0.5):
+    """A ring of cameras turning about the world vertical on a tilted mount (close to the planar critical
+    motion: each rotation and height jittered by ``jitter_deg`` degrees / ``jitter_deg / 10`` m): the reported
+    configuration, the parameters named weak, and per parameter the median error and 95 % coverage."""
+    task = progress.add_task("Ring (close to critical)", total=trials)
+    K = lf_intrinsics()
+    rng = np.random.default_rng(31)
+    configs, weak = {}, {}
+    err, cover = {n: [] for n in err_names}, {n: [] for n in err_names}
+    for _ in range(trials):
+        mount = rotation_from_rotvec([0.2, 0.0, 0.0])
+        Rs, Cs = [], []
+        for a in np.deg2rad(np.linspace(0.0, 150.0, n_views)):
+            Q = rotation_from_rotvec([0.0, a, 0.0])
+            Rs.append(mount @ Q @ rotation_from_rotvec(rng.normal(scale=np.deg2rad(jitter_deg), size=3)))
+            Cs.append(Q.T @ [0.0, 0.0, -8.0] + [0.0, rng.normal(scale=0.1 * jitter_deg), 8.0])
+        X = np.array([0.0, 0.0, 8.0]) + rng.uniform(-3, 3, size=(150, 3))
+        obs = np.array([K.project((X - C) @ R.T) for R, C in zip(Rs, Cs, strict=True)])
+        obs += rng.normal(scale=noise, size=obs.shape)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                r = calibrate_global(obs, image_size=(512, 512), init=Intrinsics(700.0, 700.0, 256.0, 256.0))
+        except SelfCalError as exc:
+            configs[f"raised: {str(exc)[:40]}"] = configs.get(f"raised: {str(exc)[:40]}", 0) + 1
+            progress.advance(task)
+            continue
+        configs[r.configuration] = configs.get(r.configuration, 0) + 1
+        for n in r.weak:
+            weak[n] = weak.get(n, 0) + 1
+        for n in err_names:
+            e = getattr(r.intrinsics, n) - getattr(K, n)
+            err[n].append(abs(e))
+            cover[n].append(abs(e) <= 1.96 * r.stddev[n])
+        progress.advance(task)
+    return {
+        "trials": trials,
+        "configurations": configs,
+        "weak": weak,
+        "median_error_px": {n: float(np.median(v)) for n, v in err.items()},
+        "coverage": {n: float(np.mean(v)) for n, v in cover.items()},
+    }
+
+
+err_names = ("fx", "fy", "cx", "cy")
+
+
 # ---------------------------------------------------------------------------------------------- reporting
 def pct(x):
     return f"{100 * x:.2f}" if np.isfinite(x) else "—"
@@ -500,6 +548,31 @@ def render(res, quick):
     )
     md.append("Goals of the issue:\n")
     md += _goal_lines(pr)
+    rg = res.get("ring")
+    if rg:
+        md.append(
+            f"\n### Ring of cameras, close to critical ({rg['trials']} trials; 8 views over 150 degrees about a "
+            "vertical axis on a mount tilted 11.5 degrees, rotations and heights jittered 2 degrees / 0.2 m, "
+            "0.5 px noise)\n"
+        )
+        rows = [
+            [
+                n,
+                f"{rg['median_error_px'][n]:.2f}",
+                f"{100 * rg['coverage'][n]:.0f}",
+                str(rg["weak"].get(n, 0)),
+            ]
+            for n in err_names
+        ]
+        md.append(
+            show("Ring: per parameter", ["param", "median |error| px", "95% coverage", "named weak"], rows)
+        )
+        md.append(
+            "Configurations reported: "
+            + ", ".join(f"{k} ({v})" for k, v in rg["configurations"].items())
+            + ". The exactly planar ring raises `DegenerateError` naming fx, fy, cy (tests); close to it the "
+            "result carries `weak` and a `UserWarning` naming the weak parameters with their deviations.\n"
+        )
     return "\n".join(md) + "\n"
 
 
@@ -515,7 +588,7 @@ def _unkey(d):
     return out
 
 
-PARTS = ("figs_4_7", "fig_8_11", "fig_12", "peers")
+PARTS = ("figs_4_7", "fig_8_11", "fig_12", "peers", "ring")
 
 
 def main(argv=None):
@@ -575,6 +648,8 @@ def main(argv=None):
         if "peers" in parts:
             views = [int(v) for v in args.views.split(",")] if args.views else ([5] if q else [5, 8])
             res["peers"] = peers(6 if q else 60, views, progress)
+        if "ring" in parts:
+            res["ring"] = ring(6 if q else 30, progress)
     res["seconds"] = time.perf_counter() - t_start
     res["quick"] = q
     if set(parts) == set(PARTS):

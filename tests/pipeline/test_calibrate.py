@@ -61,6 +61,17 @@ def test_single_image_is_refused(moving_small):
         calibrate([moving_small.images[0]], progress=False)
 
 
+def test_single_usable_image_names_the_skipped_file(tmp_path, moving_small):
+    import cv2
+
+    good = tmp_path / "good.png"
+    cv2.imwrite(str(good), moving_small.images[0])
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(good.read_bytes()[:300])
+    with pytest.raises(InputError, match=r"single usable image \(good.png\).*skipped bad.png"):
+        calibrate([str(bad), str(good)], progress=False)
+
+
 def test_no_overlap_is_refused(rng):
     noise = [(rng.random((240, 320)) * 255).astype(np.uint8) for _ in range(2)]
     with pytest.raises(DegenerateError, match="no image pair shares enough consistent matches"):

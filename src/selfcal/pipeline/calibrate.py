@@ -149,8 +149,10 @@ def calibrate(
             )
         if corr.n_views < 2:
             what = corr.names[0] if corr.names else "nothing"
+            skipped = "; ".join(w for w in warnings if w.startswith("skipped"))
             raise InputError(
                 f"a single usable image ({what}): calibration needs at least two overlapping views"
+                + (f" ({skipped})" if skipped else "")
             )
         pairs, matches = _pair_geometries(corr, feats, bar, threshold, rng, sequential=source.kind == "video")
         del feats  # features are not needed past matching
