@@ -551,9 +551,9 @@ def render(res, quick):
     rg = res.get("ring")
     if rg:
         md.append(
-            f"\n### Ring of cameras, close to critical ({rg['trials']} trials; 8 views over 150 degrees about a "
+            f"\nRing of cameras, close to critical ({rg['trials']} trials; 8 views over 150 degrees about a "
             "vertical axis on a mount tilted 11.5 degrees, rotations and heights jittered 2 degrees / 0.2 m, "
-            "0.5 px noise)\n"
+            "0.5 px noise):\n"
         )
         rows = [
             [
@@ -565,7 +565,7 @@ def render(res, quick):
             for n in err_names
         ]
         md.append(
-            show("Ring: per parameter", ["param", "median |error| px", "95% coverage", "named weak"], rows)
+            show("Ring: per parameter", ["param", "median abs. error px", "95% coverage", "named weak"], rows)
         )
         md.append(
             "Configurations reported: "

@@ -14,12 +14,14 @@ Tables:
   0.5 px; ``track`` on frame-to-frame matches (``fixed-pp-known-aspect`` and ``varying``) against OpenCV's
   ``HomographyBasedEstimator`` (consecutive pairs) and ``cv2.detail.calibrateRotatingCamera`` (constant K) on
   the same centred homographies. Per-frame focal RMS error (percent), median and spread over seeds.
+- Table 1's ML standard deviations at 0.5 px on a 4x larger sample (the 10% target needs it).
+- ML refinement speed: ``calibrate(..., matches=...)`` on 6 frames of a zoom, ~1100 matches, per model.
 - Speed and memory: ``track`` on a streamed 1280x720 zoom (300 matches per frame, features not counted), frames
   per second (wall and CPU), and the tracemalloc peak at N and 4N frames.
 
 Usage: ``python benchmarks/rotating.py [--quick] [--json PATH]``; seeds are pinned. BLAS is pinned to one
 thread (the problems are small; on a loaded machine OpenBLAS threads slow them by 100x). Writes
-``benchmarks/README.rotating.md``.
+``benchmarks/results/rotating.md``.
 """
 
 from __future__ import annotations
@@ -561,10 +563,15 @@ def targets(t1, zm, sp, big, mls):
     rows.append(
         ("track >= 100 fps (wall clock, machine as loaded)", f"{d['fps_wall']:.0f}", d["fps_wall"] >= 100)
     )
-    slow = max(v["wall_max"] for k, v in mls.items() if k in ML_MODELS)
-    rows.append(
-        ("calibrate(matches=...) 6 frames x ~300 matches < 1 s (wall, max)", f"{slow:.3f}", slow < 1.0)
-    )
+    for kind in ("cpu", "wall"):
+        slow = max(v[f"{kind}_max"] for k, v in mls.items() if k in ML_MODELS)
+        rows.append(
+            (
+                f"calibrate(matches=...) 6 frames x ~300 matches < 1 s ({kind}, slowest)",
+                f"{slow:.3f}",
+                slow < 1.0,
+            )
+        )
     out = ["## Targets", "", "| goal | measured | met |", "|---|---|---|"]
     out += [f"| {g} | {m} | {'yes' if ok else 'NO'} |" for g, m, ok in rows]
     for g, m, ok in rows:
@@ -587,7 +594,7 @@ def main(argv=None):
         mls = ml_speed(n_seeds, progress)
     bt = boat()
     md = report(t1, vy, zm, sp, bt, n_runs, big, mls)
-    (Path(__file__).parent / "README.rotating.md").write_text(md + "\n")
+    (Path(__file__).parent / "results" / "rotating.md").write_text(md + "\n")
     if args.json:
         args.json.write_text(
             json.dumps(

@@ -97,7 +97,7 @@ def test_collinear_centres_with_rotation_are_not_degenerate(observe, look_at):
         Rs.append(R)
         ts.append(-R @ C)
     obs, _ = observe(Rs, ts, noise=0.5)
-    with pytest.warns(UserWarning, match="collinear-centres.*determine fx, fy poorly"):
+    with pytest.warns(UserWarning, match="collinear-centres.*determine fx, fy weakly"):
         r = calibrate_global(obs, image_size=(512, 512), init=START)
     assert r.configuration == "collinear-centres"
     assert r.weak == ("fx", "fy")
@@ -189,7 +189,7 @@ def test_ring_of_cameras_names_the_weak_parameters(ring_of_cameras, observe):
     Rs, ts = ring_of_cameras(8, jitter_deg=2.0)
     assert describe_configuration(Rs, ts) == "ring: close to critical"
     obs, _ = observe(Rs, ts, n=150, noise=0.5, seed=1)
-    with pytest.warns(UserWarning, match=r"ring: close to critical.*determine .*cy poorly"):
+    with pytest.warns(UserWarning, match=r"ring: close to critical.*determine .*cy weakly"):
         r = calibrate_global(obs, image_size=(512, 512), init=Intrinsics(700.0, 700.0, 256.0, 256.0), rng=0)
     assert r.configuration == "ring: close to critical"
     assert set(r.weak) >= {"fy", "cy"} and "cx" not in r.weak

@@ -31,6 +31,8 @@ __all__ = ["GlobalCalibration", "calibrate_global", "describe_configuration", "p
 # A focal (principal point) standard deviation above this fraction of the focal (image width) means the data
 # do not determine it, even when noise keeps the normal matrix numerically regular.
 _MAX_REL_STD = 0.25
+# Standard deviation (pixels) under which no parameter is called weak, however it compares with the others.
+_MIN_WEAK_STD = 0.5
 
 
 @dataclass(frozen=True)
@@ -318,22 +320,26 @@ def _check_determined(stddev: dict, K: Intrinsics, image_size, why: str) -> None
 def _weak_parameters(stddev: dict, K: Intrinsics, image_size, configuration: str) -> tuple[str, ...]:
     """Estimated parameters the views determine poorly, by relative standard deviation (focal: of the focal;
     principal point, skew: of the image width): above 5% anywhere, or, outside the general configuration,
-    above 2.5 times the best-determined parameter's (a near-critical motion leaves one direction weak while
-    the noise keeps the normal matrix regular)."""
+    above 2.5 times the best-determined parameter's and ``_MIN_WEAK_STD`` px (a near-critical motion leaves
+    one direction weak while the noise keeps the normal matrix regular)."""
     if not stddev:
         return ()
     w = float(image_size[0])
     rel = {n: s / (abs(getattr(K, n)) if n in ("fx", "fy") else w) for n, s in stddev.items()}
     best = min(rel.values())
     special = configuration not in ("general", "two-views")
-    return tuple(n for n, r in rel.items() if r > 0.05 or (special and len(rel) > 1 and r > 2.5 * best))
+    return tuple(
+        n
+        for n, r in rel.items()
+        if r > 0.05 or (special and len(rel) > 1 and r > 2.5 * best and stddev[n] > _MIN_WEAK_STD)
+    )
 
 
 def _weak_warning(weak, stddev, K, configuration, why) -> str:
     if not weak:
         return ""
     return (
-        f"configuration {configuration!r}: the views determine {', '.join(weak)} poorly ("
+        f"configuration {configuration!r}: the views determine {', '.join(weak)} weakly ("
         + ", ".join(f"{n} = {getattr(K, n):.1f} +- {stddev[n]:.2g} px" for n in weak)
         + ")"
         + (f": {why}" if why else "")
@@ -447,6 +453,14 @@ def calibrate_global(
     Returns
     -------
     GlobalCalibration
+
+    Warns
+    -----
+    UserWarning
+        When the views determine some parameters poorly (see ``GlobalCalibration.weak``): e.g. a ring of views
+        about a common axis (close to planar motion) leaves the image of the axis' vanishing point weak (fy, cy
+        for a vertical axis), collinear centres the focal lengths. The message names them with their
+        standard deviations and the configuration.
 
     Raises
     ------

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import as_matrix, as_point_pairs
+from .._validate import as_image_size, as_matrix, as_point_pairs
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 from ..linalg import project_to_so3, rotvec_from_rotation
@@ -207,12 +207,7 @@ def calibrate(
             f"model {model!r} needs at least {need} homograph{'y' if need == 1 else 'ies'} "
             f"({need + 1} frames), got {len(H)}"
         )
-    try:
-        w_img, h_img = (int(v) for v in image_size)
-    except (TypeError, ValueError):
-        raise InputError(f"image_size must be (width, height), got {image_size!r}") from None
-    if w_img <= 0 or h_img <= 0:
-        raise InputError(f"image_size must be positive, got {image_size!r}")
+    w_img, h_img = (int(v) for v in as_image_size(image_size))
     if not (np.isfinite(aspect) and aspect > 0):
         raise InputError(f"aspect must be a positive number, got {aspect!r}")
     if not (np.isfinite(window) and 0 < window <= 1):

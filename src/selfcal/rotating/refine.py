@@ -29,8 +29,11 @@ __all__ = ["Refined", "refine"]
 
 # A well-posed refinement converges in a few tens of iterations; a degenerate one would wander far longer.
 MAX_NFEV = 200
-# Gauss-Newton steps of the maximum-likelihood refinement (it converges in a handful from the eq. 8 start).
+# Steps of the maximum-likelihood refinement: a well-determined model converges in 5-30 from the eq. (8) start;
+# a weak one (e.g. "varying" on a few small rotations) crawls along its valley and stops here, converged=False.
 MAX_ML_ITER = 50
+# Relative cost decrease below which the maximum-likelihood refinement stops (scipy's default ftol is 1e-8).
+ML_FTOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -243,7 +246,7 @@ def _schur_lm(fun, jac, x0, n_cam):
         x, r, cost = x + step, r_new, cost_new
         J = jac(x)
         lam = max(lam / 10.0, 1e-12)
-        if drop <= 1e-12 * cost or np.linalg.norm(step) <= 1e-10 * (1e-10 + np.linalg.norm(x)):
+        if drop <= ML_FTOL * cost or np.linalg.norm(step) <= 1e-10 * (1e-10 + np.linalg.norm(x)):
             success = True
             break
     return OptimizeResult(x=x, fun=r, jac=J, success=success, nfev=nfev)
