@@ -16,7 +16,7 @@ Tables:
   interval of the focal.
 
 Usage: ``python benchmarks/motion.py [--quick] [--json PATH]``; seeds are pinned. Writes
-``benchmarks/README.motion.md``.
+``benchmarks/results/motion.md``.
 """
 
 from __future__ import annotations
@@ -602,7 +602,7 @@ def main(argv=None):
         "--render",
         type=Path,
         nargs="+",
-        help="only re-render README.motion.md from JSON files written by --json",
+        help="only re-render results/motion.md from JSON files written by --json",
     )
     ap.add_argument(
         "--parts", default=",".join(PARTS), help=f"comma-separated subset of {PARTS} (default all)"
@@ -611,7 +611,7 @@ def main(argv=None):
         "--views", default=None, help="comma-separated view counts of the peer comparison (default 5,8)"
     )
     args = ap.parse_args(argv)
-    out = Path(__file__).with_name("README.motion.md")
+    out = Path(__file__).parent / "results" / "motion.md"
     if args.render:
         res = {"seconds": 0.0, "quick": False}
         for path in args.render:

@@ -198,3 +198,14 @@ def test_the_inverse_displacement_is_the_same_displacement(random_fundamentals):
         DegenerateError, match=r"displacements 0 and 3 are the same \(one is the inverse.*covariances"
     ):
         calibrate(Fs, covariances=Cs, image_size=(512, 512))
+
+
+def test_distinct_displacements_drops_repeats_and_inverses():
+    import numpy as np
+
+    from selfcal.kruppa import distinct_displacements
+    from selfcal.simulate import displacements
+
+    Fs = [s.F for s in displacements(np.random.default_rng(7), 3)]
+    assert distinct_displacements([Fs[0], Fs[1], -2.0 * Fs[0], Fs[1].T, Fs[2]]) == [0, 1, 4]
+    assert distinct_displacements(Fs) == [0, 1, 2]

@@ -165,3 +165,12 @@ def test_video_is_tracked_with_klt(tmp_path):
     f_true = np.array([k.fx for k in seq.intrinsics])
     assert np.max(np.abs(f / f_true - 1)) < 0.1
     assert abs((f[-1] / f[0]) / (f_true[-1] / f_true[0]) - 1) < 0.02
+
+
+def test_implausible_kruppa_start_is_refused_naming_the_focal():
+    from selfcal import Intrinsics
+    from selfcal.pipeline.calibrate import _check_plausible_start
+
+    _check_plausible_start(Intrinsics(800, 800, 320, 240), (640, 480))  # a camera: no error
+    with pytest.raises(DegenerateError, match=r"implausible focal length \(fy 10.5 px.*critical motion"):
+        _check_plausible_start(Intrinsics(74.1, 10.5, 315, 226), (640, 480))

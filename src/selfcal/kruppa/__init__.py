@@ -9,6 +9,7 @@ matrices of its displacements (section 3 of Luong & Faugeras 1997).
 - :mod:`.calibrate` — :func:`calibrate`, the entry point.
 """
 
+from ._common import distinct_displacements
 from .calibrate import METHODS, KruppaResult, calibrate
 from .continuation import Candidate, ContinuationResult, relative_distance, solve_continuation
 from .equations import *  # noqa: F401,F403
@@ -31,6 +32,7 @@ __all__ = [
     "identifiability",
     "check_identifiable",
     "check_determined",
+    "distinct_displacements",
     "Identifiability",
     *_eq_all,
 ]

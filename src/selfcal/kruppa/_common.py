@@ -28,6 +28,22 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
     chi-square test in the tangent space of ``F`` (:func:`_consistent`): an estimated ``F`` with an
     antisymmetric matrix within its noise, or two whose difference is, raises.
     """
+    out, covs = _normalised(Fs, covariances)
+    for i in range(len(out)):
+        repeat = _repeat_of(out, covs, i)
+        if repeat is not None:
+            j, inverse, exact = repeat
+            raise DegenerateError(
+                f"displacements {j} and {i} are the same"
+                + (" (one is the inverse of the other, F ~ F^T)" if inverse else "")
+                + ("" if exact else " (their difference is within their covariances)")
+                + ": they give only two independent equations"
+            )
+    return out, covs
+
+
+def _normalised(Fs, covariances) -> tuple[list[np.ndarray], list[np.ndarray | None]]:
+    """The checks of :func:`validate_fundamentals` but the one for repeated displacements."""
     if isinstance(Fs, np.ndarray) and Fs.ndim == 2:
         Fs = [Fs]
     try:
@@ -57,24 +73,47 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
                 + ("" if exact else " within its covariance")
                 + "): its Kruppa equations are tautologies"
             )
-    for i in range(len(out)):
-        for j in range(i):
-            # The inverse displacement has F^T, whose Kruppa equations are the same pair (k and k' swapped).
-            for inverse in (False, True):
-                Fj = out[j].T if inverse else out[j]
-                d = min(out[i] - Fj, out[i] + Fj, key=np.linalg.norm)
-                exact = np.linalg.norm(d) < SAME_TOL
-                Cj = None if covs[j] is None else covs[j][_TRANSPOSE][:, _TRANSPOSE] if inverse else covs[j]
-                if exact or (
-                    covs[i] is not None and Cj is not None and _same_within(out[i], d, covs[i] + Cj)
-                ):
-                    raise DegenerateError(
-                        f"displacements {j} and {i} are the same"
-                        + (" (one is the inverse of the other, F ~ F^T)" if inverse else "")
-                        + ("" if exact else " (their difference is within their covariances)")
-                        + ": they give only two independent equations"
-                    )
     return out, covs
+
+
+def _repeat_of(out, covs, i: int) -> tuple[int, bool, bool] | None:
+    """``(j, inverse, exact)`` for the first ``j < i`` whose displacement equals displacement ``i`` (or its
+    inverse, ``F_j ~ F_i^T``), exactly or within the covariances; ``None`` when there is none."""
+    for j in range(i):
+        # The inverse displacement has F^T, whose Kruppa equations are the same pair (k and k' swapped).
+        for inverse in (False, True):
+            Fj = out[j].T if inverse else out[j]
+            d = min(out[i] - Fj, out[i] + Fj, key=np.linalg.norm)
+            exact = np.linalg.norm(d) < SAME_TOL
+            Cj = None if covs[j] is None else covs[j][_TRANSPOSE][:, _TRANSPOSE] if inverse else covs[j]
+            if exact or (covs[i] is not None and Cj is not None and _same_within(out[i], d, covs[i] + Cj)):
+                return j, inverse, exact
+    return None
+
+
+def distinct_displacements(Fs, covariances=None) -> list[int]:
+    """Indices of the displacements that repeat no earlier one (nor its inverse), exactly or within their
+    covariances: what to keep of a long sequence whose steps repeat (a camera on a ring or a turntable makes
+    the same displacement between every pair of consecutive views), instead of refusing it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from selfcal.kruppa import distinct_displacements
+    >>> from selfcal.simulate import displacements
+    >>> Fs = [s.F for s in displacements(np.random.default_rng(1), 3)]
+    >>> distinct_displacements([Fs[0], Fs[1], Fs[0].T, Fs[2]])
+    [0, 1, 3]
+    """
+    out, covs = _normalised(Fs, covariances)
+    keep: list[int] = []
+    for i in range(len(out)):
+        if (
+            _repeat_of([out[k] for k in keep] + [out[i]], [covs[k] for k in keep] + [covs[i]], len(keep))
+            is None
+        ):
+            keep.append(i)
+    return keep
 
 
 def _covariances(Fs, covariances) -> list[np.ndarray | None]:

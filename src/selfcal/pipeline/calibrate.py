@@ -355,6 +355,23 @@ MAX_KRUPPA_PAIRS = 30
 MAX_TRACKS = 1500
 
 
+# A focal length outside this range of image diagonals (a field of view wider than ~170 degrees or narrower than
+# ~0.6 degrees for a pinhole) is not a camera but a root of a near-critical motion.
+PLAUSIBLE_FOCAL = (0.05, 100.0)
+
+
+def _check_plausible_start(start: Intrinsics, size) -> None:
+    diagonal = float(np.hypot(*size))
+    lo, hi = PLAUSIBLE_FOCAL[0] * diagonal, PLAUSIBLE_FOCAL[1] * diagonal
+    bad = [f"{n} {v:.1f} px" for n, v in (("fx", start.fx), ("fy", start.fy)) if not lo <= v <= hi]
+    if bad:
+        raise DegenerateError(
+            f"the Kruppa equations give an implausible focal length ({', '.join(bad)} for a "
+            f"{size[0]}x{size[1]} image): the displacements are close to a critical motion (for example a "
+            "ring of views about one axis) and do not determine the focal length; give --focal-guess"
+        )
+
+
 def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar):
     """Kruppa (all roots, then least squares) for a start, then global refinement / bundle adjustment."""
     from .. import kruppa, motion
@@ -369,7 +386,21 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar):
         and not is_pure_translation(p, threshold=opts.threshold)
     ]
     general.sort(key=lambda p: -p.n_inliers)
-    use = general[:MAX_KRUPPA_PAIRS]
+    # A ring or turntable repeats the same displacement between every pair of consecutive views: keep one of
+    # each (the best supported, as sorted) rather than let the Kruppa stage refuse the repeats.
+    covs_all = [p.F_covariance for p in general]
+    try:
+        distinct = kruppa.distinct_displacements(
+            [p.F for p in general], covs_all if all(c is not None for c in covs_all) else None
+        )
+    except SelfCalError:  # a degenerate F among them: the Kruppa stage below names it
+        distinct = list(range(len(general)))
+    if len(distinct) < len(general):
+        reasons.append(
+            f"{len(general) - len(distinct)} of {len(general)} displacements repeat another one "
+            "(the same motion between different views): one of each is used for the Kruppa equations"
+        )
+    use = [general[k] for k in distinct][:MAX_KRUPPA_PAIRS]
     init = _guess(opts.focal_guess, size, opts.aspect)
     covs = [p.F_covariance for p in use]
     start_how = "kruppa"
@@ -385,6 +416,7 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar):
                 rng=opts.rng,
             )
         start = kr.intrinsics
+        _check_plausible_start(start, size)
         diag["kruppa_candidates"] = kr.candidates
         diag["kruppa_residual"] = kr.residual
         reasons.append(f"Kruppa equations ({kr.method}) on {len(use)} fundamental matrices gave the start")
