@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .._validate import as_rng
+from .._validate import as_image_size, as_rng
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 from ..linalg import null_vector, rotvec_from_rotation, skew_matrix
@@ -361,13 +361,7 @@ def _validate(observations, image_size):
         raise InputError("observations contain infinite values (use NaN for unseen points)")
     if np.any(np.isnan(obs[..., 0]) != np.isnan(obs[..., 1])):
         raise InputError("observations must be NaN in both coordinates where a point is unseen")
-    try:
-        w, h = (float(v) for v in image_size)
-    except (TypeError, ValueError):
-        raise InputError(f"image_size must be (width, height), got {image_size!r}") from None
-    if not (w > 0 and h > 0 and np.isfinite(w) and np.isfinite(h)):
-        raise InputError(f"image_size must be positive, got {image_size!r}")
-    return obs, (w, h)
+    return obs, as_image_size(image_size)
 
 
 def _initial(init, Fs, image_size, zero_skew, fix_principal_point):
