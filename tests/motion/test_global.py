@@ -188,7 +188,8 @@ def test_ring_of_cameras_names_the_weak_parameters(ring_of_cameras, observe):
     # Close to planar motion about the cameras' y axes: the vanishing point of the axis (fy, cy) is weak.
     Rs, ts = ring_of_cameras(8, jitter_deg=2.0)
     assert describe_configuration(Rs, ts) == "ring: close to critical"
-    obs, _ = observe(Rs, ts, n=150, noise=0.5, seed=1)
+    # 1.5 px: enough noise that the weak directions' deviations pass the 0.5 % floor of what is called weak.
+    obs, _ = observe(Rs, ts, n=150, noise=1.5, seed=1)
     with pytest.warns(UserWarning, match=r"ring: close to critical.*determine .*cy weakly"):
         r = calibrate_global(obs, image_size=(512, 512), init=Intrinsics(700.0, 700.0, 256.0, 256.0), rng=0)
     assert r.configuration == "ring: close to critical"

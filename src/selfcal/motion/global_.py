@@ -33,6 +33,9 @@ __all__ = ["GlobalCalibration", "calibrate_global", "describe_configuration", "p
 _MAX_REL_STD = 0.25
 # Standard deviation (pixels) under which no parameter is called weak, however it compares with the others.
 _MIN_WEAK_STD = 0.5
+# ... and relative standard deviation (of the focal, or of the image width) under which none is: a 0.3 % focal
+# uncertainty is a determined focal, whatever the layout of the cameras.
+_MIN_WEAK_REL = 0.005
 
 
 @dataclass(frozen=True)
@@ -320,7 +323,7 @@ def _check_determined(stddev: dict, K: Intrinsics, image_size, why: str) -> None
 def _weak_parameters(stddev: dict, K: Intrinsics, image_size, configuration: str) -> tuple[str, ...]:
     """Estimated parameters the views determine poorly, by relative standard deviation (focal: of the focal;
     principal point, skew: of the image width): above 5% anywhere, or, outside the general configuration,
-    above 2.5 times the best-determined parameter's and ``_MIN_WEAK_STD`` px (a near-critical motion leaves
+    above 2.5 times the best-determined parameter's, ``_MIN_WEAK_STD`` px and ``_MIN_WEAK_REL`` (a near-critical motion leaves
     one direction weak while the noise keeps the normal matrix regular)."""
     if not stddev:
         return ()
@@ -331,7 +334,8 @@ def _weak_parameters(stddev: dict, K: Intrinsics, image_size, configuration: str
     return tuple(
         n
         for n, r in rel.items()
-        if r > 0.05 or (special and len(rel) > 1 and r > 2.5 * best and stddev[n] > _MIN_WEAK_STD)
+        if r > 0.05
+        or (special and len(rel) > 1 and r > 2.5 * best and stddev[n] > _MIN_WEAK_STD and r > _MIN_WEAK_REL)
     )
 
 

@@ -11,6 +11,7 @@ determine it.
 from __future__ import annotations
 
 import time
+import warnings as pywarnings
 from collections import deque
 from types import SimpleNamespace
 
@@ -441,7 +442,9 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar):
         dropped = [corr.names[v] for v in np.nonzero(~seen)[0]]
         warnings.append(f"no track reaches {', '.join(dropped)}: left out of the refinement")
     obs_used = obs[seen]
-    with bar.stage("global refinement"):
+    # the weak-parameter warning goes into the result's warnings (and the report), not to Python's channel
+    with bar.stage("global refinement"), pywarnings.catch_warnings():
+        pywarnings.simplefilter("ignore", UserWarning)
         gl = motion.calibrate_global(
             obs_used,
             image_size=size,
@@ -450,6 +453,8 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar):
             zero_skew=zero_skew,
             rng=opts.rng,
         )
+    if gl.warning:
+        warnings.append(gl.warning)
     reasons.append(f"global refinement over {obs_used.shape[0]} views and {obs_used.shape[1]} tracks")
     reasons.append(f"global configuration of the views: {gl.configuration}")
     diag["observations"] = obs_used
