@@ -39,6 +39,17 @@ def test_errors_are_one_line(monkeypatch, capsys, error, code, text):
     assert err.count("\n") == 1 and "Traceback" not in err
 
 
+def test_broken_pipe_is_quiet(monkeypatch, capsys):
+    def fail(_args):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    args = cli.build_parser().parse_args(["demo"])
+    args.func = fail
+    monkeypatch.setattr(cli, "build_parser", lambda: _FixedParser(args))
+    assert cli.main(["demo"]) == 0
+    assert capsys.readouterr().err == ""
+
+
 class _FixedParser:
     def __init__(self, args):
         self._args = args

@@ -4,6 +4,7 @@ each subcommand lives in the library and is registered here."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from . import __version__
@@ -45,6 +46,12 @@ def main(argv: list[str] | None = None) -> int:
     except SelfCalError as exc:
         print(f"selfcal: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`selfcal ... | head`): not an error of ours
+        try:  # point stdout at devnull so that the flush at exit does not fail a second time
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):  # stdout is not a file descriptor (captured, replaced)
+            pass
+        return 0
     except KeyboardInterrupt:
         print("selfcal: interrupted", file=sys.stderr)
         return 130
