@@ -6,7 +6,15 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["as_points", "as_point_pairs", "as_matrix", "as_rng", "as_image_size"]
+__all__ = [
+    "as_points",
+    "as_point_pairs",
+    "as_matrix",
+    "as_matrices",
+    "as_rng",
+    "as_image_size",
+    "check_choice",
+]
 
 
 def as_points(x, name: str = "x", *, min_count: int = 1, dim: int = 2) -> np.ndarray:
@@ -46,6 +54,24 @@ def as_matrix(M, name: str = "M", shape: tuple[int, ...] = (3, 3)) -> np.ndarray
     if not np.all(np.isfinite(a)):
         raise InputError(f"{name} contains NaN or infinite values")
     return a
+
+
+def as_matrices(Ms, name: str, what: str, shape: tuple[int, ...] = (3, 3)) -> list[np.ndarray]:
+    """A sequence of matrices (or a single one) as a list of finite float64 arrays of ``shape``; ``what`` names
+    them in the error, e.g. ``"fundamental matrices"``."""
+    if isinstance(Ms, np.ndarray) and Ms.ndim == len(shape):
+        Ms = [Ms]
+    try:
+        items = list(Ms)
+    except TypeError:
+        raise InputError(f"{name} must be a sequence of {'x'.join(map(str, shape))} {what}") from None
+    return [as_matrix(M, f"{name}[{i}]", shape) for i, M in enumerate(items)]
+
+
+def check_choice(value, choices, name: str) -> None:
+    """Raise ``InputError`` unless ``value`` is one of ``choices``."""
+    if value not in choices:
+        raise InputError(f"{name} must be one of {choices}, got {value!r}")
 
 
 def as_rng(rng) -> np.random.Generator:

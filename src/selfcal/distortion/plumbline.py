@@ -18,7 +18,7 @@ import numpy as np
 import scipy.linalg
 from threadpoolctl import threadpool_limits
 
-from .._validate import as_points, as_rng
+from .._validate import as_points, as_rng, check_choice
 from ..errors import DegenerateError, InputError
 from .model import RadialModel
 
@@ -255,8 +255,7 @@ def plumbline(
     """
     from .centre import search_center  # centre.py builds on the solvers above
 
-    if model not in MODELS:
-        raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    check_choice(model, MODELS, "model")
     if not (isinstance(degree, (int, np.integer)) and 1 <= degree <= 12):
         raise InputError(f"degree must be an integer in [1, 12], got {degree!r}")
     if center_search not in ("alternate", "grid", "none"):

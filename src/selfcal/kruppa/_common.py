@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import chi2
 
-from .._validate import as_image_size, as_matrix
+from .._validate import as_image_size, as_matrices, as_matrix
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 
@@ -44,15 +44,9 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
 
 def _normalised(Fs, covariances) -> tuple[list[np.ndarray], list[np.ndarray | None]]:
     """The checks of :func:`validate_fundamentals` but the one for repeated displacements."""
-    if isinstance(Fs, np.ndarray) and Fs.ndim == 2:
-        Fs = [Fs]
-    try:
-        Fs = list(Fs)
-    except TypeError:
-        raise InputError("Fs must be a sequence of 3x3 fundamental matrices") from None
+    Fs = as_matrices(Fs, "Fs", "fundamental matrices")
     out = []
     for i, F in enumerate(Fs):
-        F = as_matrix(F, f"Fs[{i}]")
         sv = np.linalg.svd(F, compute_uv=False)
         if sv[0] == 0:
             raise DegenerateError(

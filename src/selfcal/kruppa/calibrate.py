@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import check_choice
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 from ._common import normalization, validate_fundamentals
@@ -134,8 +135,7 @@ def calibrate(
     >>> res.method, [round(float(v), 3) for v in res.intrinsics.params[:4]]
     ('continuation+optimize', [640.125, 943.695, 246.096, 255.648])
     """
-    if method not in METHODS:
-        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    check_choice(method, METHODS, "method")
     if init is not None and not isinstance(init, Intrinsics):
         raise InputError(f"init must be an Intrinsics, got {type(init).__name__}")
     Fv, covs = validate_fundamentals(Fs, covariances)

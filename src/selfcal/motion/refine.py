@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import least_squares
 
-from .._validate import as_point_pairs
+from .._validate import as_point_pairs, check_choice
 from ..camera import Intrinsics
 from ..errors import InputError
 from ..linalg import rotation_from_rotvec, rotvec_from_rotation, skew_matrix
@@ -149,8 +149,7 @@ def refine_epipolar(
     DegenerateError
         When the data do not determine the refined parameters (e.g. the intrinsics under pure translation).
     """
-    if criterion not in CRITERIA:
-        raise InputError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
+    check_choice(criterion, CRITERIA, "criterion")
     bad = [f for f in free if f not in INTRINSIC_NAMES]
     if bad or len(set(free)) != len(free):
         raise InputError(f"free must be distinct names from {INTRINSIC_NAMES}, got {free}")

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from .._validate import as_rng
+from .._validate import as_rng, check_choice
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError, SelfCalError
 from .choose import Decision, choose_mode, is_pure_translation
@@ -221,12 +221,9 @@ def calibrate(
 def _check_options(mode, distortion, focal_guess, aspect, features, threshold, every, max_frames) -> None:
     from .choose import MODES
 
-    if mode not in MODES:
-        raise InputError(f"mode must be one of {MODES}, got {mode!r}")
-    if distortion not in DISTORTION_CHOICES:
-        raise InputError(f"distortion must be one of {DISTORTION_CHOICES}, got {distortion!r}")
-    if features not in METHODS:
-        raise InputError(f"features must be one of {METHODS}, got {features!r}")
+    check_choice(mode, MODES, "mode")
+    check_choice(distortion, DISTORTION_CHOICES, "distortion")
+    check_choice(features, METHODS, "features")
     for name, v in (("focal_guess", focal_guess), ("aspect", aspect)):
         if v is not None and not (isinstance(v, (int, float, np.floating)) and np.isfinite(v) and v > 0):
             raise InputError(f"{name} must be a positive number, got {v!r}")

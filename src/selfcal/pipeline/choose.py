@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DegenerateError, InputError
+from .._validate import check_choice
+from ..errors import DegenerateError
 
 __all__ = ["Decision", "choose_mode", "MODES", "is_pure_translation"]
 
@@ -72,8 +73,7 @@ def choose_mode(pairs, *, mode: str = "auto", names=None, threshold: float = 1.0
     >>> d.mode, d.configuration
     ('rotating', 'PANORAMIC')
     """
-    if mode not in MODES:
-        raise InputError(f"mode must be one of {MODES}, got {mode!r}")
+    check_choice(mode, MODES, "mode")
     pairs = list(pairs)
     label = (lambda v: str(names[v])) if names is not None else (lambda v: f"view {v}")
     usable = [p for p in pairs if p.configuration != "DEGENERATE"]

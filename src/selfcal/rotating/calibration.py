@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import as_image_size, as_matrix, as_point_pairs
+from .._validate import as_image_size, as_matrices, as_matrix, as_point_pairs, check_choice
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 from ..linalg import project_to_so3, rotvec_from_rotation
@@ -93,13 +93,7 @@ class RotatingResult:
 
 
 def _check_homographies(Hs) -> np.ndarray:
-    if isinstance(Hs, np.ndarray) and Hs.ndim == 2:
-        Hs = [Hs]
-    try:
-        items = list(Hs)
-    except TypeError:
-        raise InputError("Hs must be a sequence of 3x3 homographies") from None
-    H = np.array([as_matrix(h, f"Hs[{i}]") for i, h in enumerate(items)]).reshape(-1, 3, 3)
+    H = np.array(as_matrices(Hs, "Hs", "homographies")).reshape(-1, 3, 3)
     for i, h in enumerate(H):
         s = np.linalg.svd(h, compute_uv=False)
         if s[-1] <= 1e-12 * s[0]:
@@ -194,12 +188,9 @@ def calibrate(
     >>> [round(k.fx, 3) for k in res.intrinsics]
     [1000.0, 1100.0]
     """
-    if model not in MODELS:
-        raise InputError(f"model must be one of {MODELS}, got {model!r}")
-    if search not in SEARCHES:
-        raise InputError(f"search must be one of {SEARCHES}, got {search!r}")
-    if refine not in REFINEMENTS:
-        raise InputError(f"refine must be one of {REFINEMENTS}, got {refine!r}")
+    check_choice(model, MODELS, "model")
+    check_choice(search, SEARCHES, "search")
+    check_choice(refine, REFINEMENTS, "refine")
     H = _check_homographies(Hs)
     need = MIN_HOMOGRAPHIES[model]
     if len(H) < need:

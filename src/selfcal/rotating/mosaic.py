@@ -10,6 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .._validate import check_choice
 from ..camera import Intrinsics
 from ..errors import InputError
 
@@ -77,8 +78,7 @@ def mosaic(
     >>> pano.shape[1] > 320, int(cover.max())
     (True, 2)
     """
-    if projection not in PROJECTIONS:
-        raise InputError(f"projection must be one of {PROJECTIONS}, got {projection!r}")
+    check_choice(projection, PROJECTIONS, "projection")
     imgs = [np.asarray(im) for im in images]
     Ks = [k.K if isinstance(k, Intrinsics) else np.asarray(k, dtype=np.float64) for k in intrinsics]
     R = np.asarray(rotations, dtype=np.float64)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .._validate import as_point_pairs, as_rng
+from .._validate import as_point_pairs, as_rng, check_choice
 from ..errors import InputError, SelfCalError
 from .angles import pan_tilt_roll
 from .calibration import MIN_HOMOGRAPHIES, MODELS, calibrate
@@ -174,8 +174,7 @@ def track(
     >>> bool(res.reliable.all()), res.focal.shape
     (True, (11, 2))
     """
-    if model not in MODELS:
-        raise InputError(f"model must be one of {MODELS}, got {model!r}")
+    check_choice(model, MODELS, "model")
     if refine not in ("transfer", "none"):
         raise InputError(f"refine must be 'transfer' or 'none', got {refine!r}")
     if homography not in ("selfcal", "opencv"):

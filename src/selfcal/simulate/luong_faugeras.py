@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import as_rng
+from .._validate import as_rng, check_choice
 from ..camera import Intrinsics
 from ..errors import InputError
 from ..linalg import rotation_from_rotvec, skew_matrix
@@ -88,8 +88,7 @@ def random_displacement(
     ``motion``: ``"general"``; ``"translation"`` (R = I); ``"rotation"`` (t = 0, random axis);
     ``"rotation-x"`` / ``"rotation-y"`` / ``"rotation-z"`` (t = 0, about that camera axis only).
     """
-    if motion not in MOTIONS:
-        raise InputError(f"motion must be one of {MOTIONS}, got {motion!r}")
+    check_choice(motion, MOTIONS, "motion")
     axis = {"rotation-x": [1, 0, 0], "rotation-y": [0, 1, 0], "rotation-z": [0, 0, 1]}.get(motion)
     R = np.eye(3) if motion == "translation" else random_rotation(rng, rotation_deg, axis)
     if motion.startswith("rotation"):

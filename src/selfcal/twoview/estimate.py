@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.stats import binom
 
-from .._validate import as_rng
+from .._validate import as_rng, check_choice
 from ..errors import DegenerateError, InputError
 from ._checks import check_spread, point_pairs
 from .configuration import Configuration, ModelSelection, select_model
@@ -138,8 +138,7 @@ def _check_threshold(threshold) -> float:
 
 def _inputs(x1, x2, method, methods, threshold, rng, min_count):
     """Validated matches, threshold and generator of a public estimator (``InputError`` on bad input)."""
-    if method not in methods:
-        raise InputError(f"method must be one of {methods}, got {method!r}")
+    check_choice(method, methods, "method")
     threshold = _check_threshold(threshold)
     a, b = point_pairs(x1, x2, min_count)
     return a, b, threshold, as_rng(rng)
