@@ -25,7 +25,7 @@ class Intrinsics:
     --------
     >>> from selfcal import Intrinsics
     >>> cam = Intrinsics(fx=800.0, fy=780.0, cx=320.0, cy=240.0)
-    >>> cam.K[0, 0], cam.K[1, 2]
+    >>> float(cam.K[0, 0]), float(cam.K[1, 2])
     (800.0, 240.0)
     >>> Intrinsics.from_kruppa(cam.kruppa) == cam
     True

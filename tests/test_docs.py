@@ -1,0 +1,29 @@
+"""Every docstring example in ``selfcal`` runs and prints what it says."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import pkgutil
+
+import pytest
+
+import selfcal
+
+MODULES = sorted(
+    m.name for m in pkgutil.walk_packages(selfcal.__path__, "selfcal.") if m.name != "selfcal.__main__"
+)
+# Modules whose public functions are documented by runnable examples: they must keep having some.
+MUST_HAVE_EXAMPLES = {
+    f"selfcal.twoview.{n}"
+    for n in ("configuration", "covariance", "epipolar", "estimate", "fundamental", "homography", "transfer")
+}
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_docstring_examples(name):
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS)
+    assert result.failed == 0
+    if name in MUST_HAVE_EXAMPLES:
+        assert result.attempted > 0
