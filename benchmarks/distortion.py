@@ -29,7 +29,7 @@ from rich.progress import Progress  # noqa: E402
 from rich.table import Table  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
-from selfcal.distortion import RadialModel, plumbline  # noqa: E402
+from selfcal.distortion import RadialModel, fisheye_from_radial, plumbline, radial_from_fisheye  # noqa: E402
 from selfcal.errors import SelfCalError  # noqa: E402
 from selfcal.simulate import radial_camera, radial_cameras, random_lines  # noqa: E402
 
@@ -79,8 +79,8 @@ def figure5(quick: bool, progress: Progress) -> dict:
                 if key == "error_poly" and not (nz == 1.0 and nl == 11):
                     continue
                 try:
-                    m = plumbline(s.lines, center=c0, model=kind)
-                    row[key] = float(np.hypot(*(m.center - cam.center)))
+                    m = plumbline(s.lines, centre=c0, model=kind)
+                    row[key] = float(np.hypot(*(m.centre - cam.center)))
                 except SelfCalError:
                     row[key] = float("nan")  # reported as a failure
             rows.append(row)
@@ -177,7 +177,7 @@ def table1(quick: bool, progress: Progress) -> dict:
             ):
                 m = plumbline(cal.lines, model=kind, degree=6, image_size=cam.image_size, refine=refine)
                 rect = [m.rectify_points(p) for p in keep]
-                d = _line_distances(_same_size(rect, keep, m.center))
+                d = _line_distances(_same_size(rect, keep, m.centre))
                 res[key].append((d.mean(), d.max()))
                 ferr[key].append(f_errors(cam, m, np.concatenate(cal.clean)))
             # classical models: only points on forward cones (they fail otherwise, as in the paper)
@@ -231,13 +231,13 @@ def chessboard(progress: Progress) -> dict | None:
     out = {"n_boards": len(boards), "calibration_lines": len(lines), "held_out_rows": len(held)}
     for kind in ("discrete", "polynomial"):
         t0 = time.perf_counter()
-        m = plumbline(lines, model=kind, image_size=(640, 480), center_search="grid")
+        m = plumbline(lines, model=kind, image_size=(640, 480), centre_search="grid")
         dt = time.perf_counter() - t0
         d = _line_distances([m.rectify_points(p) for p in held])
         out[kind] = {
             "mean": float(d.mean()),
             "max": float(d.max()),
-            "center": m.center.tolist(),
+            "center": m.centre.tolist(),
             "seconds": dt,
         }
     ref = [cv2.undistortPoints(p[:, None], K, dist, P=K)[:, 0] for p in held]
@@ -301,19 +301,19 @@ def kalibr(progress: Progress) -> dict | None:
     out = {
         k: {
             "max_angle_difference_deg_vs_KB": float(np.abs(ang[k] - ang["KB"]).max()),
-            "center": list(m.center),
+            "center": list(m.centre),
         }
         for k, m in models.items()
     }
     K = np.array([[kb["fx"], 0, kb["cx"]], [0, kb["fy"], kb["cy"]], [0, 0, 1.0]])
     D = np.array([kb["k1"], kb["k2"], kb["k3"], kb["k4"]])
-    ours = RadialModel.from_fisheye(K, D, image_size=(752, 480), kind="discrete")
+    ours = radial_from_fisheye(K, D, image_size=(752, 480), kind="discrete")
     x = np.column_stack([a.ravel() for a in np.meshgrid(np.linspace(0, 751, 20), np.linspace(0, 479, 12))])
     ref = cv2.fisheye.undistortPoints(x[:, None], K, D, P=K)[:, 0]
     out["from_fisheye_vs_cv2"] = {
         "fit_rms_px": ours.fit_rms,
         "max_rectification_difference_px": float(np.abs(ours.rectify_points(x, kb["fx"]) - ref).max()),
-        "to_fisheye_coefficients": ours.to_fisheye().coeffs.tolist(),
+        "to_fisheye_coefficients": fisheye_from_radial(ours).coeffs.tolist(),
         "reference_coefficients": D.tolist(),
     }
     progress.advance(task)
@@ -478,9 +478,9 @@ def write_readme(res: dict, path: Path) -> None:
         v = k["from_fisheye_vs_cv2"]
         L.append("")
         L.append(
-            f"`RadialModel.from_fisheye(KB)` (discrete): fit rms {v['fit_rms_px']:.4f} px; rectified points differ "
+            f"`radial_from_fisheye(KB)` (discrete): fit rms {v['fit_rms_px']:.4f} px; rectified points differ "
             f"from `cv2.fisheye.undistortPoints` by at most {v['max_rectification_difference_px']:.3f} px; "
-            f"`to_fisheye()` gives back k = {np.round(v['to_fisheye_coefficients'], 4).tolist()} "
+            f"`fisheye_from_radial()` gives back k = {np.round(v['to_fisheye_coefficients'], 4).tolist()} "
             f"(reference {np.round(v['reference_coefficients'], 4).tolist()})."
         )
         L.append("")

@@ -35,6 +35,7 @@ from selfcal.errors import SelfCalError
 from selfcal.kruppa import KruppaFilter, solve_continuation, solve_optimize
 from selfcal.kruppa.continuation import _PERM, _systems
 from selfcal.kruppa.equations import kruppa_quadrics
+from selfcal.kruppa.normalization import normalization
 from selfcal.polysolve import solve
 from selfcal.simulate import LF_IMAGE_SIZE, lf_intrinsics, two_view
 from selfcal.twoview import fundamental
@@ -404,8 +405,6 @@ def print_tables_45(res: dict) -> list[str]:
 def speed(repeats: int) -> dict:
     samples = configuration(1)
     Fs = [s.F for s in samples]
-    from selfcal.kruppa._common import normalization
-
     norm = normalization(Fs, SIZE)
     quads = [kruppa_quadrics(norm.fundamental(F)) for F in Fs]
     eqs = _systems(3, False)[0]

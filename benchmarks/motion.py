@@ -35,6 +35,7 @@ from rich.progress import Progress
 from rich.table import Table
 
 from selfcal.camera import Intrinsics
+from selfcal.determinacy import Determinacy, parameters_at
 from selfcal.errors import SelfCalError
 from selfcal.linalg import rotation_from_rotvec, rotvec_from_rotation
 from selfcal.motion import (
@@ -394,8 +395,8 @@ def ring(trials, progress, n_views=8, jitter_deg=2.0, noise=0.5):
             configs[f"raised: {str(exc)[:40]}"] = configs.get(f"raised: {str(exc)[:40]}", 0) + 1
             progress.advance(task)
             continue
-        configs[r.configuration] = configs.get(r.configuration, 0) + 1
-        for n in r.weak:
+        configs[r.layout] = configs.get(r.layout, 0) + 1
+        for n in parameters_at(r.determinacy, Determinacy.WEAK):
             weak[n] = weak.get(n, 0) + 1
         for n in err_names:
             e = getattr(r.intrinsics, n) - getattr(K, n)
@@ -571,7 +572,7 @@ def render(res, quick):
             "Configurations reported: "
             + ", ".join(f"{k} ({v})" for k, v in rg["configurations"].items())
             + ". The exactly planar ring raises `DegenerateError` naming fx, fy, cy (tests); close to it the "
-            "result carries `weak` and a `UserWarning` naming the weak parameters with their deviations.\n"
+            "result carries a `WEAK_PARAMETER` note naming the weak parameters with their deviations.\n"
         )
     return "\n".join(md) + "\n"
 

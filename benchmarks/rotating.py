@@ -3,7 +3,7 @@
 Tables:
 
 - Table 1 of the paper: two views, 640x480, f0 = 1000, f1 = 1100, principal point (330, 230), aspect 1,
-  10 degrees about x and y, 100 matches, 100 runs at 0.5, 0.7, 1.0 px; model ``fixed-pp-known-aspect``;
+  10 degrees about x and y, 100 matches, 100 runs at 0.5, 0.7, 1.0 px; model ``shared-pp-known-aspect``;
   homographies from ``selfcal.twoview.homography`` (non-robust, Sampson-refined). Ours: the paper's eq. (8)
   alone (area search), the grid-transfer refinement (homography alone), the covariance-weighted fit, and the
   maximum-likelihood refinement on the matches; mean and standard deviation of f0, f1, u, v, rx, ry, rz next to
@@ -11,7 +11,7 @@ Tables:
   ``cv2.detail_HomographyBasedEstimator`` (centred coordinates, as its matcher produces them; one median focal
   for every camera). Focal RMS error ours / OpenCV.
 - Zoom: 12 frames, 1280x720, focal 800 -> 1600, principal point drifting 3 px per frame, 4 degree pan steps,
-  0.5 px; ``track`` on frame-to-frame matches (``fixed-pp-known-aspect`` and ``varying``) against OpenCV's
+  0.5 px; ``track`` on frame-to-frame matches (``shared-pp-known-aspect`` and ``varying``) against OpenCV's
   ``HomographyBasedEstimator`` (consecutive pairs) and ``cv2.detail.calibrateRotatingCamera`` (constant K) on
   the same centred homographies. Per-frame focal RMS error (percent), median and spread over seeds.
 - Table 1's ML standard deviations at 0.5 px on a 4x larger sample (the 10% target needs it).
@@ -45,6 +45,7 @@ from rich.table import Table  # noqa: E402
 
 from selfcal import Intrinsics  # noqa: E402
 from selfcal.errors import SelfCalError  # noqa: E402
+from selfcal.records import Verdict  # noqa: E402
 from selfcal.rotating import calibrate, pan_tilt_roll, rotation_from_pan_tilt_roll, track  # noqa: E402
 from selfcal.simulate import (  # noqa: E402
     SH_IMAGE_SIZE,
@@ -129,7 +130,7 @@ def table1(n_runs, progress):
                 "ml": dict(matches=[(x0, x1)]),
             }
             for m, kw in runs.items():
-                r = calibrate([fit.H], model="fixed-pp-known-aspect", image_size=SH_IMAGE_SIZE, **kw)
+                r = calibrate([fit.H], model="shared-pp-known-aspect", image_size=SH_IMAGE_SIZE, **kw)
                 pan, tilt, roll = pan_tilt_roll(r.rotations[1])
                 if m == "ml":
                     predicted.append([r.stddev[n] for n in ("f[0]", "f[1]", "cx", "cy")])
@@ -175,7 +176,7 @@ def table1_ml_large(n_runs, progress):
         s = table1_scene(rng, noise=0.5)
         x0, x1 = s.matches(0, 1)
         fit = homography(x0, x1, robust=False, classify=False)
-        r = calibrate([fit.H], model="fixed-pp-known-aspect", image_size=SH_IMAGE_SIZE, matches=[(x0, x1)])
+        r = calibrate([fit.H], model="shared-pp-known-aspect", image_size=SH_IMAGE_SIZE, matches=[(x0, x1)])
         est.append([r.intrinsics[0].fx, r.intrinsics[1].fx, r.intrinsics[0].cx, r.intrinsics[0].cy])
         pred.append([r.stddev[n] for n in ("f[0]", "f[1]", "cx", "cy")])
         progress.advance(task)
@@ -190,7 +191,7 @@ def table1_ml_large(n_runs, progress):
 
 
 # ------------------------------------------------------------------------------------------------ ML speed
-ML_MODELS = ("fixed-pp-known-aspect", "fixed-pp", "varying")
+ML_MODELS = ("shared-pp-known-aspect", "shared-pp", "varying")
 
 
 def ml_speed(n_seeds, progress):
@@ -264,7 +265,7 @@ def varying(n_runs, progress):
                 errs[m]["f"].append(np.nan)
                 errs[m]["pp"].append(np.nan)
                 continue
-            weak += m == "transfer" and r.configuration != "general"
+            weak += m == "transfer" and r.verdict is not Verdict.GOOD
             pp = np.array([[k.cx, k.cy] for k in r.intrinsics])
             errs[m]["f"].append(100 * np.sqrt(np.mean((r.focal_lengths / f_true - 1) ** 2)))
             errs[m]["pp"].append(np.sqrt(np.mean(np.sum((pp - pp_true) ** 2, axis=1))))
@@ -283,7 +284,7 @@ def varying(n_runs, progress):
 # ------------------------------------------------------------------------------------------------ zoom
 def zoom(n_seeds, progress):
     rows = {
-        "ours fixed-pp-known-aspect": [],
+        "ours shared-pp-known-aspect": [],
         "ours varying": [],
         "OpenCV stitcher (median focal)": [],
         "OpenCV calibrateRotatingCamera": [],
@@ -293,9 +294,9 @@ def zoom(n_seeds, progress):
         seq = zoom_sequence(100 + seed, n_frames=12, zoom=2.0, pp_drift=3.0, noise=0.5)
         f_true = np.array([k.fy for k in seq.intrinsics])
         pairs = [seq.matches(k - 1, k) for k in range(1, seq.n_frames)]
-        for model in ("fixed-pp-known-aspect", "varying"):
+        for model in ("shared-pp-known-aspect", "varying"):
             r = track(pairs, image_size=seq.image_size, model=model, rng=seed)
-            f = np.where(r.reliable, r.focal[:, 1], np.nan)
+            f = np.where(r.reliable, r.focal_lengths[:, 1], np.nan)
             rows[f"ours {model}"].append(100 * np.sqrt(np.nanmean((f / f_true - 1) ** 2)))
         Hc = {}
         for k, (a, b) in enumerate(pairs):
@@ -331,7 +332,7 @@ def boat():
     Hs = [np.loadtxt(d / f"H1to{k}p") for k in range(2, 7)]
     scale = np.array([np.sqrt(abs(np.linalg.det(H[:2, :2] / H[2, 2]))) for H in Hs])
     out = {"affine_scale": scale.tolist()}
-    for model in ("fixed-pp-known-aspect", "fixed-pp", "varying"):
+    for model in ("shared-pp-known-aspect", "shared-pp", "varying"):
         try:
             r = calibrate(Hs, model=model, image_size=(850, 680))
         except SelfCalError as exc:
@@ -341,7 +342,7 @@ def boat():
         out[model] = {
             "ratio": ratio.tolist(),
             "ratio_err_pct": float(100 * np.abs(ratio / scale - 1).max()),
-            "configuration": r.configuration,
+            "verdict": r.verdict.name,
             "f0": float(r.focal_lengths[0, 1]),
         }
     return out
@@ -360,7 +361,7 @@ def speed(n_frames, progress):
         out[name] = {
             "fps_wall": (n_frames - 1) / wall,
             "fps_cpu": (n_frames - 1) / cpu,
-            "focal_rms_pct": float(100 * np.sqrt(np.nanmean((r.focal[:, 1] / f_true - 1) ** 2))),
+            "focal_rms_pct": float(100 * np.sqrt(np.nanmean((r.focal_lengths[:, 1] / f_true - 1) ** 2))),
             "reliable": float(r.reliable.mean()),
         }
         progress.advance(task)
@@ -386,7 +387,7 @@ def report(t1, vy, zm, sp, bt, n_runs, big, mls):
     md = [
         "# selfcal.rotating benchmark",
         "",
-        f"Table 1 protocol of Seo & Hong (two views, {n_runs} runs per noise level, model fixed-pp-known-aspect, "
+        f"Table 1 protocol of Seo & Hong (two views, {n_runs} runs per noise level, model shared-pp-known-aspect, "
         "H from `selfcal.twoview.homography`). Mean / standard deviation; paper's figures for comparison.",
         "",
     ]
@@ -461,7 +462,7 @@ def report(t1, vy, zm, sp, bt, n_runs, big, mls):
     best_cv = min(
         zm["OpenCV stitcher (median focal)"]["median"], zm["OpenCV calibrateRotatingCamera"]["median"]
     )
-    line = f"- ours (fixed-pp-known-aspect) / best OpenCV: {zm['ours fixed-pp-known-aspect']['median'] / best_cv:.3f}"
+    line = f"- ours (shared-pp-known-aspect) / best OpenCV: {zm['ours shared-pp-known-aspect']['median'] / best_cv:.3f}"
     console.print(line)
     md += ["", line, ""]
     if bt is not None:
@@ -470,7 +471,7 @@ def report(t1, vy, zm, sp, bt, n_runs, big, mls):
             "",
             "Zoom ratio f_k / f_1 against the scale of each ground-truth homography's affine part.",
             "",
-            "| model | max zoom-ratio error % | configuration | f_1 (px) |",
+            "| model | max zoom-ratio error % | verdict | f_1 (px) |",
             "|---|---|---|---|",
         ]
         for model, v in bt.items():
@@ -479,7 +480,7 @@ def report(t1, vy, zm, sp, bt, n_runs, big, mls):
             if "error" in v:
                 md.append(f"| {model} | - | DegenerateError: {v['error']} | - |")
             else:
-                md.append(f"| {model} | {v['ratio_err_pct']:.2f} | {v['configuration']} | {v['f0']:.0f} |")
+                md.append(f"| {model} | {v['ratio_err_pct']:.2f} | {v['verdict']} | {v['f0']:.0f} |")
             console.print(f"boat {model}: {v}")
         md.append("")
     md += [
@@ -556,7 +557,7 @@ def targets(t1, zm, sp, big, mls):
         r = res["transfer"]["focal_rms"] / res["opencv"]["focal_rms"]
         rows.append((f"Table 1 {noise} px focal RMS ours (H alone) / OpenCV <= 0.5", f"{r:.3f}", r <= 0.5))
     cv = min(zm["OpenCV stitcher (median focal)"]["median"], zm["OpenCV calibrateRotatingCamera"]["median"])
-    r = zm["ours fixed-pp-known-aspect"]["median"] / cv
+    r = zm["ours shared-pp-known-aspect"]["median"] / cv
     rows.append(("zoom per-frame focal RMS ours / best OpenCV <= 0.5", f"{r:.3f}", r <= 0.5))
     d = sp[SPEED_RUNS[0][0]]
     rows.append(("track >= 100 fps (CPU time)", f"{d['fps_cpu']:.0f}", d["fps_cpu"] >= 100))

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from selfcal import DegenerateError, InputError, Intrinsics
+from selfcal.reasons import Reason
 
 
 def random_intrinsics(rng) -> Intrinsics:
@@ -88,10 +89,12 @@ def test_kruppa_zero_skew_orthogonality():
 
 
 def test_from_kruppa_not_positive_definite():
-    with pytest.raises(DegenerateError, match="not positive definite"):
+    with pytest.raises(DegenerateError, match="not positive definite") as exc:
         Intrinsics.from_kruppa(np.diag([1.0, -1.0, 1.0]))
-    with pytest.raises(DegenerateError, match=r"M\[2, 2\] = 0"):
+    assert exc.value.code is Reason.IMPLAUSIBLE
+    with pytest.raises(DegenerateError, match=r"M\[2, 2\] = 0") as exc:
         Intrinsics.from_kruppa(np.diag([1.0, 1.0, 0.0]))
+    assert exc.value.code is Reason.IMPLAUSIBLE
     with pytest.raises(InputError, match="symmetric"):
         Intrinsics.from_kruppa(np.array([[1.0, 2, 0], [0, 1, 0], [0, 0, 1]]))
 

@@ -1,5 +1,6 @@
 """Tests of ``selfcal demo`` (:func:`selfcal.demo.run_demo`) and of the command line's ``--version``/``--help``."""
 
+import os
 import re
 import subprocess
 import sys
@@ -10,6 +11,7 @@ from rich.console import Console
 import selfcal
 from selfcal import demo
 from selfcal.errors import DegenerateError, InputError
+from selfcal.reasons import Reason
 
 
 def run(**kwargs):
@@ -18,9 +20,14 @@ def run(**kwargs):
     return rc, console.export_text()
 
 
-def cli(*args, timeout=300):
+def cli(*args, timeout=600, env=None):
     return subprocess.run(
-        [sys.executable, "-m", "selfcal", *args], capture_output=True, text=True, timeout=timeout, check=False
+        [sys.executable, "-m", "selfcal", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+        env=env,
     )
 
 
@@ -53,15 +60,33 @@ def test_quiet_prints_only_the_summary():
     assert "demo finished" in out
 
 
-def test_a_refusal_is_printed_and_the_demo_goes_on(monkeypatch):
-    def refuse(*args):
-        raise DegenerateError("pure translation: the motion does not determine the focal length")
+def refuse(*args):
+    raise DegenerateError(
+        "pure translation: the motion does not determine the focal length", code=Reason.PURE_TRANSLATION
+    )
 
+
+def test_a_refusal_is_printed_and_the_demo_goes_on(monkeypatch):
     monkeypatch.setattr(demo, "_moving", refuse)
     rc, out = run(seed=0, stages=("two-view", "moving"))
-    assert rc == 0
+    assert rc == 2  # the moving scene is one the demo states an accuracy for
     assert "refused" in out and "does not determine the focal length" in out
+    assert "moving camera: no answer, the demo states 1%" in out
     assert "Two-view geometry" in out  # the stage before still ran
+
+
+def test_every_scene_refused_is_a_failure(monkeypatch):
+    for stage in ("_moving", "_rotating", "_fisheye"):
+        monkeypatch.setattr(demo, stage, refuse)
+    rc, out = run(seed=0, quiet=True, stages=("moving", "rotating", "fisheye"))
+    assert rc == 2
+    assert out.count("refused (DegenerateError") == 3 and "outside the stated accuracy" in out
+
+
+def test_a_refused_fisheye_alone_does_not_fail(monkeypatch):
+    monkeypatch.setattr(demo, "_fisheye", refuse)
+    rc, out = run(seed=0, quiet=True, stages=("fisheye",))
+    assert rc == 0 and "refused" in out
 
 
 def test_an_internal_error_is_reported_with_a_nonzero_exit(monkeypatch):
@@ -79,15 +104,36 @@ def test_unknown_stage_is_refused():
         demo.run_demo(stages=("everything",))
 
 
+def _summary(out: str) -> dict[str, list[tuple[float, float]]]:
+    """``{scene: [(focal error %, principal point error px), ...]}`` from the demo's summary table."""
+    figures, scene = {}, ""
+    for line in out.splitlines():
+        cells = [c.strip() for c in line.split("│")[1:-1]]
+        if len(cells) != 7 or cells[0] == "scene":
+            continue
+        scene = cells[0] or scene
+        if cells[4].endswith("%"):
+            figures.setdefault(scene, []).append((float(cells[4][:-1]), float(cells[5].removesuffix(" px"))))
+    return figures
+
+
 def test_selfcal_demo_runs_end_to_end():
-    """``python -m selfcal demo`` renders the three scenes, calibrates each and exits 0."""
-    res = cli("demo", "--quiet")
+    """``python -m selfcal demo`` renders the three scenes, calibrates each within the stated accuracy."""
+    res = cli("demo", "--quiet", env={**os.environ, "COLUMNS": "200"})
     assert res.returncode == 0, res.stdout + res.stderr
     out = res.stdout
     assert "estimate against truth" in out and "demo finished" in out
     for scene in ("two-view", "moving", "rotating", "fisheye"):
         assert scene in out
     assert "internal error" not in out and "Traceback" not in res.stderr
+    figures = _summary(out)
+    # Seed 0 (README): moving 0.11 %, 1.2 px; rotating 0.48 % and 0.44 % (frames 0 and 5), 0.8 and 1.4 px.
+    assert len(figures["moving camera"]) == 1 and len(figures["rotating + zoom"]) == 2
+    for scene in ("moving camera", "rotating + zoom"):
+        for focal, pp in figures[scene]:
+            assert focal < 1.0 and pp < 5.0  # percent, pixels
+    for focal, pp in figures.get("fisheye", []):  # the fisheye may be refused; when answered, it is close
+        assert focal < 5.0 and pp < 10.0
 
 
 def test_version_and_help():

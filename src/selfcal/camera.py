@@ -9,6 +9,7 @@ import numpy as np
 
 from ._validate import as_matrix
 from .errors import DegenerateError, InputError
+from .reasons import Reason
 
 __all__ = ["Intrinsics"]
 
@@ -136,14 +137,16 @@ class Intrinsics:
     def from_kruppa(cls, M) -> Intrinsics:
         """Recover ``K`` from the Kruppa matrix ``M ~ K K^T`` by Cholesky (any positive scale of ``M``).
 
-        Raises ``DegenerateError`` when ``M`` (after fixing its sign by ``M[2, 2]``) is not positive definite:
-        such a matrix is not the image of the absolute conic of any real camera.
+        Raises ``DegenerateError`` (``Reason.IMPLAUSIBLE``) when ``M`` (after fixing its sign by ``M[2, 2]``) is
+        not positive definite: such a matrix is not the image of the absolute conic of any real camera.
         """
         M = as_matrix(M, "M")
         if not np.allclose(M, M.T, rtol=1e-8, atol=1e-12 * np.abs(M).max()):
             raise InputError("the Kruppa matrix must be symmetric")
         if M[2, 2] == 0:
-            raise DegenerateError("the Kruppa matrix has M[2, 2] = 0: the camera would be at infinity")
+            raise DegenerateError(
+                "the Kruppa matrix has M[2, 2] = 0: the camera would be at infinity", code=Reason.IMPLAUSIBLE
+            )
         M = 0.5 * (M + M.T) / M[2, 2]
         try:
             # M = K K^T with K upper triangular; the exchange matrix P makes P K P lower triangular.
@@ -151,7 +154,8 @@ class Intrinsics:
         except np.linalg.LinAlgError:
             raise DegenerateError(
                 f"the Kruppa matrix is not positive definite (eigenvalues {np.linalg.eigvalsh(M)}): "
-                "no real camera has it"
+                "no real camera has it",
+                code=Reason.IMPLAUSIBLE,
             ) from None
         return cls.from_K(_EXCHANGE @ L @ _EXCHANGE)
 

@@ -8,13 +8,12 @@ import os
 import sys
 
 from . import __version__
+from .demo import run_demo
 from .errors import SelfCalError
 from .pipeline.command import add_parser as add_calibrate_parser
 
 
 def _cmd_demo(args) -> int:
-    from .demo import run_demo
-
     return run_demo(seed=args.seed, quiet=args.quiet)
 
 

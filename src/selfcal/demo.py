@@ -1,17 +1,20 @@
 """``selfcal demo``: the whole job on rendered images of a known camera, estimate against truth.
 
-Owns :func:`run_demo` (called by ``selfcal demo``). It renders a room with boxes (``selfcal.simulate.render``)
-seen by a moving camera, a rotating-zooming camera and a 180 degree fisheye; detects and matches SIFT features
-(OpenCV, Lowe's ratio test); estimates two-view geometry (``selfcal.twoview.fundamental``) and compares it with
-the true F and motion; then self-calibrates each sequence (``selfcal.calibrate``, or the method packages
-directly) and prints focal length and principal point against the truth. Each stage is guarded: a
-``SelfCalError`` is printed as the method's refusal and the demo goes on. Nothing is written to disk.
+Owns :func:`run_demo` (called by ``selfcal demo``) and the accuracy the demo states (:data:`ACCURACY`). It renders
+a room with boxes (``selfcal.simulate``'s sequences) seen by a moving camera, a rotating-zooming camera and a
+180 degree fisheye; detects and matches SIFT features (OpenCV, Lowe's ratio test); estimates two-view geometry
+(``selfcal.twoview.fundamental``) and compares it with the true F and motion; then self-calibrates each sequence
+(``selfcal.calibrate``), sets the truth on each result (``result.diagnostics.truth``, ``truth_frames``) and
+prints focal length and principal point against it. Each stage is guarded: a ``SelfCalError`` is printed as
+the method's refusal and the demo goes on; the exit status says whether the moving and the rotating scenes
+were answered within :data:`ACCURACY`. Nothing is written to disk.
 
 Conventions: ``x ~ K (R X + t)``, ``x2^T F x1 = 0``; pixel centres at integer coordinates (OpenCV).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from dataclasses import dataclass, field
@@ -23,9 +26,15 @@ from rich.table import Table
 
 from .errors import InputError, SelfCalError
 from .linalg import homogeneous, rotvec_from_rotation
-from .simulate.render import fisheye_sequence, moving_sequence, rotating_sequence
+from .pipeline import calibrate
+from .simulate import fisheye_sequence, moving_sequence, rotating_sequence
+from .twoview import fundamental
 
-__all__ = ["run_demo", "STAGES"]
+__all__ = ["run_demo", "STAGES", "ACCURACY"]
+
+#: The accuracy the demo states (the largest focal error over a scene's frames, percent): ``run_demo`` exits
+#: non-zero unless each of these scenes it ran was answered within it (the fisheye may be refused).
+ACCURACY = {"moving": 1.0, "rotating": 1.0}
 
 _PAIRS = ((0, 1), (1, 2), (2, 3), (3, 4), (0, 2))
 # Features per image given to selfcal.calibrate: enough for sub-percent focal on these 640x480 views, few
@@ -40,6 +49,16 @@ class _Summary:
     rows: list = field(default_factory=list)
     refusals: list = field(default_factory=list)
     failed: bool = False
+    focal_errors: dict = field(default_factory=dict)  # stage -> largest focal error (percent) of its answer
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """What a stage printed: its summary rows, notes in words and the largest focal error of its answer."""
+
+    rows: list
+    notes: list = field(default_factory=list)
+    focal_error: float | None = None
 
 
 def _sift(images, n_features=4000):
@@ -63,19 +82,9 @@ def _match(f1, f2, ratio=0.8):
 
 
 def _fundamental(x1, x2, rng):
-    """``(F, inliers, rms, configuration, estimator)`` from ``selfcal.twoview`` (OpenCV if it is missing)."""
-    try:
-        from .twoview import fundamental
-    except ImportError:
-        fundamental = None
-    if fundamental is not None:
-        res = fundamental(x1, x2, rng=rng)
-        return res.F, res.inliers, res.rms, str(res.configuration), "selfcal.twoview (MIN-DIST)"
-    F, mask = cv2.findFundamentalMat(x1, x2, cv2.USAC_MAGSAC, 1.0, 0.999, 10000)
-    if F is None:
-        raise SelfCalError("OpenCV found no fundamental matrix")
-    inl = mask.ravel().astype(bool)
-    return F[:3], inl, _epipolar_rms(F[:3], x1[inl], x2[inl]), "n/a", "OpenCV USAC_MAGSAC"
+    """``(F, inliers, rms, configuration, estimator)`` from ``selfcal.twoview``."""
+    res = fundamental(x1, x2, rng=rng)
+    return res.F, res.inliers, res.rms, str(res.configuration), "selfcal.twoview (MIN-DIST)"
 
 
 def _epipolar_rms(F, x1, x2) -> float:
@@ -93,8 +102,8 @@ def _angle_deg(R) -> float:
     return float(np.rad2deg(np.linalg.norm(rotvec_from_rotation(R))))
 
 
-def _two_view(seq, Fs, console, quiet, rng) -> list:
-    """SIFT matches and F for a few pairs of the moving sequence against the truth; appends the Fs to ``Fs``."""
+def _two_view(seq, console, quiet, rng) -> _Outcome:
+    """SIFT matches and F for a few pairs of the moving sequence against the truth."""
     feats = _sift(seq.images)
     K = seq.K.K
     table = Table(title="Two-view geometry, moving camera (SIFT + ratio test) against the truth")
@@ -119,7 +128,6 @@ def _two_view(seq, Fs, console, quiet, rng) -> list:
             table.add_row(f"{i}-{j}", str(len(x1)), "too few matches", *[""] * 6)
             continue
         F, inl, rms, config, estimator = _fundamental(x1, x2, rng)
-        Fs.append(F)
         # A match is correct when the scene's depth carries x1 to within 2 px of x2.
         err = np.linalg.norm(seq.transfer(i, j, x1[inl]) - x2[inl], axis=1)
         correct = np.mean(np.nan_to_num(err, nan=np.inf) < 2.0)
@@ -148,20 +156,24 @@ def _two_view(seq, Fs, console, quiet, rng) -> list:
             "E = K^T F K with the true K."
         )
     worst = f"{max(rms_true):.2f} px" if rms_true else ""
-    return [(f"F of {len(rms_true)} pairs, {estimator}", "", "", "", f"inliers to true F <= {worst}")]
+    return _Outcome(
+        [(f"F of {len(rms_true)} pairs, {estimator}", "", "", "", f"inliers to true F <= {worst}")]
+    )
 
 
 def _fmt(k) -> str:
     return f"f=({k.fx:.1f}, {k.fy:.1f}) c=({k.cx:.1f}, {k.cy:.1f})"
 
 
+def _focal_error(est, truth) -> float:
+    """Largest relative error of ``fx`` and ``fy``, percent."""
+    return 100 * max(abs(est.fx - truth.fx) / truth.fx, abs(est.fy - truth.fy) / truth.fy)
+
+
 def _row(path: str, est, truth) -> tuple:
     """``(path, estimate, truth, focal error, principal point error)`` of intrinsics against the truth."""
-    if est is None:
-        return (path, "", _fmt(truth), "", "")
-    focal = 100 * max(abs(est.fx - truth.fx) / truth.fx, abs(est.fy - truth.fy) / truth.fy)
     pp = float(np.hypot(est.cx - truth.cx, est.cy - truth.cy))
-    return (path, _fmt(est), _fmt(truth), f"{focal:.2f}%", f"{pp:.1f} px")
+    return (path, _fmt(est), _fmt(truth), f"{_focal_error(est, truth):.2f}%", f"{pp:.1f} px")
 
 
 def _notes(res) -> list[str]:
@@ -169,70 +181,50 @@ def _notes(res) -> list[str]:
     return [f"why: {r}" for r in res.reasons] + [f"warning: {w}" for w in res.warnings]
 
 
-def _pipeline():
-    try:
-        from .pipeline import calibrate
-    except ImportError:
-        return None
-    return calibrate
+def _calibrate(seq, seed, truth_frames=None):
+    """``selfcal.calibrate`` on the rendered images, with the truth set on the result's diagnostics."""
+    res = calibrate(list(seq.images), progress=False, seed=seed, max_features=_MAX_FEATURES)
+    truth = dataclasses.replace(res.diagnostics, truth=seq.K, truth_frames=truth_frames)
+    return dataclasses.replace(res, diagnostics=truth)
 
 
-def _moving(seq, Fs, seed):
-    calibrate = _pipeline()
-    if calibrate is not None:
-        res = calibrate(list(seq.images), progress=False, rng=seed, max_features=_MAX_FEATURES)
-        return [_row(res.method, res.intrinsics, seq.K)], _notes(res)
-    from . import kruppa
-
-    if not hasattr(kruppa, "calibrate"):
-        return [_row("kruppa (not available yet)", None, seq.K)]
-    res = kruppa.calibrate(Fs, image_size=seq.image_size)
-    return [_row(f"kruppa ({res.method})", res.intrinsics, seq.K)]
+def _moving(seq, seed) -> _Outcome:
+    res = _calibrate(seq, seed)
+    truth = res.diagnostics.truth
+    return _Outcome(
+        [_row(res.method, res.intrinsics, truth)], _notes(res), _focal_error(res.intrinsics, truth)
+    )
 
 
-def _rotating(seq, seed):
-    calibrate = _pipeline()
-    if calibrate is not None:
-        res = calibrate(list(seq.images), progress=False, rng=seed, max_features=_MAX_FEATURES)
-        frames = res.frames or (res.intrinsics,) * seq.n_views
-        notes = _notes(res)
-    else:
-        from . import rotating, twoview
-
-        feats = _sift(seq.images)
-        Hs = [twoview.homography(*_match(feats[0], feats[k]), rng=seed).H for k in range(1, seq.n_views)]
-        res = rotating.calibrate(Hs, image_size=seq.image_size)
-        frames = tuple(res.intrinsics)
-        notes = []
-    last = seq.n_views - 1
-    rows = [
-        _row(f"{res.method}, frame 0", frames[0], seq.intrinsics[0]),
-        _row(f"{res.method}, frame {last}", frames[min(last, len(frames) - 1)], seq.intrinsics[last]),
-    ]
-    return rows, notes
+def _rotating(seq, seed) -> _Outcome:
+    res = _calibrate(seq, seed, truth_frames=tuple(seq.intrinsics))
+    truth = res.diagnostics.truth_frames
+    frames = res.frames or (res.intrinsics,) * len(truth)
+    last = len(truth) - 1
+    shown = {0: frames[0], last: frames[min(last, len(frames) - 1)]}
+    rows = [_row(f"{res.method}, frame {k}", est, truth[k]) for k, est in shown.items()]
+    worst = max(_focal_error(est, true) for est, true in zip(frames, truth, strict=False))
+    return _Outcome(rows, _notes(res), worst)
 
 
-def _fisheye(seq, seed):
-    calibrate = _pipeline()
-    if calibrate is None:
-        return [_row("pipeline (not available yet)", None, seq.K)]
-    res = calibrate(list(seq.images), progress=False, rng=seed, max_features=_MAX_FEATURES)
-    rows = [_row(res.method, res.intrinsics, seq.K)]
-    model = res.distortion
-    if model is not None and hasattr(model, "center"):
-        cx, cy = np.asarray(model.center, dtype=float)
-        err = f"{np.hypot(cx - seq.K.cx, cy - seq.K.cy):.1f} px"
+def _fisheye(seq, seed) -> _Outcome:
+    res = _calibrate(seq, seed)
+    truth = res.diagnostics.truth
+    rows = [_row(res.method, res.intrinsics, truth)]
+    if res.distortion is not None:
+        cx, cy = np.asarray(res.distortion.centre, dtype=float)
+        err = f"{np.hypot(cx - truth.cx, cy - truth.cy):.1f} px"
         rows.append(
-            ("distortion centre", f"({cx:.1f}, {cy:.1f})", f"({seq.K.cx:.1f}, {seq.K.cy:.1f})", "", err)
+            ("distortion centre", f"({cx:.1f}, {cy:.1f})", f"({truth.cx:.1f}, {truth.cy:.1f})", "", err)
         )
-    return rows, _notes(res)
+    return _Outcome(rows, _notes(res), _focal_error(res.intrinsics, truth))
 
 
-def _run_stage(name, fn, summary, console, quiet) -> None:
+def _run_stage(stage, name, fn, summary, console, quiet) -> None:
     """Run one stage; a ``SelfCalError`` is the method's refusal (printed, the demo goes on)."""
     t0 = time.perf_counter()
     try:
-        rows = fn()
+        outcome = fn()
     except SelfCalError as exc:
         short = f"refused ({type(exc).__name__}, see below)"
         summary.rows.append((name, short, "", "", "", "", f"{time.perf_counter() - t0:.1f} s"))
@@ -243,11 +235,12 @@ def _run_stage(name, fn, summary, console, quiet) -> None:
         summary.rows.append((name, f"internal error: {type(exc).__name__}", "", "", "", "", ""))
         console.print(f"[red]{name}: internal error[/red] ({type(exc).__name__}): {exc}")
         return
-    rows, notes = rows if isinstance(rows, tuple) else (rows, [])
+    if outcome.focal_error is not None:
+        summary.focal_errors[stage] = outcome.focal_error
     if not quiet:
-        for note in notes:
+        for note in outcome.notes:
             console.print(f"  {name}: {note}")
-    for k, row in enumerate(rows):
+    for k, row in enumerate(outcome.rows):
         summary.rows.append(
             (name if k == 0 else "", *row, f"{time.perf_counter() - t0:.1f} s" if k == 0 else "")
         )
@@ -297,14 +290,20 @@ def run_demo(
     Returns
     -------
     int
-        0 when every stage ran (a method's refusal with a ``SelfCalError`` counts as run: it is printed
-        with its reason), 1 when a stage failed with an unexpected error.
+        0 when every stage ran and each of the moving and rotating scenes that ran was answered within
+        :data:`ACCURACY` (a refusal with a ``SelfCalError`` is printed with its reason and the demo goes on;
+        the fisheye may be refused); 2 when the moving or the rotating scene was refused or missed its
+        accuracy; 1 when a stage failed with an unexpected error.
 
     Examples
     --------
     >>> from selfcal.demo import run_demo
     >>> run_demo(seed=0, quiet=True, stages=("two-view",))  # doctest: +SKIP
     0
+    >>> run_demo(stages=("moving", "everything"))
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.InputError: unknown demo stages ['everything']; choose from ('two-view', 'moving', 'rotating', 'fisheye')
     """
     unknown = [s for s in stages if s not in STAGES]
     if unknown:
@@ -318,10 +317,9 @@ def run_demo(
     t0 = time.perf_counter()
     if not quiet:
         console.print("[bold]selfcal demo[/bold]: rendered views of a room with boxes, seen by known cameras")
-    Fs: list = []
     runs = {
-        "two-view": ("two-view", lambda: _two_view(scene("moving"), Fs, console, quiet, seed)),
-        "moving": ("moving camera", lambda: _moving(scene("moving"), Fs, seed)),
+        "two-view": ("two-view", lambda: _two_view(scene("moving"), console, quiet, seed)),
+        "moving": ("moving camera", lambda: _moving(scene("moving"), seed)),
         "rotating": ("rotating + zoom", lambda: _rotating(scene("rotating"), seed)),
         "fisheye": ("fisheye", lambda: _fisheye(scene("fisheye"), seed)),
     }
@@ -333,7 +331,7 @@ def run_demo(
         if not quiet and seq_name not in described:
             console.print("  " + _describe(seq_name, scene(seq_name)))
             described.add(seq_name)
-        _run_stage(*runs[stage], summary, console, quiet)
+        _run_stage(stage, *runs[stage], summary, console, quiet)
     table = Table(title=f"selfcal demo (seed {seed}): estimate against truth")
     for col in ("scene", "path", "estimate", "truth", "focal err", "pp err", "time"):
         table.add_column(col)
@@ -342,6 +340,14 @@ def run_demo(
     console.print(table)
     for line in summary.refusals:
         console.print(f"[yellow]refused[/yellow], {line}")
-    status = " with errors" if summary.failed else ""
+    missed = []
+    for stage, bound in ACCURACY.items():
+        error = summary.focal_errors.get(stage)
+        if stage in stages and (error is None or error > bound):
+            got = "no answer" if error is None else f"focal error {error:.2f}%"
+            missed.append(f"{runs[stage][0]}: {got}, the demo states {bound:g}%")
+    for line in missed:
+        console.print(f"[red]outside the stated accuracy[/red], {line}")
+    status = " with errors" if summary.failed else " outside the stated accuracy" if missed else ""
     console.print(f"demo finished in {time.perf_counter() - t0:.1f} s{status}")
-    return 1 if summary.failed else 0
+    return 1 if summary.failed else 2 if missed else 0

@@ -9,7 +9,7 @@ radians):
 =============  ==========  ==========  ==============  ==============
 parameter      scale       weak above  undetermined    unconstrained
 =============  ==========  ==========  ==============  ==============
-focal length   the focal   1 %         5 %             100 % of the longer side (absolute)
+focal length   the focal   2 %         5 %             100 % of the longer side (absolute)
 other length   longer side 2 %         10 %            100 %
 angle          1 rad       0.01        0.05            0.5
 =============  ==========  ==========  ==============  ==============
@@ -53,6 +53,7 @@ from collections.abc import Mapping
 
 from .errors import DegenerateError
 from .reasons import Reason
+from .records import Verdict
 
 __all__ = [
     "Determinacy",
@@ -63,6 +64,8 @@ __all__ = [
     "parameters_at",
     "describe",
     "require_determined",
+    "verdict_from",
+    "principal_point_inside",
     "NEAR_CRITICAL_RATIO",
     "NEAR_CRITICAL_MIN_PX",
     "NEAR_CRITICAL_MIN_REL",
@@ -80,7 +83,7 @@ class Determinacy(enum.IntEnum):
 
 #: ``kind -> (weak, undetermined, unconstrained)`` relative bounds (see the module's table).
 THRESHOLDS = {
-    "focal": (0.01, 0.05, None),  # unconstrained: the standard deviation exceeds the image's longer side
+    "focal": (0.02, 0.05, None),  # unconstrained: the standard deviation exceeds the image's longer side
     "length": (0.02, 0.10, 1.0),
     "angle": (0.01, 0.05, 0.5),
 }
@@ -226,8 +229,34 @@ def require_determined(
     bad = parameters_at(levels, at_least)
     if bad:
         raise DegenerateError(
-            "the data do not determine " + describe(bad, stddev, values, image_size) + (f": {why}" if why else ""),
+            "the data do not determine "
+            + describe(bad, stddev, values, image_size)
+            + (f": {why}" if why else ""),
             code=code,
             parameters=bad,
         )
     return levels
+
+
+def verdict_from(
+    levels: Mapping[str, Determinacy], *, implausible: bool = False, inconsistent: bool = False
+) -> Verdict:
+    """The estimator's overall :class:`selfcal.records.Verdict`: ``IMPLAUSIBLE`` over ``INCONSISTENT`` over
+    ``WEAK`` (any parameter weak or worse) over ``GOOD``.
+
+    Examples
+    --------
+    >>> verdict_from({"fx": Determinacy.DETERMINED, "cy": Determinacy.WEAK})
+    <Verdict.WEAK: 'weak'>
+    """
+    if implausible:
+        return Verdict.IMPLAUSIBLE
+    if inconsistent:
+        return Verdict.INCONSISTENT
+    return Verdict.WEAK if any(lv >= Determinacy.WEAK for lv in levels.values()) else Verdict.GOOD
+
+
+def principal_point_inside(intrinsics, image_size) -> bool:
+    """Whether the principal point lies inside the image (pixel centres from ``0`` to ``W - 1``, ``H - 1``)."""
+    w, h = image_size
+    return bool(0.0 <= intrinsics.cx <= w - 1 and 0.0 <= intrinsics.cy <= h - 1)

@@ -158,7 +158,10 @@ class Diagnostics:
     Attributes
     ----------
     names : tuple of str
-        The views used, in order (indices of ``pairs`` and of ``observations`` refer to it).
+        Every view read, in order (the indices ``i, j`` of ``pairs`` and ``views`` refer to it).
+    views : tuple of int
+        The index into ``names`` of each posed view (each frame of a zoom), in the order of
+        ``CalibrationResult.poses``; the rows of ``observations`` and ``rms_per_view`` follow it.
     pairs : tuple of PairGeometry
         Every candidate pair with its matches and fitted geometry.
     thumbnails : tuple of ndarray
@@ -185,6 +188,7 @@ class Diagnostics:
     """
 
     names: tuple[str, ...] = ()
+    views: tuple[int, ...] = ()
     pairs: tuple[PairGeometry, ...] = ()
     thumbnails: tuple[np.ndarray, ...] = ()
     thumbnail_scale: float = 1.0

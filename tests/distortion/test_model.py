@@ -6,7 +6,7 @@ import pytest
 
 from selfcal.distortion import RadialModel
 from selfcal.errors import InputError
-from selfcal.simulate import radial_camera
+from selfcal.simulate import radial_camera, random_lines
 
 
 def _true_model(name, kind="discrete"):
@@ -44,8 +44,6 @@ def test_discrete_model_matches_camera(name):
 
 def test_rectify_points_straightens_lines_and_rotated_view():
     cam, m = _true_model("para-catadioptric", "polynomial")
-    from selfcal.simulate import random_lines
-
     s = random_lines(cam, 5, 60, rng=1)
     for clean in s.clean:
         # rotate the virtual pinhole towards the line so that all of it is in front
@@ -97,9 +95,9 @@ def test_with_focal_and_samples():
 
 def test_bad_input():
     with pytest.raises(InputError, match="exactly one"):
-        RadialModel(center=(0, 0))
+        RadialModel(centre=(0, 0))
     with pytest.raises(InputError, match="max_radius"):
-        RadialModel(center=(0, 0), coeffs=[1.0])
+        RadialModel(centre=(0, 0), coeffs=[1.0])
     with pytest.raises(InputError, match="NaN"):
         RadialModel.discrete((0, 0), [1.0, np.nan])
     with pytest.raises(InputError, match="positive"):

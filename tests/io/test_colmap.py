@@ -3,14 +3,15 @@ reader reads what pycolmap writes; matches come out of a COLMAP database."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from selfcal import Intrinsics
+from selfcal.distortion.sampling import model_from_samples
 from selfcal.errors import InputError
 from selfcal.io import colmap_camera, read_colmap_matches, read_colmap_model, write_colmap
-from selfcal.io.radial_fit import model_from_samples
-from selfcal.pipeline import CalibrationResult
 
 try:  # COLMAP itself is the judge of what we write; it is the "bench" extra (pip install -e ".[test,bench]")
     import pycolmap
@@ -21,16 +22,15 @@ needs_pycolmap = pytest.mark.skipif(
 )
 
 
-def _exact_pinhole(result):
-    """The result with the true intrinsics (the noise-free observations were made with them), no distortion."""
-    return CalibrationResult(
-        **{**result.__dict__, "distortion": None, "intrinsics": result.diagnostics["truth"]}
-    )
+def _posed_observations(r):
+    """The rows of the real result's tracks that belong to its poses (a view left out has no pose)."""
+    obs = r.diagnostics.observations
+    return obs[np.isfinite(r.diagnostics.rms_per_view)] if len(obs) != len(r.poses) else obs
 
 
 @needs_pycolmap
 def test_pycolmap_reads_cameras_poses_points(moving_result, tmp_path):
-    r = _exact_pinhole(moving_result)
+    r = moving_result
     write_colmap(r, tmp_path)
     rec = pycolmap.Reconstruction(str(tmp_path))
     assert rec.num_cameras() == 1 and rec.num_images() == len(r.poses)
@@ -42,28 +42,34 @@ def test_pycolmap_reads_cameras_poses_points(moving_result, tmp_path):
     Xc = np.array([[0.3, -0.2, 2.0], [-1.0, 0.5, 4.0]])
     np.testing.assert_allclose(cam.img_from_cam(Xc), i.project(Xc) + 0.5, atol=1e-9)
     by_name = {im.name: im for im in rec.images.values()}
-    for name, (R, t) in zip(r.input["used"], r.poses, strict=True):
-        T = by_name[name].cam_from_world().matrix()
-        np.testing.assert_allclose(T[:, :3], R, atol=1e-12)
-        np.testing.assert_allclose(T[:, 3], t, atol=1e-12)
-    obs = r.diagnostics["observations"]
+    assert set(by_name) <= set(r.diagnostics.names)
+    obs = _posed_observations(r)
     good = np.all(np.isfinite(r.points), axis=1)
-    assert rec.num_points3D() == good.sum()
+    assert rec.num_points3D() == good.sum() > 100
     for j in np.flatnonzero(good)[:20]:
         p = rec.points3D[int(j) + 1]
         np.testing.assert_allclose(p.xyz, r.points[j], atol=1e-12)
         assert p.track.length() == np.all(np.isfinite(obs[:, j]), axis=1).sum()
-    # noise-free observations: COLMAP's reprojection error is zero only if points and the principal point
-    # were shifted alike
-    assert rec.compute_mean_reprojection_error() < 1e-9
-    assert np.array_equal(rec.points3D[1].color, r.diagnostics["colors"][0])
+    # COLMAP's own projection of the real points, against its keypoints, is our reprojection error: points,
+    # keypoints and the principal point were shifted alike
+    ours, theirs = [], []
+    for j in np.flatnonzero(good)[:50]:
+        p = rec.points3D[int(j) + 1]
+        for el in p.track.elements:
+            im = rec.images[el.image_id]
+            xc = im.cam_from_world().matrix() @ np.r_[p.xyz, 1.0]
+            theirs.append(np.hypot(*(cam.img_from_cam(xc[None])[0] - im.points2D[el.point2D_idx].xy)))
+            R, t = r.poses[el.image_id - 1]
+            ours.append(np.hypot(*(i.project((R @ r.points[j] + t)[None])[0] - obs[el.image_id - 1, j])))
+    np.testing.assert_allclose(theirs, ours, rtol=1e-9, atol=1e-9)
+    assert 0 < np.mean(ours) < 1.0  # pixels: a real calibration's residuals
 
 
 @needs_pycolmap
 def test_one_camera_per_zoom_frame(zoom_result, tmp_path):
     write_colmap(zoom_result, tmp_path)
     rec = pycolmap.Reconstruction(str(tmp_path))
-    assert rec.num_cameras() == 6
+    assert rec.num_cameras() == len(zoom_result.frames) == 6
     for k, f in enumerate(zoom_result.frames):
         np.testing.assert_allclose(rec.cameras[k + 1].params[:2], [f.fx, f.fy])
     assert {im.camera_id for im in rec.images.values()} == set(range(1, 7))
@@ -105,8 +111,8 @@ def test_camera_model_projects_like_the_radial_model(intr, dist, model, tol):
         # the pixel at radius r sees the ray of undistorted radius fx r / f(r) (f scaled to f(0) = fx)
         r = np.linspace(0, 420, 4000)
         rho = intr.fx * r / (dist.f(r) * intr.fx / dist.focal)
-        d = ours - dist.center
-        ours = dist.center + d * (np.interp(np.hypot(*d.T), rho, r) / np.hypot(*d.T))[:, None]
+        d = ours - dist.centre
+        ours = dist.centre + d * (np.interp(np.hypot(*d.T), rho, r) / np.hypot(*d.T))[:, None]
     np.testing.assert_allclose(cam.img_from_cam(Xc) - 0.5, ours, atol=tol)
 
 
@@ -118,9 +124,7 @@ def test_fisheye_camera_model(tmp_path, minimal_result):
     )
     name, params = colmap_camera(Intrinsics(260, 260, 320, 240), fish)
     assert name == "OPENCV_FISHEYE" and len(params) == 8
-    r = CalibrationResult(
-        **{**minimal_result.__dict__, "intrinsics": Intrinsics(260, 260, 320, 240), "distortion": fish}
-    )
+    r = dataclasses.replace(minimal_result, intrinsics=Intrinsics(260, 260, 320, 240), distortion=fish)
     write_colmap(r, tmp_path)
     assert pycolmap.Reconstruction(str(tmp_path)).cameras[1].model_name == "OPENCV_FISHEYE"
 
@@ -135,14 +139,17 @@ def test_our_reader_reads_pycolmaps_own_text(moving_result, tmp_path):
     m = read_colmap_model(b)
     assert m.cameras[1].intrinsics == r.intrinsics
     assert m.cameras[1].model == colmap_camera(r.intrinsics, r.distortion)[0]
-    order = [r.input["used"].index(im.name) for im in m.images]
+    posed = [
+        n for n, e in zip(r.diagnostics.names, r.diagnostics.rms_per_view, strict=True) if np.isfinite(e)
+    ]
+    order = [posed.index(im.name) for im in m.images]
     for im, v in zip(m.images, order, strict=True):
         np.testing.assert_allclose(im.R, r.poses[v][0], atol=1e-12)
         np.testing.assert_allclose(im.t, r.poses[v][1], atol=1e-12)
     obs = m.observations()
     cols = m.point_ids - 1
     np.testing.assert_allclose(m.points, r.points[cols], atol=1e-12)
-    np.testing.assert_allclose(obs, r.diagnostics["observations"][order][:, cols], atol=1e-9)
+    np.testing.assert_allclose(obs, _posed_observations(r)[order][:, cols], atol=1e-9)
 
 
 def _model_dir(tmp_path, cameras="1 PINHOLE 64 48 50 50 32.5 24.5\n", images="", points=""):

@@ -5,14 +5,18 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from selfcal import Intrinsics
+from selfcal.determinacy import Determinacy
+from selfcal.distortion import RadialModel
 from selfcal.errors import InputError
 from selfcal.io import calibration_to_dict, read_calibration, read_colmap_matches, read_colmap_model
-from selfcal.pipeline import CalibrationResult
-from selfcal.report.example import example_result
+from selfcal.reasons import Note, Reason
+from selfcal.records import CalibrationResult, Configuration
 
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 JSON = st.recursive(
@@ -20,7 +24,23 @@ JSON = st.recursive(
     lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=8), kids, max_size=4),
     max_leaves=20,
 )
-VALID = calibration_to_dict(example_result("moving", 1))
+# Every field of the document present: a covariance, poses, a lens, a coded warning, determinacy.
+VALID = calibration_to_dict(
+    CalibrationResult(
+        Intrinsics(800.0, 790.0, 320.0, 240.0),
+        (640, 480),
+        "moving",
+        Configuration.GENERAL,
+        covariance=np.diag([4.0, 4.0, 9.0, 9.0, 0.0]),
+        stddev={"fx": 2.0, "fy": 2.0, "cx": 3.0, "cy": 3.0},
+        determinacy={"fx": Determinacy.DETERMINED, "cy": Determinacy.WEAK},
+        poses=((np.eye(3), np.zeros(3)), (np.eye(3), np.array([1.0, 0.0, 0.0]))),
+        distortion=RadialModel.polynomial((320.0, 240.0), [800.0, 0.0, -2e-4], max_radius=400),
+        warnings=(Note(Reason.WEAK_PARAMETER, "cy is weak", parameters=("cy",)),),
+        input={"kind": "images", "used": ["a.png", "b.png"]},
+        rms=0.3,
+    )
+)
 
 
 def _reads_or_refuses(fn, *args):

@@ -25,30 +25,30 @@ def test_filestorage_reads_camera_matrix_and_size(minimal_result, tmp_path):
     assert [q.name for q in tmp_path.iterdir()] == ["opencv.yaml"]
 
 
-def test_distortion_coefficients_undistort_like_the_model(moving_result, tmp_path):
-    p = write_opencv_yaml(moving_result, tmp_path / "opencv.yaml")
+def test_distortion_coefficients_undistort_like_the_model(lens_result, tmp_path):
+    p = write_opencv_yaml(lens_result, tmp_path / "opencv.yaml")
     back = read_opencv_yaml(p)
     assert back["distortion_model"] == "plumb_bob"
-    assert back["intrinsics"] == moving_result.intrinsics
+    assert back["intrinsics"] == lens_result.intrinsics
     K, d = back["intrinsics"].K, back["distortion_coefficients"]
     rng = np.random.default_rng(0)
-    x = rng.uniform([0, 0], moving_result.image_size, (300, 2))
-    m = moving_result.distortion
-    # The example's distortion centre is its principal point, so OpenCV's model can hold it exactly.
-    c = m.center
+    x = rng.uniform([0, 0], lens_result.image_size, (300, 2))
+    m = lens_result.distortion
+    # The lens's distortion centre is its principal point, so OpenCV's model can hold it exactly.
+    c = m.centre
     g = m.f(np.hypot(*(x - c).T)) * K[0, 0] / m.focal
     ours = (x - c) / g[:, None]
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
     cv = cv2.undistortPoints(x.reshape(-1, 1, 2), K, d, criteria=crit).reshape(-1, 2)
-    # OpenCV distorts in (x / fx, y / fy), the radial model in square pixels: with fy/fx = 0.995 here they
-    # differ by a few hundredths of a pixel (the fit itself is exact to 1e-4 px).
+    # OpenCV distorts in (x / fx, y / fy), the radial model in square pixels: with the real fy/fx (within a
+    # percent of 1) they differ by a few hundredths of a pixel (the fit itself is exact to 1e-4 px).
     cv[:, 1] *= K[1, 1] / K[0, 0]
     assert np.abs(cv - ours).max() * K[0, 0] < 0.15  # pixels
 
 
 def test_zoom_writes_every_frame(zoom_result, tmp_path):
     back = read_opencv_yaml(write_opencv_yaml(zoom_result, tmp_path / "opencv.yaml"))
-    assert back["frames"] == list(zoom_result.frames)
+    assert back["frames"] == list(zoom_result.frames) and len(back["frames"]) == 6
     assert back["intrinsics"] == zoom_result.frames[0]
 
 

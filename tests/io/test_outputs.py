@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import cv2
@@ -10,7 +11,7 @@ import pytest
 
 from selfcal.errors import InputError
 from selfcal.io import OUTPUT_FILES, outputs, read_calibration, write_outputs
-from selfcal.pipeline import CalibrationResult
+from selfcal.reasons import Reason
 
 
 def _tree(d):
@@ -26,7 +27,8 @@ def test_writes_every_output(moving_result, tmp_path):
     fs = cv2.FileStorage(str(paths["opencv.yaml"]), cv2.FILE_STORAGE_READ)
     assert fs.getNode("camera_matrix").mat()[0, 0] == moving_result.intrinsics.fx
     fs.release()
-    assert (out / "colmap" / "images.txt").read_text().count(".jpg") == len(moving_result.poses)
+    images = (out / "colmap" / "images.txt").read_text()
+    assert sum(f" {n}\n" in images for n in moving_result.diagnostics.names) == len(moving_result.poses)
     assert paths["report.html"].read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
 
 
@@ -70,12 +72,10 @@ def test_no_partial_outputs_when_a_writer_fails(moving_result, tmp_path, monkeyp
 
 
 def test_no_partial_outputs_when_the_report_fails(moving_result, tmp_path, monkeypatch):
-    import selfcal.report
-
     def broken(result):
         raise RuntimeError("report crashed")
 
-    monkeypatch.setattr(selfcal.report, "render_html", broken)
+    monkeypatch.setattr(outputs, "render_html", broken)
     with pytest.raises(RuntimeError, match="report crashed"):
         write_outputs(moving_result, tmp_path)
     assert _tree(tmp_path) == []
@@ -102,7 +102,24 @@ def test_not_a_result(tmp_path):
     ],
 )
 def test_bad_pose_is_named_and_nothing_written(minimal_result, tmp_path, pose, match):
-    bad = CalibrationResult(**{**minimal_result.__dict__, "poses": ((np.eye(3), np.zeros(3)), pose)})
+    bad = dataclasses.replace(minimal_result, poses=((np.eye(3), np.zeros(3)), pose))
     with pytest.raises(InputError, match=match):
         write_outputs(bad, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_refusal_writes_nothing(real_refused, tmp_path):
+    """The real refusal: the CLI names the reason in one line, exits non-zero and leaves no file behind."""
+    import cv2
+
+    from selfcal.cli import main
+
+    src = tmp_path / "photos"
+    src.mkdir()
+    for k, img in enumerate(real_refused.images):
+        cv2.imwrite(str(src / f"view_{k}.png"), img)
+    out = tmp_path / "calib"
+    code = main(["calibrate", str(src), "--out", str(out), "--max-features", "2000"])
+    assert code != 0
+    assert not out.exists()
+    assert real_refused.error.code is Reason.PURE_TRANSLATION

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from selfcal.distortion import RadialModel
+from selfcal.distortion.sampling import best_opencv, model_from_samples, radial_model, sample_radial
 from selfcal.errors import DegenerateError, InputError
-from selfcal.io.radial_fit import best_opencv, model_from_samples, radial_model, sample_radial
 
 FX = 500.0
 C = np.array([320.0, 240.0])
@@ -32,8 +32,8 @@ def equidistant_model(fx=FX, theta_max=1.7):
 
 def _undistorted(model, x):
     """Normalised undistorted coordinates of pixels x under the radial model scaled to f(0) = FX."""
-    r = np.hypot(*(x - model.center).T)
-    return (x - model.center) / (model.f(r) * FX / model.focal)[:, None]
+    r = np.hypot(*(x - model.centre).T)
+    return (x - model.centre) / (model.f(r) * FX / model.focal)[:, None]
 
 
 def test_plumb_bob_lens_is_written_as_plumb_bob_and_undistorts_like_opencv():

@@ -8,6 +8,7 @@ from selfcal import Intrinsics
 from selfcal.errors import DegenerateError
 from selfcal.kruppa import relative_distance, solve_continuation
 from selfcal.linalg import rotation_from_rotvec, skew_matrix
+from selfcal.reasons import Reason
 from selfcal.simulate import displacements, lf_intrinsics
 from selfcal.twoview import fundamental
 
@@ -62,10 +63,12 @@ def test_relative_distance():
 
 def test_too_few_displacements(rng, random_fundamentals):
     Fs = random_fundamentals(rng, lf_intrinsics(), 2)
-    with pytest.raises(DegenerateError, match="needs 3"):
+    with pytest.raises(DegenerateError, match="needs 3") as e:
         solve_continuation(Fs)
-    with pytest.raises(DegenerateError, match="needs 2 with zero skew"):
+    assert e.value.code is Reason.TOO_FEW
+    with pytest.raises(DegenerateError, match="needs 2 with zero skew") as e:
         solve_continuation(Fs[:1], zero_skew=True)
+    assert e.value.code is Reason.TOO_FEW
 
 
 def test_no_admissible_root_is_said():
@@ -86,5 +89,6 @@ def test_no_admissible_root_is_said():
             @ rotation_from_rotvec([0, 0, rng.uniform(0, 6)])
         )
         Fs.append(Ai.T @ tx @ L @ Ai)
-    with pytest.raises(DegenerateError, match="no admissible root"):
+    with pytest.raises(DegenerateError, match="no admissible root") as e:
         solve_continuation(Fs, image_size=(512, 512))
+    assert e.value.code is Reason.NO_ADMISSIBLE_ROOT

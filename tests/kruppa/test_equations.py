@@ -22,6 +22,7 @@ from selfcal.kruppa import (
 )
 from selfcal.kruppa.equations import MINORS
 from selfcal.linalg import rotation_from_rotvec
+from selfcal.reasons import Reason
 from selfcal.simulate import fundamental_from_motion
 
 
@@ -85,8 +86,9 @@ def test_svd_form_works_with_the_epipole_at_infinity():
     t = R @ np.array([1.0, 0.5, 0.0])  # the second centre -R^T t lies in the first focal plane
     F = fundamental_from_motion(cam, cam, R, t)
     assert np.abs(kruppa_equations(F, _unit(cam.kruppa), "svd")).max() < 1e-10
-    with pytest.raises(DegenerateError, match="epipole is at infinity"):
+    with pytest.raises(DegenerateError, match="epipole is at infinity") as e:
         epipole_coefficients(F)
+    assert e.value.code is Reason.DEGENERATE_GEOMETRY
 
 
 def test_coefficients_are_linear_in_K_and_positive_outside(camera_and_Fs):
@@ -172,8 +174,10 @@ def test_kruppa_vector_round_trip(rng):
     ],
 )
 def test_bad_fundamental_matrices(F, error, match):
-    with pytest.raises(error, match=match):
+    with pytest.raises(error, match=match) as e:
         svd_coefficients(F)
+    if error is DegenerateError:
+        assert e.value.code is Reason.DEGENERATE_GEOMETRY
 
 
 def test_bad_kruppa_inputs():

@@ -6,6 +6,7 @@ import pytest
 from selfcal.errors import DegenerateError
 from selfcal.kruppa import check_identifiable, identifiability
 from selfcal.linalg import rotation_from_rotvec
+from selfcal.reasons import Reason
 from selfcal.simulate import fundamental_from_motion, lf_intrinsics
 
 
@@ -41,5 +42,6 @@ def test_rotations_about_one_axis_are_degenerate(rng, axis, zero_skew, named):
     ident = identifiability(Fs, lf_intrinsics(), zero_skew=zero_skew, image_size=(512, 512))
     assert ident.singular_values[-1] < 1e-6 * ident.singular_values[0]
     assert named in ident.undetermined
-    with pytest.raises(DegenerateError, match=f"undetermined: .*{named}"):
+    with pytest.raises(DegenerateError, match=f"undetermined: .*{named}") as e:
         check_identifiable(Fs, lf_intrinsics(), zero_skew=zero_skew, image_size=(512, 512))
+    assert e.value.code is Reason.UNDETERMINED_PARAMETER and named in e.value.parameters

@@ -6,6 +6,7 @@ import pytest
 from selfcal import Intrinsics
 from selfcal.errors import DegenerateError, InputError
 from selfcal.kruppa import KruppaFilter
+from selfcal.reasons import Reason
 from selfcal.simulate import displacements, lf_intrinsics
 from selfcal.twoview import fundamental
 
@@ -42,5 +43,6 @@ def test_bad_input():
     kf = KruppaFilter(lf_intrinsics())
     with pytest.raises(InputError, match="shape"):
         kf.update(np.eye(2))
-    with pytest.raises(DegenerateError, match="pure rotation"):
+    with pytest.raises(DegenerateError, match="pure rotation") as e:
         kf.update(np.zeros((3, 3)))
+    assert e.value.code is Reason.DEGENERATE_GEOMETRY

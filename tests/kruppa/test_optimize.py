@@ -7,6 +7,7 @@ import pytest
 from selfcal import Intrinsics
 from selfcal.errors import DegenerateError, InputError
 from selfcal.kruppa import solve_optimize
+from selfcal.reasons import Reason
 from selfcal.simulate import displacements, lf_intrinsics
 from selfcal.twoview import fundamental
 
@@ -79,8 +80,9 @@ def test_minimal_problem_without_covariance_has_none(random_fundamentals):
 
 def test_too_few_displacements(random_fundamentals):
     Fs = random_fundamentals(np.random.default_rng(3), lf_intrinsics(), 2)
-    with pytest.raises(DegenerateError, match="needs at least 3"):
+    with pytest.raises(DegenerateError, match="needs at least 3") as e:
         solve_optimize(Fs)
+    assert e.value.code is Reason.TOO_FEW
 
 
 def test_bad_input(random_fundamentals):

@@ -2,8 +2,11 @@ import numpy as np
 import pytest
 
 from selfcal.camera import Intrinsics
-from selfcal.errors import InputError
+from selfcal.determinacy import Determinacy
+from selfcal.errors import DegenerateError, InputError
 from selfcal.motion import bundle_adjust
+from selfcal.reasons import Reason
+from selfcal.records import Verdict
 from selfcal.simulate import multi_view
 
 
@@ -23,7 +26,16 @@ def test_exact_recovery(scene):
     err = ba.intrinsics.relative_error(scene.K)
     assert max(err["fx"], err["fy"], err["cx"], err["cy"]) < 1e-6
     assert ba.rms < 1e-5 and ba.inliers.sum() == np.isfinite(scene.observations_true[..., 0]).sum()
-    assert ba.free == ("fx", "fy", "cx", "cy") and ba.covariance.shape == (4, 4)
+    assert ba.parameter_names == ("fx", "fy", "cx", "cy") and ba.covariance.shape == (4, 4)
+    assert set(ba.determinacy.values()) == {Determinacy.DETERMINED} and ba.verdict is Verdict.GOOD
+
+
+def test_pure_translation_is_refused_with_the_parameters(scene):
+    X, t = scene.points[:40], np.array([1.0, 0.2, 0.1])
+    obs = np.stack([scene.K.project(X), scene.K.project(X + t)])
+    with pytest.raises(DegenerateError, match="do not determine fx, fy, cx, cy") as e:
+        bundle_adjust(obs, _start(scene), [np.eye(3)] * 2, [np.zeros(3), t], X, image_size=(512, 512))
+    assert e.value.code is Reason.UNDETERMINED_PARAMETER and e.value.parameters == ("fx", "fy", "cx", "cy")
 
 
 def test_noisy_accuracy_and_noise_estimate(scene):

@@ -5,6 +5,7 @@ import pytest
 from selfcal.errors import DegenerateError, InputError
 from selfcal.linalg import rotvec_from_rotation, skew_matrix
 from selfcal.motion import decompose_essential, essential_from_fundamental, factor
+from selfcal.reasons import Reason
 from selfcal.simulate import two_view
 
 
@@ -53,8 +54,9 @@ def test_noisy_accuracy():
 
 
 def test_rank_one_E_is_degenerate():
-    with pytest.raises(DegenerateError, match="rank < 2"):
+    with pytest.raises(DegenerateError, match="rank < 2") as e:
         decompose_essential(np.diag([1.0, 0.0, 0.0]))
+    assert e.value.code is Reason.DEGENERATE_GEOMETRY
 
 
 def test_cheirality_failure_is_degenerate():
@@ -64,8 +66,9 @@ def test_cheirality_failure_is_degenerate():
     Xc2 = X @ s.R.T + s.t
     assert np.all(Xc2[20:, 2] < 0)
     x1, x2 = s.K.project(X), s.K.project(Xc2)
-    with pytest.raises(DegenerateError, match="cheirality"):
+    with pytest.raises(DegenerateError, match="cheirality") as e:
         factor(s.F, s.K, x1, x2)
+    assert e.value.code is Reason.INCONSISTENT
 
 
 def test_bad_input():

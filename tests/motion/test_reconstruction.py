@@ -13,6 +13,7 @@ from selfcal.motion import (
     umeyama,
     write_ply,
 )
+from selfcal.reasons import Reason
 from selfcal.simulate import multi_view
 
 
@@ -58,8 +59,9 @@ def test_incremental_poses_disconnected_view(scene):
     obs = scene.observations_true.copy()
     obs[3] = np.nan
     obs[3, :3] = scene.observations_true[0, :3]
-    with pytest.raises(DegenerateError, match="not connected"):
+    with pytest.raises(DegenerateError, match="not connected") as e:
         incremental_poses(obs, scene.K, (0, 1), scene.rotations[1], scene.translations[1])
+    assert e.value.code is Reason.NO_OVERLAP
 
 
 def test_umeyama_recovers_similarity():
@@ -85,8 +87,9 @@ def test_aligned_error_of_reconstruction(scene):
 
 def test_umeyama_degenerate_and_bad_input():
     line = np.outer(np.arange(5.0), [1.0, 2.0, 3.0])
-    with pytest.raises(DegenerateError, match="collinear"):
+    with pytest.raises(DegenerateError, match="collinear") as e:
         umeyama(line, line)
+    assert e.value.code is Reason.DEGENERATE_GEOMETRY
     with pytest.raises(InputError, match="same number"):
         umeyama(np.zeros((4, 3)), np.zeros((5, 3)))
     with pytest.raises(InputError):

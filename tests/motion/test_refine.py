@@ -6,6 +6,7 @@ from selfcal.camera import Intrinsics
 from selfcal.errors import DegenerateError, InputError
 from selfcal.linalg import rotation_from_rotvec, rotvec_from_rotation
 from selfcal.motion import factor, refine_epipolar, refine_motion, refine_motion_and_scales
+from selfcal.reasons import Reason
 from selfcal.simulate import two_view
 
 
@@ -70,7 +71,7 @@ def test_joint_scales_exact_and_noisy():
     K0 = Intrinsics(0.9 * s.K.fx, 1.1 * s.K.fy, s.K.cx, s.K.cy)
     m0 = factor(s.F, K0, s.x1, s.x2)
     fit = refine_motion_and_scales(s.x1, s.x2, K0, m0.R, m0.t)
-    assert fit.free == ("fx", "fy")
+    assert fit.parameter_names == ("fx", "fy") and set(fit.stddev) == {"fx", "fy"}
     assert abs(fit.intrinsics.fx / s.K.fx - 1) < 1e-6 and abs(fit.intrinsics.fy / s.K.fy - 1) < 1e-6
     assert fit.intrinsics.cx == s.K.cx
     sn = two_view(3, n_points=200, noise=0.5)
@@ -84,8 +85,10 @@ def test_joint_scales_exact_and_noisy():
 def test_pure_translation_leaves_scales_undetermined():
     s = two_view(1, n_points=60, motion="translation")
     m0 = factor(np.cross(np.eye(3), s.K.K @ s.t), s.K, s.x1, s.x2)  # F = [K t]_x up to scale
-    with pytest.raises(DegenerateError, match="do not determine"):
+    with pytest.raises(DegenerateError, match="do not determine") as e:
         refine_motion_and_scales(s.x1, s.x2, s.K, m0.R, m0.t)
+    assert e.value.code is Reason.UNDETERMINED_PARAMETER and set(e.value.parameters) <= {"fx", "fy"}
+    assert e.value.parameters
 
 
 def test_bad_input():

@@ -10,12 +10,17 @@ import pytest
 
 import selfcal
 from selfcal import CalibrationResult, DegenerateError, InputError, calibrate
+from selfcal.determinacy import Determinacy
+from selfcal.pipeline.options import CalibrateOptions
+from selfcal.pipeline.stages import lens, moving
+from selfcal.reasons import Note, Reason
+from selfcal.records import Configuration, Diagnostics, PairGeometry
 
 
 def test_moving_camera_recovers_k(moving_small, moving_small_result):
     r, K = moving_small_result, moving_small.K
     assert isinstance(r, CalibrationResult)
-    assert r.method.startswith("moving: kruppa") and r.configuration == "GENERAL"
+    assert r.method == "moving" and r.configuration is Configuration.GENERAL
     assert abs(r.intrinsics.fx / K.fx - 1) < 0.01 and abs(r.intrinsics.fy / K.fy - 1) < 0.01
     assert abs(r.intrinsics.cx - K.cx) < 4 and abs(r.intrinsics.cy - K.cy) < 4
     assert r.intrinsics.skew == 0.0 and "skew" not in r.stddev
@@ -27,9 +32,24 @@ def test_moving_camera_recovers_k(moving_small, moving_small_result):
     assert np.isclose(np.sqrt(r.covariance[0, 0]), r.stddev["fx"])
     assert len(r.poses) == 4 and r.rms < 1.0
     assert r.input["kind"] == "images" and len(r.input["used"]) == 4
-    assert any("Kruppa" in why for why in r.reasons) and r.warnings == ()
-    assert {"pairs", "thumbnails", "kruppa_candidates"} <= set(r.diagnostics)
+    assert any("started from the Kruppa equations" in why for why in r.reasons) and r.warnings == ()
+    assert all(r.determinacy[n] is Determinacy.DETERMINED for n in ("fx", "fy", "cx", "cy"))
     json.dumps(r.summary())  # console --json output is plain JSON
+
+
+def test_moving_camera_diagnostics(moving_small_result):
+    r = moving_small_result
+    d = r.diagnostics
+    assert isinstance(d, Diagnostics) and d.names == tuple(r.input["used"]) and len(d.names) == 4
+    assert len(d.pairs) == 6 and all(isinstance(p, PairGeometry) for p in d.pairs)
+    assert sum(p.configuration is Configuration.GENERAL for p in d.pairs) >= 3
+    assert len(d.thumbnails) == 4 and max(d.thumbnails[0].shape) == 400 and d.thumbnail_scale == 1.2
+    assert len(d.kruppa_candidates) >= 1 and d.kruppa_residuals.shape == (len(d.kruppa_residuals),)
+    assert np.all(d.kruppa_residuals < 0.05)
+    assert d.observations.shape[0] == 4 and d.observations.shape[2] == 2 and d.rms_per_view.shape == (4,)
+    # the histogram's residuals are those behind the final RMS
+    assert len(d.residuals) > 400 and abs(np.sqrt(np.mean(d.residuals**2)) - r.rms) < 0.25 * r.rms
+    assert d.frame_stddev is None and 0 < d.seconds < 600
 
 
 def test_moving_camera_poses_match_truth(moving_small, moving_small_result):
@@ -41,8 +61,14 @@ def test_moving_camera_poses_match_truth(moving_small, moving_small_result):
 
 def test_rotating_zooming_camera(rotating_small):
     r = calibrate(list(rotating_small.images), progress=False)
-    assert r.method.startswith("rotating") and r.configuration in ("PANORAMIC", "PLANAR")
+    assert r.method == "rotating" and r.configuration in (Configuration.PANORAMIC, Configuration.PLANAR)
     assert len(r.frames) == 5 and r.intrinsics == r.frames[0]
+    d = r.diagnostics
+    assert len(d.frame_stddev) == 5 and all(
+        0 < sd["fx"] < 0.02 * k.fx for sd, k in zip(d.frame_stddev, r.frames, strict=True)
+    )
+    assert d.frame_stddev[0]["fx"] == r.stddev["fx"] and d.kruppa_candidates == () and d.observations is None
+    assert len(d.residuals) > 200 and np.median(d.residuals) < 1.0
     assert any(x.startswith("maximum-likelihood refinement on") for x in r.reasons)
     f_true = np.array([k.fx for k in rotating_small.intrinsics])
     f = np.array([k.fx for k in r.frames])
@@ -52,8 +78,9 @@ def test_rotating_zooming_camera(rotating_small):
 
 
 def test_pure_translation_is_refused(translation_seq):
-    with pytest.raises(DegenerateError, match="pure translation"):
+    with pytest.raises(DegenerateError, match="pure translation") as exc:
         calibrate(list(translation_seq.images), progress=False)
+    assert exc.value.code is Reason.PURE_TRANSLATION
 
 
 def test_single_image_is_refused(moving_small):
@@ -74,8 +101,9 @@ def test_single_usable_image_names_the_skipped_file(tmp_path, moving_small):
 
 def test_no_overlap_is_refused(rng):
     noise = [(rng.random((240, 320)) * 255).astype(np.uint8) for _ in range(2)]
-    with pytest.raises(DegenerateError, match="no image pair shares enough consistent matches"):
+    with pytest.raises(DegenerateError, match="no image pair shares enough consistent matches") as exc:
         calibrate(noise, progress=False)
+    assert exc.value.code is Reason.NO_OVERLAP
 
 
 def test_bad_file_in_a_set_is_skipped_and_all_bad_is_named(tmp_path, rng):
@@ -101,6 +129,9 @@ def test_bad_file_in_a_set_is_skipped_and_all_bad_is_named(tmp_path, rng):
         ({"features": "surf"}, "features must be one of"),
         ({"threshold": 0}, "threshold must be a positive"),
         ({"every": 0}, "every must be a positive integer"),
+        ({"max_frames": 1}, "max_frames must be an integer of at least 2"),
+        ({"seed": -1}, "seed must be a non-negative integer"),
+        ({"rng": 3}, "unknown option 'rng'"),
     ],
 )
 def test_bad_options(kwargs, message):
@@ -109,13 +140,22 @@ def test_bad_options(kwargs, message):
         calibrate(imgs, progress=False, **kwargs)
 
 
+def test_options_nest_and_keywords_override():
+    o = CalibrateOptions.from_flat(features="orb", threshold=2.0, focal_guess=700.0, image_size=(640, 480))
+    assert o.features.method == "orb" and o.two_view.threshold == 2.0 and o.priors.focal_guess == 700.0
+    assert o.input.image_size == (640, 480) and o.mode == "auto" and o.seed == 0
+    assert CalibrateOptions.from_flat(o, mode="moving").flat() == {**o.flat(), "mode": "moving"}
+    assert CalibrateOptions().check() == CalibrateOptions()
+
+
 def test_correspondence_file_gives_the_same_path(tmp_path, moving_small):
     obs = moving_small.observations_true + np.random.default_rng(1).normal(scale=0.3, size=(4, 200, 2))
     tracks = [[None if np.isnan(p[0]) else p.tolist() for p in obs[:, n]] for n in range(obs.shape[1])]
     p = tmp_path / "tracks.json"
     p.write_text(json.dumps({"image_size": [400, 300], "tracks": tracks}))
     r = calibrate(p, progress=False)
-    assert r.input["kind"] == "matches" and r.method.startswith("moving")
+    assert r.input["kind"] == "matches" and r.method == "moving"
+    assert r.diagnostics.thumbnails == () and r.diagnostics.residuals.size > 0
     assert abs(r.intrinsics.fx / moving_small.K.fx - 1) < 0.02
 
 
@@ -124,27 +164,20 @@ def test_top_level_export():
 
 
 def test_distortion_evidence_and_refusal(rng):
-    from types import SimpleNamespace as NS
-
-    from selfcal.pipeline.calibrate import _wants_distortion
-
     def pairs(frac, rms):
         inl = np.arange(100) < 100 * frac
-        return [NS(F_inliers=inl, F_rms=rms, n_matches=100)] * 3
+        x = np.zeros((100, 2))
+        return [PairGeometry(0, 1, x, x, Configuration.GENERAL, F_inliers=inl, F_rms=rms)] * 3
 
-    warnings = []
-    assert (
-        not _wants_distortion("auto", pairs(0.65, 0.6), 1.0, [], warnings)
-        and "lens distortion" in warnings[0]
-    )
-    warnings = []
-    assert not _wants_distortion("auto", pairs(0.95, 0.25), 1.0, [], warnings) and not warnings
-    assert not _wants_distortion("none", pairs(0.5, 0.9), 1.0, [], warnings) and not warnings
-    reasons = []
-    assert _wants_distortion("discrete", pairs(0.95, 0.25), 1.0, reasons, []) and "as asked" in reasons[0]
+    auto, none = CalibrateOptions(), CalibrateOptions(distortion="none")
+    note = lens.evidence(pairs(0.65, 0.6), auto)
+    assert isinstance(note, Note) and note.code is Reason.LENS_DISTORTION and "65%" in note
+    assert lens.evidence(pairs(0.95, 0.25), auto) is None
+    assert lens.evidence(pairs(0.5, 0.9), none) is None
     noise = [(rng.random((120, 160)) * 255).astype(np.uint8) for _ in range(2)]
-    with pytest.raises(DegenerateError, match="radial distortion undetermined"):
+    with pytest.raises(DegenerateError, match="radial distortion undetermined") as exc:
         calibrate(noise, mode="distortion", progress=False)
+    assert exc.value.code is Reason.UNDETERMINED_PARAMETER and exc.value.parameters == ("distortion",)
 
 
 def test_video_is_tracked_with_klt(tmp_path):
@@ -160,7 +193,7 @@ def test_video_is_tracked_with_klt(tmp_path):
     vw.release()
     r = calibrate(path, progress=False)
     assert r.input["kind"] == "video" and r.input["used"][0] == "clip.avi#0"
-    assert r.method.startswith("rotating") and len(r.frames) == 8
+    assert r.method == "rotating" and len(r.frames) == 8
     f = np.array([k.fx for k in r.frames])
     f_true = np.array([k.fx for k in seq.intrinsics])
     assert np.max(np.abs(f / f_true - 1)) < 0.1
@@ -169,8 +202,10 @@ def test_video_is_tracked_with_klt(tmp_path):
 
 def test_implausible_kruppa_start_is_refused_naming_the_focal():
     from selfcal import Intrinsics
-    from selfcal.pipeline.calibrate import _check_plausible_start
 
-    _check_plausible_start(Intrinsics(800, 800, 320, 240), (640, 480))  # a camera: no error
-    with pytest.raises(DegenerateError, match=r"implausible focal length \(fy 10.5 px.*critical motion"):
-        _check_plausible_start(Intrinsics(74.1, 10.5, 315, 226), (640, 480))
+    moving.check_plausible_start(Intrinsics(800, 800, 320, 240), (640, 480))  # a camera: no error
+    with pytest.raises(
+        DegenerateError, match=r"implausible focal length \(fy 10.5 px.*critical motion"
+    ) as exc:
+        moving.check_plausible_start(Intrinsics(74.1, 10.5, 315, 226), (640, 480))
+    assert exc.value.code is Reason.IMPLAUSIBLE and exc.value.parameters == ("fy",)

@@ -12,6 +12,8 @@ from selfcal.linalg import rotation_from_rotvec
 from selfcal.pipeline import choose_mode
 from selfcal.pipeline.choose import is_pure_translation
 from selfcal.pipeline.geometry import translation_rms
+from selfcal.reasons import Reason
+from selfcal.records import Configuration as C
 from selfcal.simulate import two_view
 
 
@@ -23,10 +25,10 @@ F_GENERAL = two_view(0).F
 
 
 def test_auto_rotating_and_moving():
-    d = choose_mode([pair("PANORAMIC", H=np.eye(3))] * 3 + [pair("GENERAL", F_GENERAL)])
+    d = choose_mode([pair(C.PANORAMIC, H=np.eye(3))] * 3 + [pair(C.GENERAL, F_GENERAL)])
     assert d.mode == "rotating" and "3 of 4" in d.reasons[0]
-    d = choose_mode([pair("GENERAL", F_GENERAL)] * 3 + [pair("PANORAMIC", H=np.eye(3))])
-    assert d.mode == "moving" and d.configuration == "GENERAL" and "3 of 4" in d.reasons[0]
+    d = choose_mode([pair(C.GENERAL, F_GENERAL)] * 3 + [pair(C.PANORAMIC, H=np.eye(3))])
+    assert d.mode == "moving" and d.configuration is C.GENERAL and "3 of 4" in d.reasons[0]
 
 
 def test_translation_model_fit_separates_translation_from_general_motion(rng):
@@ -47,33 +49,38 @@ def test_translation_model_fit_separates_translation_from_general_motion(rng):
 
 
 def test_pure_translation_is_refused():
-    with pytest.raises(DegenerateError, match="pure translation: 3 of 3"):
-        choose_mode([pair("GENERAL", F_GENERAL, T_rms=0.3)] * 3)
+    with pytest.raises(DegenerateError, match="pure translation: 3 of 3") as exc:
+        choose_mode([pair(C.GENERAL, F_GENERAL, T_rms=0.3)] * 3)
+    assert exc.value.code is Reason.PURE_TRANSLATION
     with pytest.raises(DegenerateError, match="pure translation"):
-        choose_mode([pair("PLANAR", F_GENERAL, np.eye(3), T_rms=0.25)] * 4, mode="moving")
-    assert is_pure_translation(pair("GENERAL", T_rms=0.5)) and not is_pure_translation(pair("GENERAL"))
+        choose_mode([pair(C.PLANAR, F_GENERAL, np.eye(3), T_rms=0.25)] * 4, mode="moving")
+    assert is_pure_translation(pair(C.GENERAL, T_rms=0.5)) and not is_pure_translation(pair(C.GENERAL))
 
 
 def test_homographies_that_are_not_rotations_mean_a_zoom_or_a_plane():
-    d = choose_mode([pair("PLANAR", F_GENERAL, np.eye(3))] * 3 + [pair("GENERAL", F_GENERAL)])
-    assert d.mode == "rotating" and d.configuration == "PLANAR" and "zooms" in d.reasons[0]
+    d = choose_mode([pair(C.PLANAR, F_GENERAL, np.eye(3))] * 3 + [pair(C.GENERAL, F_GENERAL)])
+    assert d.mode == "rotating" and d.configuration is C.PLANAR and "zooms" in d.reasons[0]
 
 
 def test_no_usable_pair():
-    with pytest.raises(DegenerateError, match="no image pair shares enough consistent matches"):
-        choose_mode([pair("DEGENERATE")] * 2, names=["a.png", "b.png"])
-    with pytest.raises(DegenerateError, match="at least two overlapping views"):
+    with pytest.raises(DegenerateError, match="no image pair shares enough consistent matches") as exc:
+        choose_mode([pair(C.DEGENERATE)] * 2, names=["a.png", "b.png"])
+    assert exc.value.code is Reason.NO_OVERLAP
+    with pytest.raises(DegenerateError, match="at least two overlapping views") as exc:
         choose_mode([])
+    assert exc.value.code is Reason.TOO_FEW
 
 
 def test_forced_modes_warn_when_evidence_disagrees():
-    pano = [pair("PANORAMIC", F_GENERAL, np.eye(3))] * 3 + [pair("GENERAL", F_GENERAL, np.eye(3))]
+    pano = [pair(C.PANORAMIC, F_GENERAL, np.eye(3))] * 3 + [pair(C.GENERAL, F_GENERAL, np.eye(3))]
     d = choose_mode(pano, mode="moving")
     assert d.mode == "moving" and "pure rotation" in d.warnings[0]
-    d = choose_mode([pair("GENERAL", F_GENERAL, np.eye(3))] * 2, mode="rotating")
+    assert d.warnings[0].code is Reason.EVIDENCE_DISAGREES
+    d = choose_mode([pair(C.GENERAL, F_GENERAL, np.eye(3))] * 2, mode="rotating")
     assert d.mode == "rotating" and "parallax" in d.warnings[0]
-    with pytest.raises(DegenerateError, match="general epipolar geometry, found none"):
-        choose_mode([pair("PANORAMIC", H=np.eye(3))], mode="moving")
-    assert choose_mode([pair("GENERAL", F_GENERAL)], mode="distortion").mode == "distortion"
+    with pytest.raises(DegenerateError, match="general epipolar geometry, found none") as exc:
+        choose_mode([pair(C.PANORAMIC, H=np.eye(3))], mode="moving")
+    assert exc.value.code is Reason.EVIDENCE_DISAGREES
+    assert choose_mode([pair(C.GENERAL, F_GENERAL)], mode="distortion").mode == "distortion"
     with pytest.raises(InputError, match="mode must be one of"):
         choose_mode([], mode="zoom")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from selfcal.errors import InputError
-from selfcal.polysolve import PathStatus, QuadraticSystem, homotopy, solve
+from selfcal.polysolve import PathStatus, QuadraticSystem, TrackerOptions, homotopy, solve
 
 
 def _hidden_product_system(rng, n):
@@ -176,3 +176,36 @@ def test_duplicates_flags_coinciding_finite_endpoints():
 def test_unknown_method_raises():
     with pytest.raises(InputError, match="method"):
         solve(np.eye(2)[None], method="newton")
+
+
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        ({"tol": 0.0}, "tol must lie in"),
+        ({"endgame_start": 1.0}, "endgame_start must lie in"),
+        ({"endgame_ratio": -0.5}, "endgame_ratio must lie in"),
+        ({"endgame_samples": 2.5}, "endgame_samples must be an integer"),
+        ({"max_steps": 0}, "max_steps must be an integer >= 1"),
+    ],
+)
+def test_tracker_options_refuse_bad_values(bad, match):
+    with pytest.raises(InputError, match=match):
+        TrackerOptions(**bad).check()
+    with pytest.raises(InputError, match=match):  # the keyword convenience goes through the same check
+        solve(np.eye(2)[None], **bad)
+
+
+def test_unknown_tracker_option_is_refused():
+    with pytest.raises(InputError, match="unknown tracker option.*tolerance"):
+        solve(np.eye(2)[None], tolerance=1e-3)
+
+
+def test_options_and_keywords_agree(rng):
+    """The same options as a dataclass or as keywords give the same endpoints; a step cap of 1 fails paths."""
+    sys, roots = _hidden_product_system(rng, 3)
+    a = solve(sys, rng=5, options=TrackerOptions(tol=1e-12))
+    b = solve(sys, rng=5, tol=1e-12)
+    np.testing.assert_array_equal(a.points, b.points)
+    assert _match(a.real_roots(), roots, 1e-9)[1] == 8
+    capped = solve(sys, rng=5, max_steps=1)
+    assert np.any(capped.status == PathStatus.FAILED)

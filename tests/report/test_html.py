@@ -1,8 +1,12 @@
-"""report.html: every figure its data allows, nothing external, warnings in words, robust to odd diagnostics;
-and a real headless chromium that loads it, decodes every image and draws every figure."""
+"""report.html on REAL results (``selfcal.calibrate`` on rendered images, ``tests/conftest.py``): every figure
+README promises is drawn from the result's own data (the histogram's bars are the binning of the real residuals,
+the zoom's error bars are its frame_stddev), every warning with its code, nothing external, and a figure without
+data is listed as not shown; and a real headless chromium that loads the page, decodes every image, draws every
+figure inside its viewBox."""
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import json
 import re
@@ -15,25 +19,32 @@ import numpy as np
 import pytest
 
 from selfcal import Intrinsics
+from selfcal.determinacy import Determinacy
+from selfcal.distortion import RadialModel
 from selfcal.errors import InputError
-from selfcal.pipeline import CalibrationResult
-from selfcal.report import render_html, write_report
-from selfcal.report.example import example_result
+from selfcal.io import write_report
+from selfcal.reasons import Note, Reason
+from selfcal.records import CalibrationResult, Configuration, Diagnostics
+from selfcal.report import render_html
+from selfcal.report.html import HISTOGRAM_BINS, _rectified_preview
+from selfcal.report.svg import histogram_bins
 
 
 @pytest.fixture(scope="module")
-def moving():
-    return example_result("moving", 3)
+def moving(real_moving):
+    return real_moving.with_truth()
 
 
 @pytest.fixture(scope="module")
-def zoom():
-    return example_result("zoom", 3)
+def zoom(real_rotating):
+    return real_rotating.with_truth()
 
 
 @pytest.fixture
 def minimal():
-    return CalibrationResult(Intrinsics(700.0, 700.0, 320.0, 240.0), (640, 480), "moving: kruppa", "GENERAL")
+    return CalibrationResult(
+        Intrinsics(700.0, 700.0, 320.0, 240.0), (640, 480), "moving", Configuration.GENERAL
+    )
 
 
 class _Tags(HTMLParser):
@@ -58,45 +69,108 @@ def _tags(page):
     return p
 
 
+def _dots(svg):
+    """Data markers of the first series (the legend's glyph has radius 4)."""
+    return len(re.findall(r'class="s0 dot(?: hi)?" cx="[^"]+" cy="[^"]+" r="(?:3\.5|6\.5)"', svg))
+
+
 def _sections(page):
     return re.findall(r'<section id="([a-z]+)"', page)
 
 
-def test_moving_report_has_its_figures(moving):
+def _svg(page, title):
+    """The SVG whose <title> is ``title``."""
+    m = re.search(r"<svg[^>]*><title>" + re.escape(title) + r"</title>.*?</svg>", page)
+    assert m, f"no figure titled {title!r}"
+    return m.group(0)
+
+
+def test_moving_report_draws_the_real_data(moving):
     page = render_html(moving)
-    assert _sections(page) == [
-        "warnings",
-        "uncertainty",
-        "decision",
-        "matches",
-        "kruppa",
-        "residuals",
-        "distortion",
-        "scene",
-        "details",
-    ]
+    assert {"uncertainty", "decision", "matches", "kruppa", "residuals", "scene", "details"} <= set(
+        _sections(page)
+    )
     t = _tags(page)
     assert t.open_svg == 0
-    assert t.count["svg"] >= 9  # intervals, 2 match pairs, epipolar, kruppa, histogram, 2 distortion, scene
-    assert t.count["img"] == 2  # the image as taken and rectified
+    d = moving.diagnostics
+    # the residual histogram: one bar per non-empty bin of the real residuals
+    counts, _ = histogram_bins(d.residuals, HISTOGRAM_BINS)
+    bars = _svg(page, "residuals").count('class="s0 bar"')
+    assert bars == np.count_nonzero(counts) > 3
+    assert f"{np.isfinite(d.residuals).sum()} residuals" in page
+    # Kruppa: every real candidate, with its votes
+    assert f"Kruppa candidates ({len(d.kruppa_candidates)})" in page
+    assert _dots(_svg(page, "Kruppa candidates")) == len(d.kruppa_candidates)
+    assert _dots(_svg(page, "Kruppa residual per displacement")) == len(d.kruppa_residuals)
+    # matches and epipolar lines of real pairs
+    assert page.count('class="pair"') == 3 and "Epipolar lines of views" in page
+    best = max(d.pairs, key=lambda p: p.n_matches)
+    assert f"Views {best.i} and {best.j}: {best.n_matches} matches, {best.n_inliers} inliers" in page
+    # uncertainty of each parameter, with the determinacy policy's word
     fx, s = moving.intrinsics.fx, moving.stddev["fx"]
     assert f"{fx:.2f} ± {2 * s:.3g}" in page
-    for w in moving.warnings:
-        assert html.escape(w) in page
+    assert _svg(page, "uncertainty of each parameter").count('class="band2"') == len(moving.stddev)
+    for name, level in moving.determinacy.items():
+        assert name in moving.stddev and Determinacy(level).name.lower() in page
+    assert 'id="absent"' not in page or "residual histogram" not in page
 
 
-def test_zoom_report_shows_focal_per_frame_and_mosaic(zoom):
+def test_zoom_error_bars_are_the_frame_stddev(zoom):
     page = render_html(zoom)
     assert {"zoom", "mosaic"} <= set(_sections(page))
-    assert "matches" not in _sections(page) and "scene" not in _sections(page)  # no pairs, a rotating camera
-    ratio = zoom.frames[-1].fx / zoom.frames[0].fx
-    assert f"varies by a factor {ratio:.2f} over 6 frames" in page
+    assert "matches" in _sections(page) and "scene" not in _sections(page)  # a rotating camera: no scene
+    ratio = max(f.fx for f in zoom.frames) / min(f.fx for f in zoom.frames)
+    assert f"varies by a factor {ratio:.2f} over {len(zoom.frames)} frames" in page
+    chart = _svg(page, "zoom")
+    bars = re.findall(r'<line class="s0 err" x1="[^"]+" y1="([^"]+)" x2="[^"]+" y2="([^"]+)"/>', chart)
+    sd = np.array([s["fx"] for s in zoom.diagnostics.frame_stddev])
+    assert len(bars) == len(zoom.frames) == len(sd)
+    length = np.array([float(a) - float(b) for a, b in bars])  # pixels of 4 sigma each
+    px_per_px = length / (4 * sd)
+    np.testing.assert_allclose(px_per_px, px_per_px.mean(), atol=0.1 / (4 * sd.min()) + 1e-9)
+    assert "fx ± 2σ" in chart
+    # the truth drawn beside the estimate
+    assert 'class="s2 dash line"' in chart
 
 
-def test_minimal_report_shows_only_what_it_has(minimal):
+def test_every_warning_with_its_code(minimal, moving):
+    notes = (
+        Note(Reason.WEAK_PARAMETER, "cy is weakly determined (±14 px)", parameters=("cy",)),
+        Note(Reason.FALLBACK, "the Kruppa equations failed; started from the focal guess"),
+    )
+    for r in (
+        dataclasses.replace(minimal, warnings=notes),
+        dataclasses.replace(moving, warnings=notes + moving.warnings),
+    ):
+        page = render_html(r)
+        for w in r.warnings:
+            assert f'<span class="code">{w.code.value}</span>{html.escape(w)}' in page
+        assert "no warnings" not in page
+        assert f"{len(r.warnings)} warnings</span>" in page
+
+
+def test_badge(minimal):
+    assert '<span class="badge ok">no warnings</span>' in render_html(minimal)
+    weak = dataclasses.replace(minimal, determinacy={"fx": Determinacy.DETERMINED, "cy": Determinacy.WEAK})
+    page = render_html(weak)
+    assert "no warnings" not in page and "weak: cy" in page
+    fallback = dataclasses.replace(minimal, warnings=(Note(Reason.FALLBACK, "kept the weighted fit"),))
+    assert "no warnings" not in render_html(fallback)
+
+
+def test_minimal_report_says_what_it_does_not_show(minimal):
     page = render_html(minimal)
-    assert _sections(page) == ["decision", "details"]
+    assert _sections(page) == ["decision", "absent", "details"]
     assert "no warnings" in page and "700.00" in page
+    for line in ("matches and epipolar lines", "Kruppa candidates", "residual histogram", "uncertainty"):
+        assert line in page
+
+
+def test_absent_residuals_are_not_drawn(moving):
+    r = dataclasses.replace(moving, diagnostics=dataclasses.replace(moving.diagnostics, residuals=None))
+    page = render_html(r)
+    assert "title>residuals</title>" not in page
+    assert "residual histogram: the path recorded no residuals" in page
 
 
 def test_self_contained(moving, zoom):
@@ -109,23 +183,10 @@ def test_self_contained(moving, zoom):
 
 
 def test_text_is_escaped(minimal):
-    r = CalibrationResult(**{**minimal.__dict__, "warnings": ("<script>alert('x')</script> & more",)})
+    r = dataclasses.replace(minimal, warnings=(Note(Reason.OTHER, "<script>alert('x')</script> & more"),))
     page = render_html(r)
     assert "<script>" not in page
     assert "&lt;script&gt;alert(&#x27;x&#x27;)&lt;/script&gt; &amp; more" in page
-
-
-def test_malformed_diagnostics_become_a_note(minimal):
-    bad = {
-        "pairs": [{"x1": np.zeros((3, 2)), "x2": np.zeros((4, 2)), "F": "nope"}],
-        "kruppa_candidates": ["x"],
-        "residuals": {"reprojection": [np.nan, np.nan]},
-        "mosaic": np.zeros((2, 2, 7)),
-    }
-    page = render_html(CalibrationResult(**{**minimal.__dict__, "diagnostics": bad}))
-    # pairs and kruppa get a note; the empty residuals and the odd mosaic are simply left out
-    assert page.count("could not be drawn") == 2
-    assert 'id="residuals"' not in page and 'id="mosaic"' not in page
 
 
 def test_not_a_result():
@@ -156,6 +217,14 @@ window.addEventListener('load', () => {
     images: imgs.length, decoded: imgs.filter(i => i.complete && i.naturalWidth > 0).length,
     svgs: svgs.length, drawn: svgs.filter(big).length,
     svgImages: document.querySelectorAll('svg image').length,
+    outside: svgs.flatMap(svg => {
+      const vb = svg.viewBox.baseVal;
+      return [...svg.querySelectorAll('line, circle, rect, polyline, path, image')].filter(e => {
+        const b = e.getBBox();
+        return b.x < vb.x - 1 || b.y < vb.y - 1 || b.x + b.width > vb.x + vb.width + 1
+          || b.y + b.height > vb.y + vb.height + 1;
+      }).map(e => (svg.querySelector('title') || {}).textContent + ': ' + e.outerHTML.slice(0, 80));
+    }),
     overflow: document.documentElement.scrollWidth - window.innerWidth}));
 });
 </script>"""
@@ -214,7 +283,8 @@ def test_browser_loads_and_draws_every_figure(kind, moving, zoom, tmp_path):
     assert console == []  # no error or message of any kind
     assert probe["decoded"] == probe["images"] == _tags(page).count.get("img", 0)
     assert probe["drawn"] == probe["svgs"] == _tags(page).count["svg"]
-    assert probe["svgImages"] == (6 if kind == "moving" else 0)  # views under the match and epipolar overlays
+    assert probe["svgImages"] == 2 * page.count('class="pair"') > 0  # the views under the match overlays
+    assert probe["outside"] == []  # every mark inside its figure's viewBox
     assert probe["overflow"] <= 0
 
 
@@ -242,13 +312,12 @@ def test_browser_screenshot_is_not_blank(moving, tmp_path):
 
 
 def test_rectified_preview_from_a_thumbnail(moving):
-    from selfcal.distortion import RadialModel
-    from selfcal.report.html import _rectified_preview
-
     m = RadialModel.polynomial((330.0, 235.0), [800.0, 0.0, -4e-4], max_radius=420)
     thumb = np.zeros((240, 320), np.uint8)
     cv2.circle(thumb, (270, 200), 3, 255, -1)  # a dot at thumbnail pixel (270, 200): full-res (540.5, 400.5)
-    r = CalibrationResult(**{**moving.__dict__, "distortion": m, "diagnostics": {"thumbnails": [thumb]}})
+    r = dataclasses.replace(
+        moving, distortion=m, diagnostics=Diagnostics(thumbnails=(thumb,), thumbnail_scale=0.5)
+    )
     page = render_html(r)
     assert page.count("<img") == 2 and 'alt="rectified image"' in page
     orig, rect = _rectified_preview(r)

@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from selfcal.records import Configuration, PairGeometry
 from selfcal.report.images import clip_line, data_uri, pair_figure, to_uint8
 from selfcal.simulate.luong_faugeras import two_view
 
@@ -40,8 +41,8 @@ def test_clip_line_endpoints_lie_on_the_line_and_the_border(line):
 def test_epipolar_lines_pass_through_the_partner_points():
     s = two_view(np.random.default_rng(2), n_points=40)
     w, h = s.image_size
-    pair = {"i": 0, "j": 1, "x1": s.x1, "x2": s.x2, "F": s.F}
-    svg = pair_figure(pair, s.image_size, None, kind="epipolar")
+    pair = PairGeometry(0, 1, s.x1, s.x2, Configuration.GENERAL, F=s.F, F_inliers=np.ones(len(s.x1), bool))
+    svg = pair_figure(pair, s.image_size, kind="epipolar")
     scale = 440 / w
     lines = re.findall(
         r'class="epi" stroke="([^"]+)" x1="([\d.-]+)" y1="([\d.-]+)" x2="([\d.-]+)" y2="([\d.-]+)"', svg
@@ -60,6 +61,7 @@ def test_epipolar_lines_pass_through_the_partner_points():
 
 def test_matches_figure_marks_outliers():
     x = np.random.default_rng(0).uniform(0, 100, (30, 2))
-    svg = pair_figure({"x1": x, "x2": x + 1, "inliers": np.arange(20)}, (100, 100), None)
+    inl = np.arange(30) < 20
+    svg = pair_figure(PairGeometry(0, 1, x, x + 1, Configuration.GENERAL, F_inliers=inl), (100, 100))
     assert svg.count('class="mline"') == 20 and svg.count('class="mline out"') == 10
     assert svg.count('class="noimg"') == 2  # no images kept: placeholders

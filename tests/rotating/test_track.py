@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from selfcal import InputError
-from selfcal.rotating import track
-from selfcal.simulate import zoom_sequence
+from selfcal import InputError, Intrinsics
+from selfcal.reasons import Note, Reason
+from selfcal.records import Verdict
+from selfcal.rotating import rotation_from_pan_tilt_roll, track
+from selfcal.simulate import rotating_scene, zoom_sequence
 
 
 def _pairs(seq, noisy=True):
@@ -18,12 +20,13 @@ def test_noise_free_zoom_is_recovered():
     seq = zoom_sequence(1, n_frames=12, noise=0.0, pp_drift=0.0)
     res = track(_pairs(seq), image_size=seq.image_size, homography="opencv")
     true_f = np.array([k.fy for k in seq.intrinsics])
-    assert res.reliable.all() and res.n_frames == 12
-    assert set(res.configuration) == {"general"}
-    assert np.allclose(res.focal[:, 1], true_f, rtol=1e-5)
+    assert res.reliable.all() and res.n_frames == 12 and res.flags == (None,) * 12
+    # Windows of 5 frames panning 16 degrees determine every focal to within 1 % for 1 px of transfer error.
+    assert set(res.verdict) == {Verdict.GOOD}
+    assert np.allclose(res.focal_lengths[:, 1], true_f, rtol=1e-5)
     true_angles = np.array([[4.0 * i, 2.0 * np.sin(0.7 * i)] for i in range(12)])
     assert np.allclose(res.angles[:, :2], true_angles, atol=1e-3)
-    assert np.allclose(res.principal_point, [[(1280 - 1) / 2, (720 - 1) / 2]], atol=1e-2)
+    assert np.allclose(res.principal_points, [[(1280 - 1) / 2, (720 - 1) / 2]], atol=1e-2)
 
 
 @pytest.mark.parametrize("homography", ["selfcal", "opencv"])
@@ -31,11 +34,11 @@ def test_noisy_zoom_focal_error(homography):
     seq = zoom_sequence(2, n_frames=12, noise=0.5)
     res = track(_pairs(seq), image_size=seq.image_size, homography=homography)
     true_f = np.array([k.fy for k in seq.intrinsics])
-    rel = np.abs(res.focal[:, 1] / true_f - 1)
+    rel = np.abs(res.focal_lengths[:, 1] / true_f - 1)
     assert res.reliable.all()
     assert rel.max() < 0.05  # a 2x zoom followed to within 5% in every frame at 0.5 px
     # The zoom ratio (what a broadcast overlay needs) is better than the absolute focal.
-    ratio = res.focal[:, 1] / res.focal[0, 1]
+    ratio = res.focal_lengths[:, 1] / res.focal_lengths[0, 1]
     assert np.abs(ratio / (true_f / true_f[0]) - 1).max() < 0.02
 
 
@@ -43,7 +46,7 @@ def test_varying_model_follows_the_principal_point():
     seq = zoom_sequence(3, n_frames=11, noise=0.0, pp_drift=3.0)
     res = track(_pairs(seq), image_size=seq.image_size, model="varying", homography="opencv")
     true_pp = np.array([[k.cx, k.cy] for k in seq.intrinsics])
-    assert np.allclose(res.principal_point, true_pp, atol=0.2)  # MAGSAC's H is exact to ~0.01 px
+    assert np.allclose(res.principal_points, true_pp, atol=0.2)  # MAGSAC's H is exact to ~0.01 px
 
 
 def test_bad_link_is_flagged_and_restarts_orientation():
@@ -51,11 +54,13 @@ def test_bad_link_is_flagged_and_restarts_orientation():
     pairs = _pairs(seq)
     pairs[6] = (pairs[6][0][:6], pairs[6][1][:6])  # a link with too few matches
     res = track(pairs, image_size=seq.image_size, homography="opencv")
-    assert not res.reliable[7] and "chain broken" in res.reason[7] and "6 matches" in res.reason[7]
+    flag = res.flags[7]
+    assert not res.reliable[7] and isinstance(flag, Note) and flag.code is Reason.TOO_FEW
+    assert "chain broken" in flag and "6 matches" in flag
     assert res.reliable[:7].all() and res.reliable[8:].all()
     assert (res.segment[:7] == 0).all() and (res.segment[7:] == 1).all()
     true_f = np.array([k.fy for k in seq.intrinsics])
-    assert np.abs(res.focal[res.reliable, 1] / true_f[res.reliable] - 1).max() < 0.05
+    assert np.abs(res.focal_lengths[res.reliable, 1] / true_f[res.reliable] - 1).max() < 0.05
 
 
 def test_outlier_link_is_flagged_by_its_transfer_error():
@@ -65,7 +70,7 @@ def test_outlier_link_is_flagged_by_its_transfer_error():
     a, b = pairs[3]
     pairs[3] = (a, b + rng.normal(scale=8.0, size=b.shape))  # every match displaced: no good homography
     res = track(pairs, image_size=seq.image_size, homography="opencv", max_rms=2.0)
-    assert not res.reliable[4] and "inliers" in res.reason[4]
+    assert not res.reliable[4] and "inliers" in res.flags[4] and res.flags[4].code is Reason.NO_OVERLAP
     assert res.reliable[:4].all() and res.reliable[5:].all()  # frame 5 is matched against frame 4's data
 
 
@@ -75,8 +80,6 @@ def test_frames_are_tracked_from_images():
 
     rng = np.random.default_rng(0)
     tex = cv2.GaussianBlur((rng.uniform(0, 255, (900, 1600))).astype(np.uint8), (0, 0), 1.5)
-    from selfcal import Intrinsics
-    from selfcal.rotating import rotation_from_pan_tilt_roll
 
     Kt = Intrinsics(700, 700, 799.5, 449.5)  # the texture is the image of a wide reference camera
     frames, true_f = [], []
@@ -87,9 +90,21 @@ def test_frames_are_tracked_from_images():
         )  # frame pixel -> texture
         frames.append(cv2.warpPerspective(tex, H, (640, 480), flags=cv2.WARP_INVERSE_MAP | cv2.INTER_LINEAR))
         true_f.append(K.fy)
-    res = track(frames, model="fixed-pp-known-aspect", window=3, rng=0)
+    res = track(frames, model="shared-pp-known-aspect", window=3, rng=0)
     assert res.reliable.all()
-    assert np.abs(res.focal[:, 1] / np.array(true_f) - 1).max() < 0.05
+    assert np.abs(res.focal_lengths[:, 1] / np.array(true_f) - 1).max() < 0.05
+
+
+def test_degenerate_window_is_flagged_with_its_code():
+    """Frames that only roll about the optical axis: every window is refused and its frames carry the code."""
+    Ks = [Intrinsics(800 + 20 * k, 800 + 20 * k, 319.5, 239.5) for k in range(7)]
+    R = [rotation_from_pan_tilt_roll(0.0, 0.0, 3.0 * k) for k in range(7)]
+    s = rotating_scene(np.random.default_rng(1), intrinsics=Ks, rotations=R, n_points=100)
+    pairs = [s.matches(k - 1, k) for k in range(1, 7)]
+    res = track(pairs, image_size=(640, 480), window=3)
+    assert not res.reliable.any()
+    assert {f.code for f in res.flags} == {Reason.OPTICAL_AXIS_ROTATION}
+    assert "window calibration failed" in res.flags[1] and res.flags[1].parameters[0] == "f[0]"
 
 
 def test_bad_input():

@@ -8,6 +8,7 @@ import pytest
 from selfcal import InputError, Intrinsics
 from selfcal.rotating import pan_tilt_roll, rotation_from_pan_tilt_roll
 from selfcal.simulate import SH_TABLE1, rotating_scene, table1_scene, zoom_sequence
+from selfcal.simulate.seo_hong import _rotation
 
 
 def _transfer(H, x):
@@ -53,3 +54,12 @@ def test_bad_input():
         rotating_scene(0, intrinsics=[K, K], rotations=[np.eye(3), rotation_from_pan_tilt_roll(120, 0)])
     with pytest.raises(InputError, match="n_frames"):
         zoom_sequence(0, n_frames=1)
+
+
+def test_rotations_follow_the_rotating_convention():
+    """The simulator builds its rotations itself (it imports no estimator): they must be rotating.angles'."""
+    rng = np.random.default_rng(3)
+    for pan, tilt, roll in rng.uniform(-60, 60, (5, 3)):
+        assert np.allclose(
+            _rotation(pan, tilt, roll), rotation_from_pan_tilt_roll(pan, tilt, roll), atol=1e-14
+        )

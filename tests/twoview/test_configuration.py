@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from selfcal import records
 from selfcal.simulate import two_view
 from selfcal.twoview import (
     Configuration,
+    configuration,
     eight_point,
     gric,
     homography_dlt,
@@ -83,3 +85,8 @@ def test_without_a_homography_the_views_are_general():
     s = two_view(3, n_points=50)
     sel = select_model(s.x1, s.x2, eight_point(s.x1, s.x2), None, threshold=1.0)
     assert sel.configuration is Configuration.GENERAL and sel.gric_h == np.inf
+
+
+def test_configuration_is_the_records_enum():
+    """One meaning of "configuration": twoview re-exports the enum of the leaf module selfcal.records."""
+    assert Configuration is records.Configuration is configuration.Configuration

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from selfcal.errors import DegenerateError
+from selfcal.reasons import Reason
 from selfcal.simulate import two_view
 from selfcal.twoview import (
     eight_point,
@@ -68,7 +69,9 @@ def test_homography_covariance_matches_monte_carlo():
 def test_covariance_of_an_undetermined_f():
     # On a plane F is a 2-parameter family: no finite covariance.
     s = two_view(4, n_points=40, planar=True)
-    with pytest.raises(DegenerateError, match="do not determine F"):
+    with pytest.raises(DegenerateError, match="do not determine F") as exc:
         fundamental_covariance(eight_point(s.x1, s.x2), s.x1, s.x2, sigma=0.5)
-    with pytest.raises(DegenerateError, match="redundancy"):
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY
+    with pytest.raises(DegenerateError, match="redundancy") as exc:
         homography_covariance(np.eye(3), s.x1[:4], s.x1[:4] + 1.0)
+    assert exc.value.code is Reason.TOO_FEW

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from selfcal.errors import DegenerateError, InputError
+from selfcal.reasons import Reason
 from selfcal.simulate import two_view
 from selfcal.twoview import (
     epipolar_distances,
@@ -66,8 +67,9 @@ def test_bad_input(sample):
         sampson_distance(sample.F, sample.x1[:5], sample.x2[:4])
     with pytest.raises(InputError, match="image must be"):
         epipolar_lines(sample.F, sample.x1, image=3)
-    with pytest.raises(DegenerateError, match="rank"):
+    with pytest.raises(DegenerateError, match="rank") as exc:
         epipoles(np.outer([1.0, 2, 3], [3.0, 1, 2]))
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY
 
 
 def test_epipole_at_infinity():

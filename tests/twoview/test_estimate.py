@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from selfcal.errors import DegenerateError, InputError
+from selfcal.reasons import Reason
 from selfcal.simulate import two_view
 from selfcal.twoview import Configuration, epipolar_distances, fundamental, homography, transfer_errors
 
@@ -64,8 +65,9 @@ def test_fundamental_configurations():
     plane = two_view(2, n_points=150, noise=0.5, outliers=0.2, planar=True)
     r = fundamental(plane.x1, plane.x2)
     assert r.configuration is Configuration.PLANAR
-    with pytest.raises(DegenerateError, match="PLANAR"):
+    with pytest.raises(DegenerateError, match="PLANAR") as exc:
         fundamental(plane.x1, plane.x2, require_general=True)
+    assert exc.value.code is Reason.PLANAR_SCENE
     # Pure translation: general, and F = [t]_x-like is antisymmetric (Luong-Faugeras 2.5, K1 = K2, R = I).
     tr = two_view(2, n_points=100, noise=0.5, motion="translation")
     assert fundamental(tr.x1, tr.x2).configuration is Configuration.GENERAL
@@ -76,8 +78,19 @@ def test_fundamental_configurations():
 def test_fundamental_no_motion_is_degenerate():
     rng = np.random.default_rng(3)
     x1 = rng.uniform(0, 500, (100, 2))
-    r = fundamental(x1, x1 + rng.normal(scale=0.2, size=x1.shape))
+    x2 = x1 + rng.normal(scale=0.2, size=x1.shape)
+    r = fundamental(x1, x2)
     assert r.configuration is Configuration.DEGENERATE
+    with pytest.raises(DegenerateError, match="did not move") as exc:
+        fundamental(x1, x2, require_general=True)
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY
+
+
+def test_rotation_refused_with_require_general():
+    s = two_view(rng=1, n_points=150, noise=0.5, motion="rotation")
+    with pytest.raises(DegenerateError, match="PANORAMIC.*only rotated") as exc:
+        fundamental(s.x1, s.x2, rng=1, require_general=True)
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY
 
 
 def test_random_matches_are_degenerate_not_a_model():
@@ -90,8 +103,9 @@ def test_random_matches_are_degenerate_not_a_model():
         flagged_f += r.configuration is Configuration.DEGENERATE and r.covariance is None
         flagged_h += homography(x1, x2, rng=seed).configuration is Configuration.DEGENERATE
         if r.configuration is Configuration.DEGENERATE:
-            with pytest.raises(DegenerateError, match="DEGENERATE"):
+            with pytest.raises(DegenerateError, match="DEGENERATE") as exc:
                 fundamental(x1, x2, rng=seed, require_general=True)
+            assert exc.value.code is Reason.RANDOM_MATCHES
     assert flagged_f >= 5 and flagged_h == 6
     # Few but real matches stay GENERAL: 15 matches, 30 % outliers.
     s = two_view(15, n_points=15, noise=0.5, outliers=0.3)
@@ -113,10 +127,12 @@ def test_fundamental_bad_input():
     with pytest.raises(InputError, match="rng"):
         fundamental(s.x1, s.x2, rng="seed")
     line = np.c_[np.linspace(0, 400, 20), np.linspace(0, 100, 20)]
-    with pytest.raises(DegenerateError, match="collinear"):
+    with pytest.raises(DegenerateError, match="collinear") as exc:
         fundamental(line, s.x2)
-    with pytest.raises(DegenerateError, match="coincide"):
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY
+    with pytest.raises(DegenerateError, match="coincide") as exc:
         fundamental(s.x1, np.tile([[5.0, 5.0]], (20, 1)))
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY
 
 
 def test_homography_robust_and_exact():
@@ -155,5 +171,6 @@ def test_homography_bad_input():
         homography(s.x1.ravel(), s.x2)
     with pytest.raises(InputError, match="method"):
         homography(s.x1, s.x2, method="ransac")
-    with pytest.raises(DegenerateError, match="collinear"):
+    with pytest.raises(DegenerateError, match="collinear") as exc:
         homography(np.c_[np.arange(10.0), 3 * np.arange(10.0)], s.x2)
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY

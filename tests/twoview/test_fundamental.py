@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from selfcal.errors import DegenerateError, InputError
+from selfcal.reasons import Reason
 from selfcal.simulate import two_view
 from selfcal.twoview import eight_point, epipolar_distances, refine_fundamental, sampson_distance, seven_point
 
@@ -102,7 +103,9 @@ def test_bad_input_and_degenerate_points():
     with pytest.raises(InputError, match="rank 2"):
         refine_fundamental(s.x1, s.x2, np.eye(3)[:, [0, 0, 0]] * [1, 0, 0])
     line = np.c_[np.linspace(0, 500, 20), 2.0 * np.linspace(0, 500, 20) + 3.0]
-    with pytest.raises(DegenerateError, match="collinear"):
+    with pytest.raises(DegenerateError, match="collinear") as exc:
         eight_point(line, s.x2)
-    with pytest.raises(DegenerateError, match="coincide"):
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY
+    with pytest.raises(DegenerateError, match="coincide") as exc:
         eight_point(s.x1, np.full((20, 2), 100.0))
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY

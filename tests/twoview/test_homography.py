@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from selfcal.errors import DegenerateError, InputError
+from selfcal.reasons import Reason
 from selfcal.simulate import two_view
 from selfcal.twoview import homography_dlt, refine_homography, sampson_homography_error, transfer_errors
 
@@ -82,7 +83,9 @@ def test_bad_input_and_degenerate_points():
     with pytest.raises(InputError, match="method"):
         refine_homography(s.x1, s.x2, np.eye(3), method="lm")
     line = np.c_[np.arange(10.0), np.arange(10.0)]
-    with pytest.raises(DegenerateError, match="collinear"):
+    with pytest.raises(DegenerateError, match="collinear") as exc:
         homography_dlt(line, s.x2)
-    with pytest.raises(DegenerateError, match="coincide"):
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY
+    with pytest.raises(DegenerateError, match="coincide") as exc:
         homography_dlt(s.x1, np.ones((10, 2)))
+    assert exc.value.code is Reason.DEGENERATE_GEOMETRY

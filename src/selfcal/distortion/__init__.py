@@ -1,12 +1,24 @@
 """``selfcal.distortion``: general radially symmetric distortion (Tardif, Sturm, Roy 2006) — the model
 (:class:`RadialModel`), plumbline calibration with distortion-centre search (:func:`plumbline`), conversions
-to and from OpenCV's polynomial and fisheye models and the division model, and self-calibration from two images
-of a plane (:func:`from_plane`) or from point tracks under pure translation (:func:`from_tracks`)."""
+to and from OpenCV's polynomial and fisheye models and the division model (``X_from_Y``), and self-calibration
+from two images of a plane (:func:`from_plane`) or from point tracks under pure translation (:func:`from_tracks`).
 
-from .convert import Conversion, from_division, from_fisheye, from_opencv, to_division, to_fisheye, to_opencv
+Layers inside the package (each imports only those above it): :mod:`.model`; :mod:`.convert`; :mod:`.lines`
+(the plumbline constraints and solvers); :mod:`.refine`; :mod:`.centre`; :mod:`.plumbline`; :mod:`.from_motion`.
+"""
+
+from .convert import (
+    Conversion,
+    division_from_radial,
+    fisheye_from_radial,
+    opencv_from_radial,
+    radial_from_division,
+    radial_from_fisheye,
+    radial_from_opencv,
+)
+from .from_motion import from_plane, from_tracks
 from .model import RadialModel
 from .plumbline import plumbline
-from .selfcal import from_plane, from_tracks
 
 __all__ = [
     "RadialModel",
@@ -14,10 +26,10 @@ __all__ = [
     "from_plane",
     "from_tracks",
     "Conversion",
-    "to_opencv",
-    "from_opencv",
-    "to_fisheye",
-    "from_fisheye",
-    "to_division",
-    "from_division",
+    "opencv_from_radial",
+    "radial_from_opencv",
+    "fisheye_from_radial",
+    "radial_from_fisheye",
+    "division_from_radial",
+    "radial_from_division",
 ]

@@ -2,23 +2,48 @@
 angles between the rays and the best plane through the optical centre), the exhaustive grid search (vectorised
 over centres with the polynomial f), the alternation of f (eq. 4) with the linearised centre update (eq. 6) on a
 coarse-step discrete f (a few compass moves where eq. 6 stalls), the optional non-linear refinement of the
-polynomial model (:mod:`.refine`), and the check that the centre is determined at all.
+polynomial model (:mod:`.refine`), and the centre's uncertainty from the curvature of the cost, judged by
+:mod:`selfcal.determinacy` (the centre is a length: refused when its standard deviation exceeds 10 % of the
+image's longer side).
 
-All arithmetic is in normalised units (pixels divided by the scale ``s`` of :mod:`.plumbline`).
+All arithmetic is in normalised units (pixels divided by the scale ``s`` of :mod:`.plumbline`). Builds on
+:mod:`.lines` and :mod:`.refine`; :mod:`.plumbline` builds on it.
+
+Examples
+--------
+>>> from selfcal.distortion.lines import prepare_lines
+>>> from selfcal.simulate import random_lines
+>>> s = random_lines("3.5mm-fisheye", 11, 60, rng=0)
+>>> m = search_centre(prepare_lines(s.lines), np.array([500.0, 500.0]), model="polynomial", degree=6,
+...                   search="alternate", grid_radius=60, grid_step=10, smoothness=1e2, max_iter=50, tol=1e-3,
+...                   image_size=(1000, 1000))
+>>> bool(np.hypot(*(m.centre - s.camera.center)) < 0.1), m.verdict
+(True, <Verdict.GOOD: 'good'>)
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from ..determinacy import Determinacy, parameters_at, require_determined
 from ..errors import DegenerateError
+from ..reasons import Note, Reason
+from ..records import Verdict, stddev_from
+from .lines import LineSet, solve_discrete, solve_polynomial, triplet_cofactors
 from .model import RadialModel
-from .plumbline import LineSet, solve_discrete, solve_polynomial, triplet_cofactors
 from .refine import refine as refine_nonlinear
+from .refine import sampson_distances
 
-__all__ = ["line_angles", "center_update", "search_center"]
+__all__ = ["line_angles", "centre_update", "search_centre", "CENTRE_NAMES"]
 
-_FLAT = 1e-3  # relative cost increase below which a centre displacement is deemed invisible
+#: The parameter names of the distortion centre (lengths for :mod:`selfcal.determinacy`).
+CENTRE_NAMES = ("cx", "cy")
+#: Smallest noise (radians of ray angle) assumed when the lines fit exactly: with noise-free line images the
+#: cost's curvature alone cannot say whether the centre is determined (0 / 0), this floor keeps a flat cost flat.
+_ANGLE_NOISE_FLOOR = 1e-6
+_WHY = "the line images show no measurable distortion, or are all radial"
 
 
 def line_angles(d: np.ndarray, fv: np.ndarray, starts: np.ndarray, line_of_point: np.ndarray) -> np.ndarray:
@@ -35,7 +60,7 @@ def line_angles(d: np.ndarray, fv: np.ndarray, starts: np.ndarray, line_of_point
     return np.arcsin(np.minimum(c, 1.0))
 
 
-def center_update(d: np.ndarray, fv: np.ndarray, triplets: np.ndarray) -> tuple[np.ndarray, float]:
+def centre_update(d: np.ndarray, fv: np.ndarray, triplets: np.ndarray) -> tuple[np.ndarray, float]:
     """Eq. (6): with ``f`` frozen at the current radii, ``det[x - cx; y - cy; f] = 0`` is linear in the centre
     offset ``(cx, cy)``: ``cx det[1; y; f] + cy det[x; 1; f] = det[x; y; f]`` per triplet; least squares.
 
@@ -71,8 +96,13 @@ def _rescale(d: np.ndarray, fv: np.ndarray) -> np.ndarray:
 class _Problem:
     """One plumbline problem in normalised units: fit f at a centre and score it."""
 
-    def __init__(self, ls: LineSet, c0: np.ndarray, model: str, degree: int, smoothness: float):
+    def __init__(
+        self, ls: LineSet, c0: np.ndarray, model: str, degree: int, smoothness: float, image_size=None
+    ):
         self.ls, self.model, self.degree, self.smoothness = ls, model, degree, smoothness
+        # the determinacy policy's scale; without an image size the points' bounding box stands in for it
+        extent = ls.points.max(axis=0) - ls.points.min(axis=0) + 1
+        self.image_size = tuple(float(v) for v in (extent if image_size is None else image_size))
         self.scale = float(np.hypot(*(ls.points - c0).T).max())
         self.line_of_point = ls.line_of_point
         self.step = 1.0  # px between the samples of the discrete f (coarser while searching the centre)
@@ -86,7 +116,8 @@ class _Problem:
         if np.abs(a).max() < 1e-10:
             raise DegenerateError(
                 "all line images pass through the distortion centre (radial lines): they constrain neither "
-                "the distortion function nor the centre"
+                "the distortion function nor the centre",
+                code=Reason.DEGENERATE_GEOMETRY,
             )
         return a
 
@@ -108,11 +139,11 @@ class _Problem:
         ang = line_angles(d, _rescale(d, fv), self.ls.starts, self.line_of_point)
         return float(np.sum(ang**2))
 
-    def grid_costs(self, centers: np.ndarray, chunk: int = 32) -> np.ndarray:
-        """Geometric cost of the polynomial fit at each of ``centers`` (``(G, 2)`` pixels), vectorised."""
+    def grid_costs(self, centres: np.ndarray, chunk: int = 32) -> np.ndarray:
+        """Geometric cost of the polynomial fit at each of ``centres`` (``(G, 2)`` pixels), vectorised."""
         out = []
-        for k in range(0, len(centers), chunk):
-            d = (self.ls.points[None] - centers[k : k + chunk, None]) / self.scale
+        for k in range(0, len(centres), chunk):
+            d = (self.ls.points[None] - centres[k : k + chunk, None]) / self.scale
             mu = solve_polynomial(d, self.ls.triplets, self.degree)[0]
             r = np.hypot(d[..., 0], d[..., 1])
             fv = np.sum(mu[:, None, :] * r[..., None] ** np.arange(self.degree + 1), axis=-1)
@@ -142,17 +173,38 @@ class _Problem:
         d = self.centred(cn * s)
         return cn * s, mu, np.polynomial.polynomial.polyval(np.hypot(d[:, 0], d[:, 1]), mu)
 
-    def check_determined(self, c: np.ndarray) -> None:
-        """Raise ``DegenerateError`` if moving the centre by 5% of the scale leaves the cost unchanged: straight
-        (or radial) line images are explained by a constant f wherever the centre is."""
-        h = 0.05 * self.scale
+    def centre_covariance(self, c: np.ndarray) -> np.ndarray:
+        """Covariance (px^2, ``(2, 2)``) of the centre at ``c``: ``2 sigma^2 H^-1`` with ``H`` the Hessian of the
+        profile cost (f refitted at each centre) from a quadratic fitted to it on a ring of 8 centres at 1 % of
+        the scale, and ``sigma^2`` the cost per degree of freedom (points less planes, f and centre), floored at
+        :data:`_ANGLE_NOISE_FLOOR`. Off the optimum (the search's start) the cost of the polynomial f may curve
+        down along some direction: each direction counts by the magnitude of its curvature. Infinite where the
+        cost does not curve at all (straight or radial lines)."""
+        h = 0.01
         ang = np.arange(8) * np.pi / 4
-        C = self.grid_costs(np.vstack([c, c + h * np.column_stack([np.cos(ang), np.sin(ang)])]))
-        if np.max(np.abs(C[1:] - C[0])) <= 1e-6 * C[0] + 1e-12 * self.ls.points.shape[0]:
-            raise DegenerateError(
-                f"the distortion centre is undetermined: moving it by {h:.0f} px does not change the geometric "
-                "cost (the line images show no distortion, or are all radial)"
-            )
+        offs = np.vstack([[0.0, 0.0], h * np.column_stack([np.cos(ang), np.sin(ang)])])
+        C = self.grid_costs(c + offs * self.scale)
+        dx, dy = offs.T
+        coef = np.linalg.lstsq(np.column_stack([np.ones(9), dx, dy, dx**2, dx * dy, dy**2]), C, rcond=None)[0]
+        H = np.array([[2 * coef[3], coef[4]], [coef[4], 2 * coef[5]]])
+        M, L = self.ls.points.shape[0], self.ls.n_lines
+        dof = max(M - 2 * L - self.degree - 2, 1)
+        sigma2 = max(C[0] / dof, _ANGLE_NOISE_FLOOR**2)
+        w, V = np.linalg.eigh(H)
+        w = np.abs(w)
+        if not w.min() > 1e-12 * w.max():
+            return np.diag([np.inf, np.inf])
+        return 2 * sigma2 * (V / w) @ V.T * self.scale**2
+
+    def check_determined(self, c: np.ndarray, at_least: Determinacy = Determinacy.UNDETERMINED):
+        """The centre's ``(covariance, stddev, determinacy)`` at ``c``; ``DegenerateError``
+        (``Reason.UNDETERMINED_PARAMETER``, naming ``cx, cy``) when either is ``at_least`` that undetermined:
+        straight (or radial) line images are explained by a constant f wherever the centre is."""
+        cov = self.centre_covariance(c)
+        sd = stddev_from(cov, CENTRE_NAMES)
+        values = dict(zip(CENTRE_NAMES, (float(v) for v in c), strict=True))
+        levels = require_determined(sd, values, self.image_size, at_least=at_least, why=_WHY)
+        return cov, sd, levels
 
     def to_model(self, c, params, **info) -> RadialModel:
         s = self.scale
@@ -163,7 +215,7 @@ class _Problem:
         return RadialModel.discrete(c, s * params, step=self.step, **info)
 
 
-def search_center(
+def search_centre(
     ls: LineSet,
     c0: np.ndarray,
     *,
@@ -177,9 +229,11 @@ def search_center(
     tol: float,
     refine: bool = True,
     search_step: float = 4.0,
+    image_size=None,
 ) -> RadialModel:
-    """Distortion function and centre from prepared lines (see :func:`selfcal.distortion.plumbline`)."""
-    pb = _Problem(ls, np.asarray(c0, dtype=np.float64), "discrete", degree, smoothness)
+    """Distortion function and centre from prepared lines (see :func:`selfcal.distortion.plumbline`, which
+    defines the result's fields)."""
+    pb = _Problem(ls, np.asarray(c0, dtype=np.float64), "discrete", degree, smoothness, image_size)
     c = np.asarray(c0, dtype=np.float64)
     pb.step = search_step
     path = [c.copy()]
@@ -191,18 +245,20 @@ def search_center(
         c = nodes[int(np.argmin(pb.grid_costs(nodes)))]
         path.append(c.copy())
     history = []
-    status = "fixed centre"
+    status, converged = "fixed centre", True
     if search != "none":
-        pb.check_determined(c)  # fail fast on straight line images, before any search
+        # fail fast on straight line images, before any search (a start off the optimum only overstates the
+        # noise, so only a cost that does not curve at all is refused here)
+        pb.check_determined(c, at_least=Determinacy.UNCONSTRAINED)
         # The alternation runs on the smoothed discrete f: the odd powers of eq. (1) let a polynomial absorb
         # part of a centre offset, which makes its eq. (6) steps unreliable far from the optimum.
         params, fv = pb.fit(c)
         C = pb.cost(c, fv)
         history.append(C)
-        status = f"{search}: stopped after {max_iter} iterations"
+        status, converged = f"{search}: stopped after {max_iter} iterations", False
         compass_left = 20
         for it in range(max_iter):
-            delta = center_update(pb.centred(c), fv, ls.triplets)[0] * pb.scale
+            delta = centre_update(pb.centred(c), fv, ls.triplets)[0] * pb.scale
             best = None
             for t in (1.0, 0.5, 0.25, 0.125, 0.0625):  # backtrack until the geometric cost goes down
                 cand = (c + t * delta, *pb.fit(c + t * delta))
@@ -224,14 +280,14 @@ def search_center(
                 radius = float(np.clip(np.hypot(*delta), 1.0, 8.0))
                 best, C = pb.compass(c, C, radius=radius, stop=max(tol, 0.5))
             if best is None:
-                status = f"{search}: converged in {it} iterations (no step lowers the cost)"
+                status, converged = f"{search}: converged in {it} iterations (no step lowers the cost)", True
                 break
             moved = np.hypot(*(best[0] - c))
             c, params, fv = best
             path.append(c.copy())
             history.append(C)
             if moved < tol:
-                status = f"{search}: converged in {it + 1} iterations"
+                status, converged = f"{search}: converged in {it + 1} iterations", True
                 break
     pb.model, pb.step = model, 1.0
     params, fv = pb.fit(c)
@@ -239,17 +295,54 @@ def search_center(
         c, params, fv = pb.refine(c, params)
         path.append(c.copy())
         status += ", refined"
+    core = {}
     if search != "none":
-        pb.check_determined(c)
+        cov, sd, levels = pb.check_determined(c)
+        core = {"covariance": cov, "parameter_names": CENTRE_NAMES, "stddev": sd, "determinacy": levels}
     history.append(pb.cost(c, fv))
     ang = line_angles(pb.centred(c), _rescale(pb.centred(c), fv), ls.starts, pb.line_of_point)
-    per_line = tuple(np.split(ang, ls.starts[1:]))
-    return pb.to_model(
-        c,
-        params,
-        line_residuals=per_line,
+    warnings = _notes(core, converged, max_iter)
+    model = pb.to_model(c, params)
+    return replace(
+        model,
+        line_residuals=tuple(np.split(ang, ls.starts[1:])),
         cost=float(np.sum(ang**2)),
         cost_history=tuple(history),
-        center_path=np.array(path),
-        configuration=status,
+        centre_path=np.array(path),
+        source=status,
+        rms=image_rms(model, ls),
+        verdict=Verdict.WEAK if any(n.code is Reason.WEAK_PARAMETER for n in warnings) else Verdict.GOOD,
+        warnings=warnings,
+        **core,
     )
+
+
+def image_rms(model: RadialModel, ls: LineSet) -> float:
+    """RMS (pixels) over all points of their first-order (Sampson) image distance to the curve their line's best
+    plane projects to under ``model`` (:func:`.refine.sampson_distances`): the ``rms`` of a plumbline result."""
+    d = ls.points - model.centre
+    r = np.hypot(d[:, 0], d[:, 1])
+    res = sampson_distances(d, model.f(r), model.df(r), ls.starts, ls.line_of_point)[0]
+    return float(np.sqrt(np.mean(res**2)))
+
+
+def _notes(core: dict, converged: bool, max_iter: int) -> tuple[Note, ...]:
+    """The warnings of a plumbline result: a weakly determined centre, a search that did not converge."""
+    notes = []
+    weak = parameters_at(core.get("determinacy", {}), Determinacy.WEAK)
+    if weak:
+        sd = core["stddev"]
+        notes.append(
+            Note(
+                Reason.WEAK_PARAMETER,
+                "the lines determine the distortion centre poorly ("
+                + ", ".join(f"{n} ±{sd[n]:.3g} px" for n in weak)
+                + ")",
+                parameters=weak,
+            )
+        )
+    if not converged:
+        notes.append(
+            Note(Reason.NOT_CONVERGED, f"the distortion-centre search stopped after {max_iter} iterations")
+        )
+    return tuple(notes)

@@ -17,16 +17,17 @@ import numpy as np
 
 from .._validate import as_matrix
 from ..errors import DegenerateError, InputError
+from ..reasons import Reason
 from .model import RadialModel
 
 __all__ = [
     "Conversion",
-    "to_opencv",
-    "from_opencv",
-    "to_fisheye",
-    "from_fisheye",
-    "to_division",
-    "from_division",
+    "opencv_from_radial",
+    "radial_from_opencv",
+    "fisheye_from_radial",
+    "radial_from_fisheye",
+    "division_from_radial",
+    "radial_from_division",
 ]
 
 
@@ -53,7 +54,8 @@ def _forward_samples(model: RadialModel, focal, max_angle: float, n: int = 2000)
     keep = np.logical_and.accumulate(inc) & (th < np.deg2rad(max_angle))
     if keep.sum() < 10:
         raise DegenerateError(
-            f"the model covers fewer than 10 samples below {max_angle} degrees: nothing to fit"
+            f"the model covers fewer than 10 samples below {max_angle} degrees: nothing to fit",
+            code=Reason.TOO_FEW,
         )
     return m, r[keep], th[keep]
 
@@ -68,16 +70,16 @@ def _fit(kind: str, m: RadialModel, r: np.ndarray, th: np.ndarray, n_terms: int)
         u = r / F
         A = u[:, None] ** (2 * np.arange(1, n_terms + 1))
         k = np.linalg.lstsq(A, m.f(r) / F - 1, rcond=None)[0]
-        div = RadialModel.polynomial(m.center, _division_coeffs(F, k), max_radius=float(r.max()))
-        pred = np.hypot(*(div.project(m.backproject(m.center + np.column_stack([r, 0 * r]))) - m.center).T)
+        div = RadialModel.polynomial(m.centre, _division_coeffs(F, k), max_radius=float(r.max()))
+        pred = np.hypot(*(div.project(m.backproject(m.centre + np.column_stack([r, 0 * r]))) - m.centre).T)
         err = np.abs(pred - r)
-        K = np.array([[F, 0, m.center[0]], [0, F, m.center[1]], [0, 0, 1.0]])
+        K = np.array([[F, 0, m.centre[0]], [0, F, m.centre[1]], [0, 0, 1.0]])
         return Conversion(kind, K, k, float(np.sqrt(np.mean(err**2))), float(err.max()), float(r.max()))
     A = F * base[:, None] * base[:, None] ** (2 * np.arange(1, n_terms + 1))
     k = np.linalg.lstsq(A, r - F * base, rcond=None)[0]
     err = np.abs(F * base + A @ k - r)
     coeffs = np.array([k[0], k[1], 0.0, 0.0, k[2]]) if kind == "opencv" else k
-    K = np.array([[F, 0, m.center[0]], [0, F, m.center[1]], [0, 0, 1.0]])
+    K = np.array([[F, 0, m.centre[0]], [0, F, m.centre[1]], [0, 0, 1.0]])
     return Conversion(kind, K, coeffs, float(np.sqrt(np.mean(err**2))), float(err.max()), float(r.max()))
 
 
@@ -89,13 +91,15 @@ def _division_coeffs(F: float, k: np.ndarray) -> np.ndarray:
     return c
 
 
-def to_opencv(model: RadialModel, *, focal: float | None = None, max_angle: float = 80.0) -> Conversion:
+def opencv_from_radial(
+    model: RadialModel, *, focal: float | None = None, max_angle: float = 80.0
+) -> Conversion:
     """Fit OpenCV's ``(k1, k2, p1=0, p2=0, k3)`` to ``model`` (scaled to ``f(0) = focal`` if given).
 
     Examples
     --------
     >>> m = RadialModel.polynomial((320.0, 240.0), [500.0, 0.0, -2e-4], max_radius=400)
-    >>> c = to_opencv(m)
+    >>> c = opencv_from_radial(m)
     >>> float(c.K[0, 0]), bool(c.rms < 0.5)
     (500.0, True)
     """
@@ -103,13 +107,15 @@ def to_opencv(model: RadialModel, *, focal: float | None = None, max_angle: floa
     return _fit("opencv", m, r, th, 3)
 
 
-def to_fisheye(model: RadialModel, *, focal: float | None = None, max_angle: float = 89.0) -> Conversion:
+def fisheye_from_radial(
+    model: RadialModel, *, focal: float | None = None, max_angle: float = 89.0
+) -> Conversion:
     """Fit OpenCV's fisheye (Kannala–Brandt) ``(k1, k2, k3, k4)`` to ``model``."""
     m, r, th = _forward_samples(model, focal, max_angle)
     return _fit("fisheye", m, r, th, 4)
 
 
-def to_division(
+def division_from_radial(
     model: RadialModel, *, n_terms: int = 2, focal: float | None = None, max_angle: float = 179.0
 ) -> Conversion:
     """Fit the division model ``f(r) = F (1 + sum_i k_i (r/F)^(2i))``, ``i = 1..n_terms`` (also beyond 90 deg)."""
@@ -119,30 +125,30 @@ def to_division(
     return _fit("division", m, r, th, n_terms)
 
 
-def _from_samples(center, F, r, f, kind, degree, theta) -> RadialModel:
+def _from_samples(centre, F, r, f, kind, degree, theta) -> RadialModel:
     """A RadialModel fitted to samples ``f(r)`` (``r`` increasing from 0), with ``fit_rms`` in pixels."""
     R = float(r.max())
     if kind == "polynomial":
         u = r / R
         mu = np.linalg.lstsq(u[:, None] ** np.arange(degree + 1), f, rcond=None)[0]
-        model = RadialModel.polynomial(center, mu / R ** np.arange(degree + 1), max_radius=R)
+        model = RadialModel.polynomial(centre, mu / R ** np.arange(degree + 1), max_radius=R)
     elif kind == "discrete":
         grid = np.arange(0.0, np.floor(R) + 1)
-        model = RadialModel.discrete(center, np.interp(grid, r, f), step=1.0)
+        model = RadialModel.discrete(centre, np.interp(grid, r, f), step=1.0)
     else:
         raise InputError(f"kind must be 'polynomial' or 'discrete', got {kind!r}")
     rays = np.column_stack([np.sin(theta), 0 * theta, np.cos(theta)])
-    pred = model.project(rays)[:, 0] - model.center[0]
+    pred = model.project(rays)[:, 0] - model.centre[0]
     ok = np.isfinite(pred) & (r <= model.max_radius)
     err = np.abs(pred[ok] - r[ok])
     rms = float(np.sqrt(np.mean(err**2))) if err.size else float("inf")
     return RadialModel(
-        center=model.center,
+        centre=model.centre,
         coeffs=model.coeffs,
         values=model.values,
         step=model.step,
         max_radius=model.max_radius,
-        configuration=f"fitted to {kind}",
+        source=f"fitted to {kind}",
         fit_rms=rms,
     )
 
@@ -157,13 +163,13 @@ def _check_K(K) -> tuple[float, np.ndarray]:
     return F, K[:2, 2].copy()
 
 
-def _radial_range(max_radius, image_size, center) -> float:
+def _radial_range(max_radius, image_size, centre) -> float:
     if max_radius is None:
         if image_size is None:
             raise InputError("give max_radius or image_size (the radius range to fit over)")
         w, h = image_size
         corners = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]], dtype=float)
-        max_radius = float(np.hypot(*(corners - center).T).max())
+        max_radius = float(np.hypot(*(corners - centre).T).max())
     if not (np.isfinite(max_radius) and max_radius > 0):
         raise InputError(f"max_radius must be positive, got {max_radius}")
     return float(max_radius)
@@ -177,7 +183,10 @@ def _from_forward(K, radius_of_theta, theta_max, max_radius, image_size, kind, d
     inc = np.logical_and.accumulate(np.concatenate([[True], np.diff(r) > 0]))
     keep = inc & (r <= R)
     if keep.sum() < 10:
-        raise DegenerateError("the distortion coefficients give no increasing radius range to fit")
+        raise DegenerateError(
+            "the distortion coefficients give no increasing radius range to fit (not a physical lens)",
+            code=Reason.IMPLAUSIBLE,
+        )
     th, r = th[keep], r[keep]
     f = r / np.tan(th)
     return _from_samples(
@@ -185,7 +194,7 @@ def _from_forward(K, radius_of_theta, theta_max, max_radius, image_size, kind, d
     )
 
 
-def from_opencv(
+def radial_from_opencv(
     K, dist, *, max_radius=None, image_size=None, kind: str = "polynomial", degree: int = 6
 ) -> RadialModel:
     """RadialModel (eq. 1 of ``degree`` or eq. 2) fitted to OpenCV's ``K`` and ``dist`` (``k1, k2, p1, p2[, k3]``;
@@ -194,7 +203,7 @@ def from_opencv(
 
     Examples
     --------
-    >>> m = from_opencv([[500, 0, 320], [0, 500, 240], [0, 0, 1]], [-0.2, 0.05, 0, 0, 0], image_size=(640, 480))
+    >>> m = radial_from_opencv([[500, 0, 320], [0, 500, 240], [0, 0, 1]], [-0.2, 0.05, 0, 0, 0], image_size=(640, 480))
     >>> bool(m.fit_rms < 0.05), round(m.focal)
     (True, 500)
     """
@@ -210,7 +219,7 @@ def from_opencv(
     return _from_forward(K, rad, np.deg2rad(89.0), max_radius, image_size, kind, degree)
 
 
-def from_fisheye(
+def radial_from_fisheye(
     K, D, *, max_radius=None, image_size=None, kind: str = "polynomial", degree: int = 6
 ) -> RadialModel:
     """RadialModel fitted to OpenCV's fisheye / Kalibr's Kannala–Brandt ``K`` and ``D = (k1, k2, k3, k4)``."""
@@ -221,12 +230,12 @@ def from_fisheye(
     return _from_forward(K, rad, np.deg2rad(120.0), max_radius, image_size, kind, degree)
 
 
-def from_division(center, focal: float, coeffs, *, max_radius: float) -> RadialModel:
+def radial_from_division(centre, focal: float, coeffs, *, max_radius: float) -> RadialModel:
     """The division model as the exact eq. (1) polynomial ``f(r) = F (1 + sum k_i (r/F)^(2i))`` (``fit_rms = 0``)."""
     k = np.asarray(coeffs, dtype=np.float64).ravel()
     if not np.all(np.isfinite(k)) or not (np.isfinite(focal) and focal > 0):
         raise InputError("focal must be positive and coeffs finite")
-    m = RadialModel.polynomial(center, _division_coeffs(float(focal), k), max_radius=max_radius)
+    m = RadialModel.polynomial(centre, _division_coeffs(float(focal), k), max_radius=max_radius)
     return RadialModel(
-        center=m.center, coeffs=m.coeffs, max_radius=m.max_radius, configuration="division model", fit_rms=0.0
+        centre=m.centre, coeffs=m.coeffs, max_radius=m.max_radius, source="division model", fit_rms=0.0
     )

@@ -3,6 +3,7 @@
 centre, so that pixel ``x`` back-projects to the ray ``[x - cx, y - cy, f(r)]``. ``f`` is a polynomial (eq. 1) or
 a table of samples (eq. 2) interpolated linearly. Back-projection (forward and backward cones), projection,
 the principal distortion circle, and rectification into a (possibly rotated) virtual pinhole (section 3).
+The conversions to and from OpenCV's models are in :mod:`.convert` (which builds on this module).
 
 Pixel coordinates follow OpenCV (the centre of the top-left pixel is ``(0, 0)``). ``f`` is known up to a global
 scale (the focal length, section 4.3): angles of rays are only metric once :meth:`RadialModel.with_focal` set it.
@@ -16,7 +17,8 @@ import cv2
 import numpy as np
 
 from .._validate import as_matrix, as_points
-from ..errors import DegenerateError, InputError
+from ..errors import InputError
+from ..records import Verdict
 
 __all__ = ["RadialModel"]
 
@@ -39,11 +41,22 @@ class RadialModel:
 
     Exactly one representation is set: ``coeffs`` (``lambda_0 .. lambda_d`` of eq. 1, ``f(r) = sum lambda_i
     r^i``) or ``values`` (eq. 2: ``f`` at radii ``0, step, 2 step, ...``, linear in between). ``max_radius`` is
-    the largest radius the function is trusted at (the data's extent after calibration). Calibration results
-    also carry ``line_residuals`` (per line, the angles in radians between its rays and their best plane through
-    the optical centre), ``cost`` (their sum of squares, the geometric cost of section 4.2), ``cost_history``,
-    ``center_path`` (``(k, 2)``, the centre at each step) and ``configuration`` (how it was obtained);
-    conversions set ``fit_rms`` (pixels).
+    the largest radius the function is trusted at (the data's extent after calibration).
+
+    A calibration's result (:func:`~.plumbline.plumbline`, :func:`~.from_motion.from_tracks`,
+    :func:`~.from_motion.from_plane`) is a ``RadialModel`` carrying the result core beside the model:
+
+    - ``covariance`` (``(2, 2)`` px^2, of the centre, or ``None`` where the centre was not estimated) with
+      ``parameter_names`` (``("cx", "cy")``), ``stddev`` (dict, ``{}`` without a covariance) and
+      ``determinacy`` (name -> :class:`selfcal.determinacy.Determinacy`);
+    - ``rms``: pixels, the RMS over all line points of their first-order (Sampson) image distance to the curve
+      their line's best plane of rays projects to (``None`` for a model given by hand);
+    - ``verdict`` (:class:`selfcal.records.Verdict`: ``GOOD``, or ``WEAK`` when the centre is weakly determined;
+      ``None`` for a model given by hand) and ``warnings`` (tuple of :class:`selfcal.reasons.Note`);
+    - extras: ``line_residuals`` (per line, the angles in radians between its rays and their best plane through
+      the optical centre), ``cost`` (their sum of squares, the geometric cost of section 4.2), ``cost_history``,
+      ``centre_path`` (``(k, 2)``, the centre at each step) and ``source`` (how the model was obtained, in
+      words); conversions set ``fit_rms`` (pixels).
 
     Examples
     --------
@@ -55,9 +68,17 @@ class RadialModel:
     >>> x = [[700.0, 520.0]]
     >>> np.allclose(m.project(m.backproject(x)), x)
     True
+
+    A model refuses what it cannot represent: OpenCV's polynomial model needs a forward cone to fit.
+
+    >>> from selfcal.distortion import opencv_from_radial
+    >>> opencv_from_radial(m, max_angle=0.01)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the model covers fewer than 10 samples below 0.01 degrees: nothing to fit
     """
 
-    center: np.ndarray
+    centre: np.ndarray
     coeffs: np.ndarray | None = None
     values: np.ndarray | None = None
     step: float = 1.0
@@ -65,16 +86,23 @@ class RadialModel:
     line_residuals: tuple = ()
     cost: float | None = None
     cost_history: tuple = ()
-    center_path: np.ndarray | None = None
-    configuration: str = "given"
+    centre_path: np.ndarray | None = None
+    source: str = "given"
     fit_rms: float | None = None
+    covariance: np.ndarray | None = None
+    parameter_names: tuple[str, ...] = ()
+    stddev: dict = field(default_factory=dict)
+    determinacy: dict = field(default_factory=dict)
+    rms: float | None = None
+    verdict: Verdict | None = None
+    warnings: tuple = ()
     _table: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
-        c = _as_vector(self.center, "center")
+        c = _as_vector(self.centre, "centre")
         if c.size != 2:
-            raise InputError(f"center must have 2 coordinates, got {c.size}")
-        object.__setattr__(self, "center", c)
+            raise InputError(f"centre must have 2 coordinates, got {c.size}")
+        object.__setattr__(self, "centre", c)
         if (self.coeffs is None) == (self.values is None):
             raise InputError("give exactly one of coeffs (eq. 1 polynomial) or values (eq. 2 samples)")
         if self.coeffs is not None:
@@ -99,47 +127,14 @@ class RadialModel:
 
     # ------------------------------------------------------------------ constructors
     @classmethod
-    def polynomial(cls, center, coeffs, *, max_radius: float, **kw) -> RadialModel:
+    def polynomial(cls, centre, coeffs, *, max_radius: float, **kw) -> RadialModel:
         """Eq. (1): ``f(r) = sum_i coeffs[i] r^i`` (pixels), valid for ``r <= max_radius``."""
-        return cls(center=center, coeffs=coeffs, max_radius=max_radius, **kw)
+        return cls(centre=centre, coeffs=coeffs, max_radius=max_radius, **kw)
 
     @classmethod
-    def discrete(cls, center, values, *, step: float = 1.0, **kw) -> RadialModel:
+    def discrete(cls, centre, values, *, step: float = 1.0, **kw) -> RadialModel:
         """Eq. (2): ``f(k step) = values[k]``, linear interpolation in between."""
-        return cls(center=center, values=values, step=step, **kw)
-
-    # ------------------------------------------------------------------ conversions (see convert.py)
-    def to_opencv(self, **kw):
-        """Fitted OpenCV ``(K, k1, k2, p1=0, p2=0, k3)`` with its residual: :func:`~.convert.to_opencv`."""
-        from .convert import to_opencv
-
-        return to_opencv(self, **kw)
-
-    def to_fisheye(self, **kw):
-        """Fitted OpenCV fisheye / Kannala–Brandt model: :func:`~.convert.to_fisheye`."""
-        from .convert import to_fisheye
-
-        return to_fisheye(self, **kw)
-
-    def to_division(self, **kw):
-        """Fitted division model: :func:`~.convert.to_division`."""
-        from .convert import to_division
-
-        return to_division(self, **kw)
-
-    @classmethod
-    def from_opencv(cls, K, dist, **kw) -> RadialModel:
-        """Fit to an OpenCV pinhole + polynomial calibration: :func:`~.convert.from_opencv`."""
-        from .convert import from_opencv
-
-        return from_opencv(K, dist, **kw)
-
-    @classmethod
-    def from_fisheye(cls, K, D, **kw) -> RadialModel:
-        """Fit to an OpenCV fisheye / Kannala–Brandt calibration: :func:`~.convert.from_fisheye`."""
-        from .convert import from_fisheye
-
-        return from_fisheye(K, D, **kw)
+        return cls(centre=centre, values=values, step=step, **kw)
 
     # ------------------------------------------------------------------ the function
     @property
@@ -156,6 +151,16 @@ class RadialModel:
         i = np.clip(np.floor(r / s).astype(np.int64), 0, v.size - 2)
         w = r / s - i
         return (1 - w) * v[i] + w * v[i + 1]
+
+    def df(self, r) -> np.ndarray:
+        """``f'(r)`` at radii ``r`` (pixels per pixel): the polynomial's derivative, or the slope of the table's
+        segment (that of the last segment past the table)."""
+        r = np.asarray(r, dtype=np.float64)
+        if self.coeffs is not None:
+            return np.polynomial.polynomial.polyval(r, np.polynomial.polynomial.polyder(self.coeffs))
+        v, s = self.values, self.step
+        i = np.clip(np.floor(r / s).astype(np.int64), 0, v.size - 2)
+        return (v[i + 1] - v[i]) / s
 
     @property
     def focal(self) -> float:
@@ -178,7 +183,7 @@ class RadialModel:
 
     def to_dict(self) -> dict:
         """Plain-JSON description: kind, centre, and coefficients or samples."""
-        d = {"kind": self.kind, "center": self.center.tolist(), "max_radius": self.max_radius}
+        d = {"kind": self.kind, "centre": self.centre.tolist(), "max_radius": self.max_radius}
         if self.coeffs is not None:
             d["coeffs"] = self.coeffs.tolist()
         else:
@@ -205,7 +210,7 @@ class RadialModel:
 
     # ------------------------------------------------------------------ geometry
     def _offsets(self, x, name="x") -> tuple[np.ndarray, np.ndarray]:
-        d = as_points(x, name) - self.center
+        d = as_points(x, name) - self.centre
         return d, np.hypot(d[:, 0], d[:, 1])
 
     def backproject(self, x) -> np.ndarray:
@@ -214,11 +219,8 @@ class RadialModel:
         Beyond the principal distortion circle ``f < 0`` and the ray points backwards (``z < 0``).
         """
         d, r = self._offsets(x)
-        q = np.column_stack([d, self.f(r)])
-        n = np.linalg.norm(q, axis=1)
-        if np.any(n == 0):
-            raise DegenerateError("a pixel lies on the principal distortion circle at the centre (f(0) = 0)")
-        return q / n[:, None]
+        q = np.column_stack([d, self.f(r)])  # never zero: f(0) > 0 is checked on construction
+        return q / np.linalg.norm(q, axis=1)[:, None]
 
     def _inverse_table(self) -> tuple[np.ndarray, np.ndarray]:
         """``(theta, r)`` on the increasing part of ``theta(r) = atan2(r, f(r))``, for projection."""
@@ -247,7 +249,7 @@ class RadialModel:
             r = np.clip(r - (theta(r) - th) / np.where(slope > 0, slope, np.inf), 0.0, self.max_radius)
         with np.errstate(invalid="ignore", divide="ignore"):
             u = np.where(rho[:, None] > 0, q[:, :2] / rho[:, None], 0.0)
-        x = self.center + r[:, None] * u
+        x = self.centre + r[:, None] * u
         x[(th > tab_th[-1] + 1e-12) | (rho + np.abs(q[:, 2]) == 0)] = np.nan
         return x
 
@@ -259,7 +261,7 @@ class RadialModel:
         R = np.eye(3) if rotation is None else as_matrix(rotation, "rotation")
         if rotation is not None and not np.allclose(R @ R.T, np.eye(3), atol=1e-6):
             raise InputError("rotation must be a 3x3 rotation matrix")
-        pp = self.center if principal_point is None else _as_vector(principal_point, "principal_point")
+        pp = self.centre if principal_point is None else _as_vector(principal_point, "principal_point")
         return g, R, pp
 
     def rectify_points(

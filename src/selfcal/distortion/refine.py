@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from .plumbline import LineSet
+from .lines import LineSet
 
-__all__ = ["refine", "sampson_residuals"]
+__all__ = ["refine", "sampson_residuals", "sampson_distances"]
 
 _P = np.polynomial.polynomial
 
@@ -30,7 +30,22 @@ def sampson_residuals(
     ``f(r) = sum mu_i r^i`` and the unit plane normals ``normals`` ``(L, 3)`` (default: the best planes of the
     rays, the smallest eigenvectors of their scatter). Returns ``(residuals, normals)``."""
     r = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
-    fv, dfv = _P.polyval(r, mu), _P.polyval(r, _P.polyder(mu))
+    return sampson_distances(
+        d, _P.polyval(r, mu), _P.polyval(r, _P.polyder(mu)), starts, line_of_point, normals
+    )
+
+
+def sampson_distances(
+    d: np.ndarray,
+    fv: np.ndarray,
+    dfv: np.ndarray,
+    starts: np.ndarray,
+    line_of_point: np.ndarray,
+    normals=None,
+):
+    """As :func:`sampson_residuals` for any ``f`` given by its values ``fv`` and derivatives ``dfv`` ``(M,)`` at
+    the points (in the units of ``d``: pixels in, pixels out)."""
+    r = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
     k = np.sqrt(np.mean(r**2) / np.mean(fv**2))  # rays at the data-defined scale: well-conditioned planes
     q = np.column_stack([d, k * fv])
     nq = np.linalg.norm(q, axis=1, keepdims=True)
@@ -51,19 +66,19 @@ def sampson_residuals(
 def refine(
     ls: LineSet,
     points: np.ndarray,
-    center: np.ndarray,
+    centre: np.ndarray,
     mu: np.ndarray,
     *,
     trust: float = np.inf,
     max_nfev: int = 50,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Refine ``center`` (``(2,)``, normalised units like ``points`` ``(M, 2)``) and the polynomial ``mu``
+    """Refine ``centre`` (``(2,)``, normalised units like ``points`` ``(M, 2)``) and the polynomial ``mu``
     (``mu_0 = 1``) by ``scipy.optimize.least_squares`` (trust-region reflective, exact solver, finite-difference
-    Jacobian of ``2 + d + 2 L`` columns for ``L`` lines), the centre bounded to ``trust`` of its start. Returns ``(center, mu)`` with ``mu_0 = 1``;
-    never a worse point than the start."""
+    Jacobian of ``2 + d + 2 L`` columns for ``L`` lines), the centre bounded to ``trust`` of its start.
+    Returns ``(centre, mu)`` with ``mu_0 = 1``; never a worse point than the start."""
     starts, lop = ls.starts, ls.line_of_point
     mu = np.asarray(mu, dtype=np.float64)
-    n0 = sampson_residuals(points - center, mu, starts, lop)[1]
+    n0 = sampson_residuals(points - centre, mu, starts, lop)[1]
     # each normal moves in the tangent plane of its start: n = normalise(n0 + a e1 + b e2)
     e1 = np.cross(n0, np.eye(3)[np.argmin(np.abs(n0), axis=1)])
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
@@ -76,9 +91,9 @@ def refine(
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         return sampson_residuals(points - x[:2], np.concatenate([[1.0], x[2 : 2 + p]]), starts, lop, n)[0]
 
-    x0 = np.concatenate([center, mu[1:], np.zeros(2 * L)])
+    x0 = np.concatenate([centre, mu[1:], np.zeros(2 * L)])
     lo, hi = np.full(x0.size, -np.inf), np.full(x0.size, np.inf)
-    lo[:2], hi[:2] = center - trust, center + trust
+    lo[:2], hi[:2] = centre - trust, centre + trust
     # dense finite differences and the exact trust-region solver: the sparse (lsmr) one crawls along the flat
     # valleys of the centre (e.g. tracks sharing one vanishing point)
     sol = least_squares(

@@ -1,14 +1,19 @@
-"""``selfcal.io``: the outputs of a calibration and the correspondence inputs other tools make.
+"""``selfcal.io``: the files of a calibration and the correspondence inputs other tools make.
 
 Modules: :mod:`.atomic` (all-or-nothing writing), :mod:`.calibration_json` (``calibration.json``, schema
-``selfcal.calibration/1``, writer and validating reader), :mod:`.opencv_yaml` (``opencv.yaml`` for
-``cv2.FileStorage``), :mod:`.colmap` (COLMAP text model writer/reader, COLMAP database matches),
-:mod:`.radial_fit` (a ``RadialModel`` sampled, and its best OpenCV model), :mod:`.outputs` (``write_outputs``).
+``selfcal.calibration/2``, writer and validating reader, which reads ``/1`` too), :mod:`.opencv_yaml`
+(``opencv.yaml`` for ``cv2.FileStorage``), :mod:`.colmap` (COLMAP text model writer/reader, COLMAP database
+matches), :mod:`.outputs` (``write_outputs``, ``write_report``).
+
+Layers: io reads the records of :mod:`selfcal.records` (never the pipeline) and sits above :mod:`selfcal.report`,
+which renders the page that :func:`write_outputs` writes. The distortion's samples and its OpenCV model come from
+:mod:`selfcal.distortion.sampling`, shared with the report.
 """
 
 from .atomic import write_atomically
 from .calibration_json import (
     SCHEMA,
+    SCHEMAS,
     calibration_to_dict,
     calibration_to_json,
     read_calibration,
@@ -25,13 +30,14 @@ from .colmap import (
     write_colmap,
 )
 from .opencv_yaml import opencv_distortion, read_opencv_yaml, write_opencv_yaml
-from .outputs import OUTPUT_FILES, write_outputs
-from .radial_fit import best_opencv, model_from_samples, sample_radial
+from .outputs import OUTPUT_FILES, write_outputs, write_report
 
 __all__ = [
     "SCHEMA",
+    "SCHEMAS",
     "OUTPUT_FILES",
     "write_outputs",
+    "write_report",
     "write_atomically",
     "calibration_to_dict",
     "calibration_to_json",
@@ -48,7 +54,4 @@ __all__ = [
     "ColmapCamera",
     "ColmapImage",
     "ColmapModel",
-    "best_opencv",
-    "sample_radial",
-    "model_from_samples",
 ]

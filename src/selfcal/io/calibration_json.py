@@ -1,21 +1,32 @@
-"""``calibration.json``: the versioned schema ``selfcal.calibration/1`` — writer (``calibration_to_dict``,
-``write_calibration``) and validating reader (``read_calibration``) of a ``CalibrationResult``.
+"""``calibration.json``: the versioned schema ``selfcal.calibration/2`` — writer (``calibration_to_dict``,
+``write_calibration``) and validating reader (``read_calibration``, which also reads ``/1`` files) of a
+``selfcal.records.CalibrationResult``.
 
 Layout (every number finite; ``null`` or absent where a field is unknown)::
 
-    {"schema": "selfcal.calibration/1", "selfcal_version": str,
+    {"schema": "selfcal.calibration/2", "selfcal_version": str,
      "conventions": {...},                      # pixel origin, camera mapping x ~ K (R X + t)
      "image_size": {"width": int, "height": int},
      "intrinsics": {"fx", "fy", "cx", "cy", "skew"},      # a zooming camera: its first frame
+     "K": 3x3,
      "covariance": {"parameters": ["fx", "fy", "cx", "cy", "skew"], "matrix": 5x5} | null,
      "stddev": {name: float},                   # parameters held fixed are absent
+     "determinacy": {name: "DETERMINED" | "WEAK" | "UNDETERMINED" | "UNCONSTRAINED"},
      "frames": [{"fx", ...}, ...] | null,       # per-frame intrinsics of a zooming camera
-     "distortion": {"model", "center": [x, y], "radii": [...], "f": [...], "coefficients": [...],
-                    "native": {...},            # RadialModel.to_dict() when the model has one
+     "distortion": {"model", "centre": [x, y], "radii": [...], "f": [...], "coefficients": [...],
+                    "native": {...},            # the RadialModel's own form (kind, centre, coeffs | values)
                     "opencv": {"model", "coefficients", "rms_px", "max_px"}} | null,
      "poses": [{"image": str, "R": 3x3, "t": [3]}, ...] | null,
-     "method": str, "configuration": str, "reasons": [str], "warnings": [str], "rms": float | null,
+     "method": "moving" | "rotating" | "distortion",
+     "configuration": "GENERAL" | "PLANAR" | "PANORAMIC" | "DEGENERATE",
+     "reasons": [str],
+     "warnings": [{"code": str, "message": str, "parameters": [str]}],   # code: selfcal.reasons.Reason's value
+     "rms": {"value": float | null, "unit": "px", "definition": str},
      "input": {...}}
+
+Changes from ``selfcal.calibration/1`` (which :func:`read_calibration` still reads): warnings were strings
+(read back with code ``"other"``), ``rms`` a bare number, ``method`` a long label (``"moving: kruppa + ..."``,
+read back as its first word), ``distortion.center`` is now ``centre``; ``determinacy`` is new.
 """
 
 from __future__ import annotations
@@ -28,32 +39,57 @@ from pathlib import Path
 
 import numpy as np
 
+from .._version import VERSION
 from ..camera import Intrinsics
+from ..determinacy import Determinacy
+from ..distortion import RadialModel
+from ..distortion.sampling import OPENCV_NAMES, best_opencv, model_from_samples, radial_model, sample_radial
 from ..errors import InputError, SelfCalError
-from ..pipeline.result import PARAMETER_NAMES, CalibrationResult
+from ..reasons import Note, Reason
+from ..records import PARAMETER_NAMES, CalibrationResult, Configuration
+from ..report.views import posed_views
 from .atomic import write_atomically
-from .radial_fit import OPENCV_NAMES, best_opencv, model_from_samples, radial_model, sample_radial
 
 __all__ = [
     "SCHEMA",
+    "SCHEMAS",
+    "METHODS",
+    "RMS_DEFINITIONS",
     "calibration_to_dict",
     "calibration_to_json",
     "write_calibration",
     "read_calibration",
     "checked_poses",
+    "pose_names",
 ]
 
-SCHEMA = "selfcal.calibration/1"
+SCHEMA = "selfcal.calibration/2"
+#: Every schema :func:`read_calibration` reads.
+SCHEMAS = ("selfcal.calibration/1", SCHEMA)
+#: The paths of ``selfcal.calibrate`` (``CalibrationResult.method``).
+METHODS = ("moving", "rotating", "distortion")
 CONVENTIONS = {
     "pixel": "OpenCV: the centre of the top-left pixel is (0, 0)",
     "camera": "x ~ K (R X + t), K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], R and t map world to camera",
-    "distortion": "a pixel x at distance r from center back-projects to the ray [x - center, f(r)] (f up to scale)",
+    "distortion": "a pixel x at distance r from centre back-projects to the ray [x - centre, f(r)] (f up to scale)",
+}
+#: What ``rms`` measures on each path (``CalibrationResult.rms``).
+RMS_DEFINITIONS = {
+    "moving": "root mean square reprojection error of the inlier observations at the final estimate",
+    "rotating": "root mean square reprojection error of the matches at the maximum-likelihood estimate, else "
+    "the homography transfer error",
+    "distortion": "no pixel residual: the radial model alone",
 }
 
 
-def image_names(result: CalibrationResult, n: int) -> list[str]:
-    """Names of the ``n`` used frames: ``result.input["used"]`` when it has ``n`` entries, else ``frame_0000``..."""
-    used = list((result.input or {}).get("used") or ())
+def pose_names(result: CalibrationResult) -> list[str]:
+    """File names of the posed views (see :func:`selfcal.report.views.posed_views`); ``input["used"]`` when the diagnostics have no
+    names (a result read back from a file), else ``frame_0000``, ``frame_0001``..."""
+    n = len(result.poses or ())
+    views = posed_views(result)
+    if views is not None and result.diagnostics.names:
+        return [Path(str(result.diagnostics.names[v])).name for v in views]
+    used = list(result.input.get("used") or ())
     if len(used) == n:
         return [Path(str(u)).name for u in used]
     return [f"frame_{i:04d}" for i in range(n)]
@@ -82,15 +118,21 @@ def _jsonable(value, where: str):
     raise InputError(f"{where} has a value of type {type(value).__name__} that has no JSON form")
 
 
+def _native(m: RadialModel) -> dict:
+    """The model's own form (``RadialModel.to_dict``) with the centre spelt ``centre``."""
+    d = m.to_dict()
+    return {("centre" if k == "center" else k): v for k, v in d.items()}
+
+
 def _distortion_dict(result: CalibrationResult) -> dict | None:
     if result.distortion is None:
         return None
     m = radial_model(result.distortion)
     radii, values = sample_radial(m, result.image_size)
-    out = {"model": m.kind, "center": m.center, "radii": radii, "f": values}
+    out = {"model": m.kind, "centre": m.centre, "radii": radii, "f": values}
     if m.coeffs is not None:
         out["coefficients"] = m.coeffs
-    out["native"] = m.to_dict()  # the model's own representation, read back exactly
+    out["native"] = _native(m)  # read back exactly
     best = best_opencv(m, result.intrinsics.fx)
     out["opencv"] = {
         "model": OPENCV_NAMES[best.kind],
@@ -101,48 +143,65 @@ def _distortion_dict(result: CalibrationResult) -> dict | None:
     return out
 
 
+def _warning_dict(w) -> dict:
+    """A warning as ``{code, message, parameters}``; a bare string (not a ``Note``) has code ``"other"``."""
+    return w.to_dict() if isinstance(w, Note) else Note(Reason.OTHER, str(w)).to_dict()
+
+
 def calibration_to_dict(result: CalibrationResult) -> dict:
-    """The ``selfcal.calibration/1`` document of ``result`` (plain JSON types; raises ``InputError`` on NaN).
+    """The ``selfcal.calibration/2`` document of ``result`` (plain JSON types; raises ``InputError`` on NaN).
 
     Examples
     --------
     >>> from selfcal import Intrinsics
-    >>> from selfcal.pipeline import CalibrationResult
-    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
+    >>> from selfcal.records import CalibrationResult, Configuration
+    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving", Configuration.GENERAL)
     >>> d = calibration_to_dict(r)
-    >>> d["schema"], d["intrinsics"]["fx"], d["image_size"]
-    ('selfcal.calibration/1', 800.0, {'width': 640, 'height': 480})
-    """
-    from .. import __version__
+    >>> d["schema"], d["intrinsics"]["fx"], d["configuration"], d["rms"]["unit"]
+    ('selfcal.calibration/2', 800.0, 'GENERAL', 'px')
 
+    A configuration that is not the enum is refused:
+
+    >>> calibration_to_dict(CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving", "GENERAL"))
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.InputError: result.configuration must be a selfcal.records.Configuration, got str
+    """
     if not isinstance(result, CalibrationResult):
         raise InputError(f"expected a CalibrationResult, got {type(result).__name__}")
+    if not isinstance(result.configuration, Configuration):
+        raise InputError(
+            "result.configuration must be a selfcal.records.Configuration, got "
+            f"{type(result.configuration).__name__}"
+        )
     w, h = (int(v) for v in result.image_size)
     cov = None
     if result.covariance is not None:
         cov = {"parameters": list(PARAMETER_NAMES), "matrix": np.asarray(result.covariance, dtype=np.float64)}
     poses = None
     if result.poses is not None:
-        names = image_names(result, len(result.poses))
+        names = pose_names(result)
         poses = [{"image": n, "R": R, "t": t} for n, (R, t) in zip(names, checked_poses(result), strict=True)]
+    definition = RMS_DEFINITIONS.get(result.method, "root mean square residual of the method, pixels")
     doc = {
         "schema": SCHEMA,
-        "selfcal_version": __version__,
+        "selfcal_version": VERSION,
         "conventions": CONVENTIONS,
         "image_size": {"width": w, "height": h},
         "intrinsics": result.intrinsics.to_dict(),
         "K": result.intrinsics.K,
         "covariance": cov,
-        "stddev": dict(result.stddev or {}),
+        "stddev": dict(result.stddev),
+        "determinacy": {name: Determinacy(level).name for name, level in result.determinacy.items()},
         "frames": None if result.frames is None else [f.to_dict() for f in result.frames],
         "distortion": _distortion_dict(result),
         "poses": poses,
         "method": result.method,
-        "configuration": result.configuration,
+        "configuration": result.configuration.name,
         "reasons": list(result.reasons),
-        "warnings": list(result.warnings),
-        "rms": result.rms,
-        "input": dict(result.input or {}),
+        "warnings": [_warning_dict(x) for x in result.warnings],
+        "rms": {"value": result.rms, "unit": "px", "definition": definition},
+        "input": dict(result.input),
     }
     return _jsonable(doc, "result")
 
@@ -223,37 +282,97 @@ def _intrinsics(obj, where: str) -> Intrinsics:
 
 
 def _native_model(d: dict):
-    """A ``selfcal.distortion.RadialModel`` from its ``to_dict`` form, or ``None`` when it does not parse."""
+    """A ``RadialModel`` from its native form (``centre``, or ``center`` in /1 files), ``None`` when it does not
+    parse (then the samples are used)."""
     try:
-        from ..distortion import RadialModel
-
+        centre = d["centre"] if "centre" in d else d["center"]
         if d["kind"] == "polynomial":
-            return RadialModel.polynomial(d["center"], d["coeffs"], max_radius=d["max_radius"])
-        return RadialModel.discrete(d["center"], d["values"], step=d["step"])
-    except (ImportError, KeyError, TypeError, ValueError, SelfCalError):
+            return RadialModel.polynomial(centre, d["coeffs"], max_radius=d["max_radius"])
+        return RadialModel.discrete(centre, d["values"], step=d["step"])
+    except (KeyError, TypeError, ValueError, SelfCalError):
         return None
 
 
-def _distortion(obj, where: str):
+def _distortion(obj, where: str, centre_key: str):
     if not isinstance(obj, dict):
         raise InputError(f"{where} must be an object")
     if isinstance(obj.get("native"), dict):
         model = _native_model(obj["native"])
         if model is not None:
             return model
-    center = _array(_need(obj, "center", list, where), (2,), f"{where}.center")
+    centre = _array(_need(obj, centre_key, list, where), (2,), f"{where}.{centre_key}")
     radii = _array(_need(obj, "radii", list, where), None, f"{where}.radii")
     f = _array(_need(obj, "f", list, where), radii.shape, f"{where}.f")
     if radii.ndim != 1 or radii.size < 2 or radii[0] != 0 or np.any(np.diff(radii) <= 0):
         raise InputError(f"{where}.radii must be at least 2 increasing numbers from 0")
     try:
-        return model_from_samples(center, radii, f)
+        return model_from_samples(centre, radii, f)
     except SelfCalError as exc:
         raise InputError(f"{where}: {exc}") from None
 
 
+def _strings(v, where: str) -> tuple[str, ...]:
+    if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
+        raise InputError(f"{where} must be a list of strings")
+    return tuple(v)
+
+
+_REASONS = {r.value: r for r in Reason}
+
+
+def _warnings(v, where: str, version: int) -> tuple[Note, ...]:
+    if version == 1:  # bare strings: the words without a code
+        return tuple(Note(Reason.OTHER, s) for s in _strings(v, where))
+    if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
+        raise InputError(f"{where} must be a list of objects with code, message and parameters")
+    out = []
+    for k, x in enumerate(v):
+        code, message, params = x.get("code"), x.get("message"), x.get("parameters", [])
+        if code not in _REASONS:
+            raise InputError(f"{where}[{k}].code must be one of {sorted(_REASONS)}, got {code!r}")
+        if not isinstance(message, str):
+            raise InputError(f"{where}[{k}].message must be a string")
+        out.append(Note(_REASONS[code], message, tuple(_strings(params, f"{where}[{k}].parameters"))))
+    return tuple(out)
+
+
+def _rms(v, where: str, version: int) -> float | None:
+    if version == 2:
+        if not isinstance(v, dict) or v.get("unit") != "px":
+            raise InputError(f"{where} must be an object with value, unit 'px' and definition")
+        v = v.get("value")
+    if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0):
+        raise InputError(f"{where} must be a non-negative number or null")
+    return None if v is None else float(v)
+
+
+def _method(v, where: str, version: int) -> str:
+    if version == 1:  # "moving: kruppa + global refinement" -> "moving"
+        v = v.split(":")[0].strip()
+    if v not in METHODS:
+        raise InputError(f"{where} must be one of {list(METHODS)}, got {v!r}")
+    return v
+
+
+def _configuration(v: str, where: str) -> Configuration:
+    try:
+        return Configuration[v]
+    except KeyError:
+        raise InputError(f"{where} must be one of {[c.name for c in Configuration]}, got {v!r}") from None
+
+
+def _determinacy(v, where: str) -> dict:
+    if not isinstance(v, dict) or any(k not in PARAMETER_NAMES for k in v):
+        raise InputError(f"{where} must map parameter names {PARAMETER_NAMES} to levels")
+    try:
+        return {k: Determinacy[level] for k, level in v.items()}
+    except (KeyError, TypeError):
+        raise InputError(f"{where}: a level must be one of {[d.name for d in Determinacy]}") from None
+
+
 def read_calibration(path) -> CalibrationResult:
-    """Read and validate a ``calibration.json``; every problem raises ``InputError`` naming the field.
+    """Read and validate a ``calibration.json`` (schema ``/2``, or ``/1`` with its old keys mapped); every
+    problem raises ``InputError`` naming the field.
 
     The distortion comes back as the ``selfcal.distortion.RadialModel`` it was written from (its ``native``
     form), else as the discrete model through the samples ``radii`` / ``f``; ``diagnostics`` and ``points`` are
@@ -263,11 +382,16 @@ def read_calibration(path) -> CalibrationResult:
     --------
     >>> import tempfile, pathlib
     >>> from selfcal import Intrinsics
-    >>> from selfcal.pipeline import CalibrationResult
-    >>> r = CalibrationResult(Intrinsics(800, 790, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
+    >>> from selfcal.records import CalibrationResult, Configuration
+    >>> r = CalibrationResult(Intrinsics(800, 790, 320, 240), (640, 480), "moving", Configuration.GENERAL)
     >>> p = write_calibration(r, pathlib.Path(tempfile.mkdtemp()) / "calibration.json")
     >>> read_calibration(p).intrinsics == r.intrinsics
     True
+    >>> _ = p.write_text('{"schema": "selfcal.calibration/9"}')
+    >>> read_calibration(p)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.InputError: calibration.json: unsupported schema 'selfcal.calibration/9' (this selfcal reads ...
     """
     path = Path(path)
     try:
@@ -282,8 +406,9 @@ def read_calibration(path) -> CalibrationResult:
     if not isinstance(doc, dict):
         raise InputError(f"{where}: the top level must be an object")
     schema = _need(doc, "schema", str, where)
-    if schema != SCHEMA:
-        raise InputError(f"{where}: unsupported schema '{schema}' (this selfcal reads '{SCHEMA}')")
+    if schema not in SCHEMAS:
+        raise InputError(f"{where}: unsupported schema '{schema}' (this selfcal reads {', '.join(SCHEMAS)})")
+    version = SCHEMAS.index(schema) + 1
     size = _need(doc, "image_size", dict, where)
     w, h = size.get("width"), size.get("height")
     if not (isinstance(w, int) and isinstance(h, int) and w > 0 and h > 0):
@@ -319,16 +444,7 @@ def read_calibration(path) -> CalibrationResult:
         names = [str(p.get("image", "")) for p in doc["poses"]]
     distortion = doc.get("distortion")
     if distortion is not None:
-        distortion = _distortion(distortion, f"{where}: distortion")
-    rms = doc.get("rms")
-    if rms is not None and not (isinstance(rms, (int, float)) and rms >= 0):
-        raise InputError(f"{where}: rms must be a non-negative number or null")
-    texts = {}
-    for key in ("reasons", "warnings"):
-        v = doc.get(key, [])
-        if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
-            raise InputError(f"{where}: {key} must be a list of strings")
-        texts[key] = tuple(v)
+        distortion = _distortion(distortion, f"{where}: distortion", "centre" if version == 2 else "center")
     inp = doc.get("input") or {}
     if not isinstance(inp, dict):
         raise InputError(f"{where}: input must be an object")
@@ -337,15 +453,16 @@ def read_calibration(path) -> CalibrationResult:
     return CalibrationResult(
         intrinsics=intr,
         image_size=(w, h),
-        method=_need(doc, "method", str, where),
-        configuration=_need(doc, "configuration", str, where),
+        method=_method(_need(doc, "method", str, where), f"{where}: method", version),
+        configuration=_configuration(_need(doc, "configuration", str, where), f"{where}: configuration"),
         covariance=cov,
         stddev={k: float(v) for k, v in stddev.items()},
+        determinacy=_determinacy(doc.get("determinacy") or {}, f"{where}: determinacy"),
         frames=frames,
         poses=poses,
         distortion=distortion,
-        reasons=texts["reasons"],
-        warnings=texts["warnings"],
+        reasons=_strings(doc.get("reasons", []), f"{where}: reasons"),
+        warnings=_warnings(doc.get("warnings", []), f"{where}: warnings", version),
         input=inp,
-        rms=None if rms is None else float(rms),
+        rms=_rms(doc.get("rms"), f"{where}: rms", version),
     )

@@ -18,11 +18,12 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..camera import Intrinsics
+from ..distortion.sampling import best_opencv
 from ..errors import InputError
-from ..pipeline.result import CalibrationResult
+from ..records import CalibrationResult
+from ..report.views import posed_views
 from .atomic import write_atomically
-from .calibration_json import checked_poses, image_names
-from .radial_fit import best_opencv
+from .calibration_json import checked_poses, pose_names
 
 __all__ = [
     "COLMAP_FILES",
@@ -63,7 +64,7 @@ _FOCAL_LAYOUT = {
 def colmap_camera(intr: Intrinsics, distortion=None) -> tuple[str, list[float]]:
     """COLMAP model name and parameters (COLMAP pixel convention) for ``intr`` and a ``RadialModel``.
 
-    ``PINHOLE`` without distortion; with it, the best OpenCV fit (:func:`selfcal.io.radial_fit.best_opencv`)
+    ``PINHOLE`` without distortion; with it, the best OpenCV fit (:func:`selfcal.distortion.sampling.best_opencv`)
     as ``OPENCV`` (k1, k2, p1, p2 when k3 = 0), ``FULL_OPENCV`` (k3 and zero rational terms) or
     ``OPENCV_FISHEYE`` (k1..k4).
 
@@ -88,13 +89,31 @@ def _fmt(values) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
+def _posed_observations(result: CalibrationResult, n_poses: int, pts) -> np.ndarray | None:
+    """The rows of ``diagnostics.observations`` of the posed views, ``(n_poses, N, 2)``; ``None`` when there
+    are none or they do not match the points and poses (tracks that cannot be written consistently)."""
+    obs = result.diagnostics.observations
+    if obs is None or pts is None:
+        return None
+    obs = np.asarray(obs, dtype=np.float64)
+    if obs.ndim != 3 or obs.shape[1:] != (len(pts), 2):
+        return None
+    if obs.shape[0] != n_poses:
+        views = posed_views(result)
+        if views is None or obs.shape[0] != len(result.diagnostics.names):
+            return None
+        obs = obs[views]
+    return obs
+
+
 def colmap_text(result: CalibrationResult) -> dict[str, str]:
     """The three COLMAP text files of ``result`` as ``{file name: text}``.
 
-    Cameras: one, or one per frame of a zooming camera (``result.frames``). Images: one per pose, named from
-    ``result.input["used"]``. Points: ``result.points`` with their tracks from ``result.diagnostics["observations"]``
-    (``(V, N, 2)``, NaN where unseen; optional) and colours from ``diagnostics["colors"]`` (``(N, 3)`` uint8,
-    optional, grey otherwise); each point's error is its mean pinhole reprojection error over the track.
+    Cameras: one, or one per frame of a zooming camera (``result.frames``). Images: one per pose, named by
+    :func:`selfcal.io.calibration_json.pose_names`. Points: ``result.points`` (grey: selfcal keeps no colours)
+    with their tracks from ``result.diagnostics.observations`` (``(V, N, 2)``, NaN where unseen; its rows are
+    the views of ``diagnostics.names`` or the posed views); each point's error is its mean pinhole reprojection
+    error over the track.
     """
     w, h = (int(v) for v in result.image_size)
     intr = list(result.frames) if result.frames is not None else [result.intrinsics]
@@ -111,16 +130,9 @@ def colmap_text(result: CalibrationResult) -> dict[str, str]:
 
     poses = checked_poses(result)
     V = len(poses)
-    names = image_names(result, V)
+    names = pose_names(result)
     pts = None if result.points is None else np.asarray(result.points, dtype=np.float64).reshape(-1, 3)
-    obs = result.diagnostics.get("observations") if result.diagnostics else None
-    if obs is not None:
-        obs = np.asarray(obs, dtype=np.float64)
-        if pts is None or obs.shape != (V, len(pts), 2):
-            obs = None  # tracks that do not match the points and poses cannot be written consistently
-    colors = result.diagnostics.get("colors") if result.diagnostics else None
-    if colors is not None and (pts is None or np.shape(colors) != (len(pts), 3)):
-        colors = None
+    obs = _posed_observations(result, V, pts)
     cam_of = (lambda v: v + 1) if len(intr) == V else (lambda v: 1)
 
     good = np.zeros(0, bool) if pts is None else np.all(np.isfinite(pts), axis=1)
@@ -158,10 +170,9 @@ def colmap_text(result: CalibrationResult) -> dict[str, str]:
     ]
     points.append(f"# Number of points: {len(tracks)}")
     for j, tr in tracks.items():
-        rgb = (128, 128, 128) if colors is None else tuple(int(c) for c in np.clip(colors[j], 0, 255))
         err = float(np.mean(errors[j])) if errors[j] else 0.0
         track = " ".join(f"{i} {k}" for i, k in tr)
-        points.append(f"{j + 1} {_fmt(pts[j])} {rgb[0]} {rgb[1]} {rgb[2]} {err!r} {track}".rstrip())
+        points.append(f"{j + 1} {_fmt(pts[j])} 128 128 128 {err!r} {track}".rstrip())
     return {
         name: "\n".join(lines) + "\n" for name, lines in zip(COLMAP_FILES, (cams, imgs, points), strict=True)
     }
@@ -173,8 +184,8 @@ def write_colmap(result: CalibrationResult, directory, *, force: bool = False) -
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> from selfcal.pipeline import CalibrationResult
-    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
+    >>> from selfcal.records import CalibrationResult, Configuration
+    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving", Configuration.GENERAL)
     >>> [p.name for p in write_colmap(r, pathlib.Path(tempfile.mkdtemp()) / "colmap")]
     ['cameras.txt', 'images.txt', 'points3D.txt']
     """
@@ -261,8 +272,8 @@ def read_colmap_model(directory) -> ColmapModel:
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> from selfcal.pipeline import CalibrationResult
-    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
+    >>> from selfcal.records import CalibrationResult, Configuration
+    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving", Configuration.GENERAL)
     >>> d = pathlib.Path(tempfile.mkdtemp())
     >>> _ = write_colmap(r, d)
     >>> read_colmap_model(d).cameras[1].intrinsics == r.intrinsics

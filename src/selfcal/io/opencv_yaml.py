@@ -17,17 +17,17 @@ import cv2
 import numpy as np
 
 from ..camera import Intrinsics
+from ..distortion.sampling import OPENCV_NAMES, best_opencv, radial_model
 from ..errors import InputError, SelfCalError
-from ..pipeline.result import CalibrationResult
+from ..records import CalibrationResult
 from .atomic import write_atomically
-from .radial_fit import OPENCV_NAMES, best_opencv, radial_model
 
 __all__ = ["opencv_distortion", "write_opencv_yaml", "read_opencv_yaml"]
 
 
 def opencv_distortion(result: CalibrationResult) -> tuple[str, np.ndarray, float | None]:
     """``(distortion_model, coefficients, fit_rms_px)`` of the OpenCV model best holding ``result.distortion``
-    (:func:`selfcal.io.radial_fit.best_opencv`); ``("none", zeros(5), None)`` without distortion."""
+    (:func:`selfcal.distortion.sampling.best_opencv`); ``("none", zeros(5), None)`` without distortion."""
     if result.distortion is None:
         return "none", np.zeros(5), None
     best = best_opencv(result.distortion, result.intrinsics.fx)
@@ -38,7 +38,7 @@ def opencv_writer(result: CalibrationResult):
     """A function ``write(path)`` that writes ``opencv.yaml`` for ``result`` with ``cv2.FileStorage``."""
     model, coeffs, fit_rms = opencv_distortion(result)
     w, h = (int(v) for v in result.image_size)
-    center = None if result.distortion is None else radial_model(result.distortion).center
+    centre = None if result.distortion is None else radial_model(result.distortion).centre
 
     def write(tmp: Path) -> None:
         fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
@@ -54,14 +54,14 @@ def opencv_writer(result: CalibrationResult):
             if fit_rms is not None:
                 fs.write("distortion_fit_rms_px", float(fit_rms))
                 # OpenCV distorts about the principal point; where selfcal's centre differs, say by how much.
-                fs.write("distortion_center", center.reshape(1, 2))
+                fs.write("distortion_center", centre.reshape(1, 2))
             if result.rms is not None:
                 fs.write("avg_reprojection_error", float(result.rms))
             if result.frames is not None:
                 fs.write("nframes", len(result.frames))
                 fs.write("frame_camera_matrices", np.array([f.K.ravel() for f in result.frames]))
             fs.write("method", result.method)
-            fs.write("configuration", result.configuration)
+            fs.write("configuration", str(result.configuration))
         finally:
             fs.release()
 
@@ -75,8 +75,8 @@ def write_opencv_yaml(result: CalibrationResult, path, *, force: bool = False) -
     --------
     >>> import tempfile, pathlib, cv2
     >>> from selfcal import Intrinsics
-    >>> from selfcal.pipeline import CalibrationResult
-    >>> r = CalibrationResult(Intrinsics(800, 790, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
+    >>> from selfcal.records import CalibrationResult, Configuration
+    >>> r = CalibrationResult(Intrinsics(800, 790, 320, 240), (640, 480), "moving", Configuration.GENERAL)
     >>> p = write_opencv_yaml(r, pathlib.Path(tempfile.mkdtemp()) / "opencv.yaml")
     >>> fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ)
     >>> fs.getNode("camera_matrix").mat()[1, 1], fs.getNode("image_width").real()

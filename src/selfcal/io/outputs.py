@@ -1,17 +1,19 @@
-"""``write_outputs``: every output of a calibration written at once, all or nothing (see :mod:`.atomic`)."""
+"""``write_outputs``: every output of a calibration written at once, all or nothing (see :mod:`.atomic`); and
+``write_report``, the page alone (:func:`selfcal.report.render_html`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from ..errors import InputError
-from ..pipeline.result import CalibrationResult
+from ..records import CalibrationResult
+from ..report import render_html
 from .atomic import write_atomically
 from .calibration_json import calibration_to_json
 from .colmap import colmap_text
 from .opencv_yaml import opencv_writer
 
-__all__ = ["OUTPUT_FILES", "write_outputs"]
+__all__ = ["OUTPUT_FILES", "write_outputs", "write_report"]
 
 #: What :func:`write_outputs` writes, relative to its directory.
 OUTPUT_FILES = (
@@ -32,8 +34,8 @@ def write_outputs(result: CalibrationResult, out_dir, *, force: bool = False, re
 
     Parameters
     ----------
-    result : CalibrationResult
-        Optional fields may be ``None``/empty; see :class:`selfcal.pipeline.CalibrationResult`.
+    result : selfcal.records.CalibrationResult
+        Optional fields may be ``None``/empty.
     out_dir : path
         Created if missing (and removed again if writing fails).
     force : bool, default False
@@ -50,10 +52,18 @@ def write_outputs(result: CalibrationResult, out_dir, *, force: bool = False, re
     --------
     >>> import tempfile, pathlib
     >>> from selfcal import Intrinsics
-    >>> from selfcal.pipeline import CalibrationResult
-    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving: kruppa", "GENERAL")
-    >>> sorted(write_outputs(r, pathlib.Path(tempfile.mkdtemp()) / "out", report=False))
+    >>> from selfcal.records import CalibrationResult, Configuration
+    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving", Configuration.GENERAL)
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "out"
+    >>> sorted(write_outputs(r, out, report=False))
     ['calibration.json', 'colmap/cameras.txt', 'colmap/images.txt', 'colmap/points3D.txt', 'opencv.yaml']
+
+    Nothing is replaced without ``force``:
+
+    >>> write_outputs(r, out, report=False)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.InputError: refusing to overwrite existing output ...
     """
     if not isinstance(result, CalibrationResult):
         raise InputError(f"write_outputs needs a CalibrationResult, got {type(result).__name__}")
@@ -61,8 +71,11 @@ def write_outputs(result: CalibrationResult, out_dir, *, force: bool = False, re
     files = {"calibration.json": calibration_to_json(result), "opencv.yaml": opencv_writer(result)}
     files.update({f"colmap/{name}": text for name, text in colmap_text(result).items()})
     if report:
-        from ..report import render_html
-
         files["report.html"] = render_html(result)
     write_atomically({out / name: content for name, content in files.items()}, force=force)
     return {name: out / name for name in files}
+
+
+def write_report(result: CalibrationResult, path, *, force: bool = False) -> Path:
+    """Write ``report.html`` alone, atomically (refuses to overwrite an existing file unless ``force``)."""
+    return write_atomically({Path(path): render_html(result)}, force=force)[0]

@@ -5,18 +5,23 @@ degeneracy checks; and the result type."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._validate import check_choice
 from ..camera import Intrinsics
+from ..determinacy import Determinacy, parameters_at, principal_point_inside, relative_stddev, verdict_from
 from ..errors import DegenerateError, InputError
-from ._common import normalization, validate_fundamentals
+from ..reasons import Note, Reason
+from ..records import Verdict, stddev_from
 from .continuation import Candidate, solve_continuation
+from .fundamentals import validate_fundamentals
 from .identifiability import check_determined, check_identifiable
 from .kalman import KruppaFilter
-from .optimize import _model, solve_optimize, stacked_errors
+from .models import model_for
+from .normalization import normalization
+from .optimize import solve_optimize, stacked_errors
 
 __all__ = ["KruppaResult", "calibrate", "METHODS"]
 
@@ -37,10 +42,26 @@ class KruppaResult:
         be estimated (a minimal problem without covariances of ``F``, a single voting system).
     parameter_names : tuple of str
         Among ``alpha_u, alpha_v, u0, v0, theta`` (eq. 3).
+    stddev : dict
+        Standard deviation per parameter name (pixels, radians for theta); ``{}`` without a covariance.
+    rms : None
+        Always ``None``: the Kruppa equations have no residual in pixels (see ``residual``, dimensionless).
+    determinacy : dict
+        Parameter name -> :class:`selfcal.determinacy.Determinacy` (``{}`` without a covariance); the lengths'
+        scale is the image's longer side, or the normalisation's scale where the image size is not given.
+    verdict : Verdict
+        ``WEAK`` when a parameter is weak or undetermined, ``IMPLAUSIBLE`` when the principal point is outside
+        the image (``image_size`` given), else ``GOOD``.
+    warnings : tuple of Note
+        A ``Reason.WEAK_PARAMETER`` note naming the weak or undetermined parameters; a ``Reason.FALLBACK`` note
+        when ``"auto"`` started from the default guess.
     candidates : tuple of Candidate
         Every admissible root of the continuation systems with its vote count (empty for other methods).
     residual : float
-        RMS of the proportionality errors ``k/|k| - k'/|k'|`` over all displacements at the estimate.
+        RMS of the proportionality errors ``k/|k| - k'/|k'|`` (dimensionless, normalised coordinates) over all
+        displacements at the estimate.
+    residuals : (D,) array
+        Per displacement of ``Fs``, the norm of its proportionality error at the estimate (what the report draws).
     method : str
         What ran, e.g. ``"continuation+optimize"``.
     displacements : tuple of int
@@ -52,22 +73,17 @@ class KruppaResult:
     intrinsics: Intrinsics
     covariance: np.ndarray | None
     parameter_names: tuple[str, ...]
-    candidates: tuple[Candidate, ...]
-    residual: float
-    method: str
-    displacements: tuple[int, ...]
-    singular_values: np.ndarray
-
-    @property
-    def stddev(self) -> dict[str, float] | None:
-        """Standard deviation per parameter name, or ``None`` without a covariance."""
-        if self.covariance is None:
-            return None
-        return dict(
-            zip(
-                self.parameter_names, np.sqrt(np.maximum(np.diag(self.covariance), 0.0)).tolist(), strict=True
-            )
-        )
+    stddev: dict = field(default_factory=dict)
+    rms: float | None = None
+    determinacy: dict = field(default_factory=dict)
+    verdict: Verdict = Verdict.GOOD
+    warnings: tuple[Note, ...] = ()
+    candidates: tuple[Candidate, ...] = ()
+    residual: float = float("nan")
+    residuals: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    method: str = ""
+    displacements: tuple[int, ...] = ()
+    singular_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def calibrate(
@@ -134,6 +150,15 @@ def calibrate(
     >>> res = calibrate(Fs, image_size=(512, 512))
     >>> res.method, [round(float(v), 3) for v in res.intrinsics.params[:4]]
     ('continuation+optimize', [640.125, 943.695, 246.096, 255.648])
+
+    A displacement repeated (here as its inverse, ``F^T``) adds no equation, and three are needed:
+
+    >>> calibrate([Fs[0], Fs[1], Fs[0].T])
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: displacements 0 and 2 are the same (one is the inverse of the other, F ~ F^T): they give only two independent equations
+
+    The code says why, for a program: ``exc.code is Reason.REPEATED_DISPLACEMENT``.
     """
     check_choice(method, METHODS, "method")
     if init is not None and not isinstance(init, Intrinsics):
@@ -141,18 +166,20 @@ def calibrate(
     Fv, covs = validate_fundamentals(Fs, covariances)
     if method == "kalman":
         zero_skew = True
-    model = _model(zero_skew, principal_point)
+    model = model_for(zero_skew, principal_point)
     if len(Fv) < model.min_displacements:
         raise DegenerateError(
             f"{len(Fv)} displacement(s) given; the model {', '.join(model.names)} needs at least "
             f"{model.min_displacements} (each displacement gives two independent Kruppa equations"
-            + (", eq. 15 a third)" if model.size == 4 else ")")
+            + (", eq. 15 a third)" if model.size == 4 else ")"),
+            code=Reason.TOO_FEW,
         )
     if principal_point is not None and method in ("continuation", "kalman"):
         raise InputError(f"principal_point is supported by 'optimize' and 'auto', not {method!r}")
     common = dict(zero_skew=zero_skew, image_size=image_size)
     candidates: tuple[Candidate, ...] = ()
     cov = None
+    notes: list[Note] = []
     used = tuple(range(len(Fv)))
     if method == "continuation":
         cont = solve_continuation(Fv, rng=rng, **common)
@@ -173,22 +200,54 @@ def calibrate(
                 cont = solve_continuation(Fv, rng=rng, **common)
                 start, candidates, label = cont.intrinsics, cont.candidates, "continuation+optimize"
             except DegenerateError as exc:
-                if not str(exc).startswith("no admissible root"):
+                if exc.code is not Reason.NO_ADMISSIBLE_ROOT:
                     raise
                 label = "default-guess+optimize (continuation found no admissible root)"
+                notes.append(
+                    Note(Reason.FALLBACK, f"{exc}; the least squares started from the default guess")
+                )
         opt = solve_optimize(Fv, init=start, principal_point=principal_point, covariances=covs, **common)
         cam, cov = opt.intrinsics, opt.covariance
     ident = check_identifiable([Fv[i] for i in used], cam, principal_point=principal_point, **common)
     norm = normalization(Fv, image_size)
-    check_determined(cov, model.names, norm.scale, ident.singular_values)
+    # The lengths' scale: the image's longer side (the normalisation's scale), known or estimated.
+    scale_size = (norm.scale, norm.scale)
+    values = cam.to_paper()
+    levels = check_determined(
+        cov, model.names, scale_size, values=values, singular_values=ident.singular_values
+    )
+    stddev = stddev_from(cov, model.names)
+    weak = parameters_at(levels, Determinacy.WEAK)
+    if weak:
+        notes.append(
+            Note(
+                Reason.WEAK_PARAMETER,
+                "the displacements determine "
+                + ", ".join(
+                    f"{n} poorly (±{stddev[n]:.3g} {'rad' if n == 'theta' else 'px'}, "
+                    f"{100 * relative_stddev(n, stddev[n], values[n], scale_size):.1f} %)"
+                    for n in weak
+                ),
+                parameters=weak,
+            )
+        )
     mn = model.normalized(norm)
     raw = stacked_errors(mn.params(norm.to_normalized(cam)), [norm.fundamental(F) for F in Fv], mn)
     return KruppaResult(
         intrinsics=cam,
         covariance=cov,
         parameter_names=model.names,
+        stddev=stddev,
+        rms=None,
+        determinacy=levels,
+        verdict=verdict_from(
+            {n: Determinacy.WEAK for n in weak},
+            implausible=image_size is not None and not principal_point_inside(cam, image_size),
+        ),
+        warnings=tuple(notes),
         candidates=candidates,
         residual=float(np.sqrt(np.mean(raw**2))),
+        residuals=np.linalg.norm(raw.reshape(-1, 3), axis=1),
         method=label,
         displacements=used,
         singular_values=ident.singular_values,
@@ -199,7 +258,10 @@ def _kalman(Fv, covs, init, image_size):
     label = "kalman"
     if init is None:
         if len(Fv) < 3:
-            raise DegenerateError("the Kalman filter needs an init or three displacements to initialise from")
+            raise DegenerateError(
+                "the Kalman filter needs an init or three displacements to initialise from",
+                code=Reason.TOO_FEW,
+            )
         first = solve_optimize(Fv[:3], zero_skew=True, image_size=image_size, covariances=covs[:3])
         init, P0, rest = first.intrinsics, first.covariance, range(3, len(Fv))
         label = "optimize(3)+kalman"

@@ -19,8 +19,11 @@ import numpy as np
 from ..camera import Intrinsics
 from ..errors import DegenerateError
 from ..polysolve import solve
-from ._common import Model, normalization, validate_fundamentals
+from ..reasons import Reason
 from .equations import kruppa_matrix, kruppa_quadrics, kruppa_vector, orthogonality_quadric
+from .fundamentals import validate_fundamentals
+from .models import Model
+from .normalization import normalization
 
 __all__ = ["Candidate", "ContinuationResult", "relative_distance", "solve_continuation"]
 
@@ -148,7 +151,8 @@ def solve_continuation(Fs, *, zero_skew: bool = False, image_size=None, rng=None
     if len(Fs) < need:
         raise DegenerateError(
             f"{len(Fs)} displacement(s) given; the continuation method needs {need}"
-            + (" with zero skew" if zero_skew else " (two equations each for five unknowns)")
+            + (" with zero skew" if zero_skew else " (two equations each for five unknowns)"),
+            code=Reason.TOO_FEW,
         )
     used = tuple(range(min(len(Fs), 3)))
     norm = normalization([Fs[i] for i in used], image_size)
@@ -183,7 +187,8 @@ def solve_continuation(Fs, *, zero_skew: bool = False, image_size=None, rng=None
     if not candidates:
         raise DegenerateError(
             "no admissible root: none of the real roots of the Kruppa systems gives a positive definite K "
-            "(too much noise in F, or a degenerate set of displacements)"
+            "(too much noise in F, or a degenerate set of displacements)",
+            code=Reason.NO_ADMISSIBLE_ROOT,
         )
     votes = _vote(lists)
     candidates = [

@@ -17,6 +17,7 @@ import numpy as np
 from .._validate import as_matrix
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
+from ..reasons import Reason
 
 __all__ = [
     "KRUPPA_ENTRIES",
@@ -76,7 +77,10 @@ def _bilinear(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 def _as_F(F) -> np.ndarray:
     F = as_matrix(F, "F")
     if not np.any(F):
-        raise DegenerateError("F is zero: a pure rotation (or no motion) has no epipolar geometry")
+        raise DegenerateError(
+            "F is zero: a pure rotation (or no motion) has no epipolar geometry",
+            code=Reason.DEGENERATE_GEOMETRY,
+        )
     return F
 
 
@@ -102,7 +106,8 @@ def epipole_coefficients(F) -> tuple[np.ndarray, np.ndarray]:
     e = np.linalg.svd(F)[2][-1]
     if abs(e[2]) <= 1e-12 * np.linalg.norm(e):
         raise DegenerateError(
-            "the epipole is at infinity: the epipole form of eqs. 16-18 degenerates; use the SVD form"
+            "the epipole is at infinity: the epipole form of eqs. 16-18 degenerates; use the SVD form",
+            code=Reason.DEGENERATE_GEOMETRY,
         )
     a, b = np.cross(e, [1.0, 0.0, 0.0]), np.cross(e, [0.0, 1.0, 0.0])
     c, d = F[:, 0], F[:, 1]

@@ -3,7 +3,7 @@ linearised Kruppa constraints (the proportionality errors of every displacement)
 parameters, at a given solution. A (numerically) zero singular value means a direction of parameter space
 along which all constraints stay satisfied; the parameters carrying that direction are undetermined. With
 noisy F, where no singular value vanishes, :func:`check_determined` reads the same weakness off the
-parameters' covariance.
+parameters' covariance through :mod:`selfcal.determinacy` (the one policy).
 
 Typical causes (section 3.1 of Luong & Faugeras; Sturm 1997 for the critical motions): displacements that
 repeat one another, rotations all about one axis, pure translations.
@@ -16,18 +16,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera import Intrinsics
+from ..determinacy import Determinacy, require_determined
 from ..errors import DegenerateError
-from ._common import normalization, validate_fundamentals
-from .optimize import _model, stacked_errors
+from ..reasons import Reason
+from ..records import stddev_from
+from .fundamentals import validate_fundamentals
+from .models import model_for
+from .normalization import normalization
+from .optimize import stacked_errors
 
 __all__ = ["Identifiability", "identifiability", "check_identifiable", "check_determined"]
 
 RTOL = 1e-6  # sigma_min / sigma_max below this: the direction is undetermined
-# With noisy F no singular value vanishes; a parameter is then undetermined in practice when its standard
-# deviation exceeds the image scale (lengths) or STD_THETA (radians). Measured on 0.5 px simulations: general
-# triples give a few px, rotations all about one axis 1000-50000 px on alpha_v.
-STD_SCALE = 1.0
-STD_THETA = 0.5
 WEIGHT = 0.05  # a parameter is named when its share of the null directions exceeds this
 
 
@@ -71,7 +71,7 @@ def identifiability(
     True
     """
     Fs, _ = validate_fundamentals(Fs)
-    model = _model(zero_skew, principal_point)
+    model = model_for(zero_skew, principal_point)
     norm = normalization(Fs, image_size)
     Fn = [norm.fundamental(F) for F in Fs]
     mn = model.normalized(norm)
@@ -106,35 +106,56 @@ def check_identifiable(Fs, intrinsics: Intrinsics, **kwargs) -> Identifiability:
         )
         raise DegenerateError(
             f"the displacements leave parameters undetermined: {names} (the linearised Kruppa constraints have "
-            f"{ident.null_directions.shape[1]} null direction(s); singular values {sv})"
+            f"{ident.null_directions.shape[1]} null direction(s); singular values {sv})",
+            code=Reason.UNDETERMINED_PARAMETER,
+            parameters=ident.undetermined,
         )
     return ident
 
 
-def check_determined(covariance, parameter_names, scale: float, singular_values=None) -> None:
-    """Raise ``DegenerateError`` naming the parameters whose standard deviation (from ``covariance``,
-    pixels and radians) exceeds ``STD_SCALE * scale`` (``scale``: the image size in pixels) or, for theta,
-    ``STD_THETA`` radians: the constraints leave them undetermined in practice (the noisy counterpart of a
-    zero singular value). ``covariance=None`` passes.
+def check_determined(
+    covariance, parameter_names, image_size, *, values=None, singular_values=None
+) -> dict[str, Determinacy]:
+    """The :mod:`selfcal.determinacy` level of each parameter (``{}`` for ``covariance=None``), raising
+    ``DegenerateError`` (``Reason.UNDETERMINED_PARAMETER``, the parameters named) when one is ``UNCONSTRAINED``:
+    a standard deviation beyond the image's longer side (lengths, focal lengths included) or over 0.5 rad
+    (theta), or not finite — the noisy counterpart of a zero singular value. Only the absence of information
+    refuses a Kruppa answer: it is a start, which a later stage refines.
+
+    Parameters
+    ----------
+    covariance : (p, p) array or None
+        Of ``parameter_names`` (pixels, radians).
+    parameter_names : tuple of str
+        Among ``alpha_u, alpha_v, u0, v0, theta``.
+    image_size : (width, height)
+        The scale of the lengths (the normalisation's square ``(s, s)`` where the image size is unknown).
+    values : mapping name -> float, optional
+        The estimates (a focal length is its own scale for the weak and undetermined levels).
+    singular_values : array, optional
+        Of the linearised constraints, quoted in the message.
 
     Examples
     --------
     >>> import numpy as np
-    >>> check_determined(np.diag([4.0, 9.0]), ("alpha_u", "alpha_v"), 512.0)  # 2 px and 3 px: determined
+    >>> check_determined(np.diag([4.0, 9.0]), ("alpha_u", "alpha_v"), (512, 512), values={"alpha_u": 640.0})
+    {'alpha_u': <Determinacy.DETERMINED: 0>, 'alpha_v': <Determinacy.DETERMINED: 0>}
+    >>> check_determined(np.diag([4.0, 600.0**2]), ("alpha_u", "u0"), (512, 512))
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the data do not determine u0 (±600 px, over 10% of the image): the displacements leave it unconstrained (the linearised Kruppa constraints are nearly singular)
     """
     if covariance is None:
-        return
-    std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
-    limits = [STD_THETA if n == "theta" else STD_SCALE * scale for n in parameter_names]
-    bad = [(n, s) for n, s, lim in zip(parameter_names, std, limits, strict=True) if not s <= lim]
-    if bad:
-        names = ", ".join(f"{n} (std {s:.3g}{' rad' if n == 'theta' else ' px'})" for n, s in bad)
-        sv = (
-            ""
-            if singular_values is None
-            else "; singular values " + ", ".join(f"{v:.2e}" for v in singular_values)
-        )
-        raise DegenerateError(
-            f"the displacements leave parameters undetermined: {names}, beyond the image scale {scale:.0f} px "
-            f"(the linearised Kruppa constraints are nearly singular{sv})"
-        )
+        return {}
+    sv = (
+        ""
+        if singular_values is None
+        else "; singular values " + ", ".join(f"{v:.2e}" for v in singular_values)
+    )
+    return require_determined(
+        stddev_from(covariance, parameter_names),
+        {} if values is None else values,
+        image_size,
+        at_least=Determinacy.UNCONSTRAINED,
+        why=f"the displacements leave it unconstrained (the linearised Kruppa constraints are nearly singular{sv})",
+    )

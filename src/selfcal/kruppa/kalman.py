@@ -21,8 +21,10 @@ import numpy as np
 from .._validate import as_matrix
 from ..camera import Intrinsics
 from ..errors import InputError
-from ._common import Model, Normalization, normalization, validate_fundamentals
 from .equations import kruppa_coefficients, proportionality_error
+from .fundamentals import validate_fundamentals
+from .models import Model
+from .normalization import Normalization, normalization
 from .optimize import error_jacobian_F, fundamental_covariance
 
 __all__ = ["KruppaFilter"]

@@ -4,7 +4,7 @@ coefficients (the corrected eq. 19, :func:`selfcal.kruppa.proportionality_error`
 displacement, optionally whitened by the covariance of each ``F``.
 
 Parameters: ``alpha_u, alpha_v, u0, v0, theta`` (eq. 3), four with zero skew, or ``alpha_u, alpha_v`` with the
-principal point fixed. The solver works in normalised image coordinates (see ``_common.Normalization``).
+principal point fixed. The solver works in normalised image coordinates (see :class:`selfcal.kruppa.normalization.Normalization`).
 """
 
 from __future__ import annotations
@@ -16,8 +16,11 @@ from scipy.optimize import least_squares
 
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
-from ._common import Model, Normalization, default_guess, normalization, validate_fundamentals
+from ..reasons import Reason
 from .equations import proportionality_error
+from .fundamentals import validate_fundamentals
+from .models import Model, default_guess, model_for
+from .normalization import Normalization, normalization
 
 __all__ = ["OptimizeResult", "solve_optimize"]
 
@@ -131,10 +134,11 @@ def solve_optimize(
     (640.125, 943.695)
     """
     Fs, covs = validate_fundamentals(Fs, covariances)
-    model = _model(zero_skew, principal_point)
+    model = model_for(zero_skew, principal_point)
     if len(Fs) < model.min_displacements:
         raise DegenerateError(
-            f"{len(Fs)} displacement(s) given; the model {model.names} needs at least {model.min_displacements}"
+            f"{len(Fs)} displacement(s) given; the model {model.names} needs at least {model.min_displacements}",
+            code=Reason.TOO_FEW,
         )
     init = default_guess(image_size) if init is None else init
     if not isinstance(init, Intrinsics):
@@ -191,15 +195,3 @@ def solve_optimize(
         success=bool(res.success),
         nfev=int(res.nfev),
     )
-
-
-def _model(zero_skew: bool, principal_point) -> Model:
-    if principal_point is None:
-        return Model(zero_skew=zero_skew)
-    try:
-        u0, v0 = (float(v) for v in principal_point)
-    except (TypeError, ValueError):
-        raise InputError(f"principal_point must be (u0, v0), got {principal_point!r}") from None
-    if not (np.isfinite(u0) and np.isfinite(v0)):
-        raise InputError(f"principal_point must be finite, got {principal_point!r}")
-    return Model(zero_skew=True, principal_point=(u0, v0))

@@ -1,6 +1,6 @@
 """Covariance of the intrinsic parameters from a final least-squares Jacobian (scaled by the residual variance),
-with the point blocks of a bundle adjustment eliminated by the Schur complement, and the rank test that turns an
-undetermined parameter into a ``DegenerateError``."""
+with the point blocks of a bundle adjustment eliminated by the Schur complement, the rank test that turns an
+undetermined parameter into a ``DegenerateError``, and the verdict the refinements give their answer."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import DegenerateError
+from ..reasons import Reason
 
 # Relative eigenvalue below which a direction of the normal matrix counts as undetermined.
 _RANK_TOL = 1e-9
@@ -64,7 +65,9 @@ def parameter_covariance(
         if what:
             raise DegenerateError(
                 f"the views do not determine {', '.join(what)} (normal matrix rank-deficient, relative "
-                f"eigenvalue {w[0]:.1e})" + (f": {why}" if why else "")
+                f"eigenvalue {w[0]:.1e})" + (f": {why}" if why else ""),
+                code=Reason.UNDETERMINED_PARAMETER,
+                parameters=tuple(what),
             )
         # Only motion directions are free (e.g. a nearly pure rotation between close views): the intrinsics
         # are determined, their covariance is the pseudo-inverse's (free directions dropped).

@@ -16,8 +16,12 @@ import scipy.sparse as sp
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from .._validate import as_image_size
 from ..camera import Intrinsics
+from ..determinacy import assess, principal_point_inside, verdict_from
 from ..errors import DegenerateError, InputError
+from ..reasons import Reason
+from ..records import Verdict, stddev_from
 from ._covariance import parameter_covariance
 from .refine import INTRINSIC_NAMES
 from .refine import LSMR_OPTIONS as _LSMR
@@ -29,29 +33,52 @@ __all__ = ["BundleResult", "bundle_adjust"]
 class BundleResult:
     """Result of :func:`bundle_adjust`.
 
-    ``intrinsics``; ``free`` the refined intrinsic names (order of ``covariance``); ``covariance`` ``(k, k)``;
-    ``rotations`` ``(V, 3, 3)``, ``translations`` ``(V, 3)``; ``points`` ``(N, 3)`` (NaN where not
-    reconstructed); ``errors`` ``(V, N)`` reprojection distances (NaN where unseen); ``inliers`` ``(V, N)``
-    observations kept by the robust pass; ``rms_per_view`` ``(V,)`` and ``rms`` over the inliers (pixels);
-    ``sigma`` the estimated noise standard deviation (pixels); ``success`` of the optimiser.
+    Attributes
+    ----------
+    intrinsics : Intrinsics
+    covariance : (k, k) array
+        Of the refined intrinsics, in the order of ``parameter_names`` (the points eliminated), from the final
+        Jacobian scaled by the residual variance.
+    parameter_names : tuple of str
+        The refined intrinsic names (``free``).
+    stddev : dict
+        Standard deviations (pixels) of the refined intrinsics by name.
+    rms : float
+        Reprojection RMS over the inlier observations, pixels.
+    determinacy : dict
+        Parameter name -> :class:`selfcal.determinacy.Determinacy` (the policy, no near-critical rule).
+    verdict : Verdict
+        ``IMPLAUSIBLE`` (principal point outside the image), ``WEAK`` (a weak parameter) or ``GOOD``.
+    rotations, translations : (V, 3, 3), (V, 3) arrays
+    points : (N, 3) array
+        NaN where not reconstructed.
+    errors : (V, N) array
+        Reprojection distances, pixels (NaN where unseen).
+    inliers : (V, N) bool array
+        Observations kept by the robust pass.
+    rms_per_view : (V,) array
+        Pixels, over the inliers.
+    sigma : float
+        The estimated noise standard deviation, pixels.
+    success : bool
+        Of the optimiser.
     """
 
     intrinsics: Intrinsics
-    free: tuple[str, ...]
     covariance: np.ndarray
+    parameter_names: tuple[str, ...]
+    stddev: dict
+    rms: float
+    determinacy: dict
+    verdict: Verdict
     rotations: np.ndarray
     translations: np.ndarray
     points: np.ndarray
     errors: np.ndarray
     inliers: np.ndarray
     rms_per_view: np.ndarray
-    rms: float
     sigma: float
     success: bool
-
-    @property
-    def stddev(self) -> dict:
-        return {n: float(np.sqrt(self.covariance[i, i])) for i, n in enumerate(self.free)}
 
 
 def _project(Kp, rvecs, ts, X, cam, pt):
@@ -129,6 +156,7 @@ def bundle_adjust(
     outlier_threshold: float | None = None,
     why: str = "",
     max_nfev: int = 100,
+    image_size=None,
 ) -> BundleResult:
     """Refine shared intrinsics (the ``free`` ones), all poses and all points by minimising reprojection error.
 
@@ -153,6 +181,9 @@ def bundle_adjust(
         Description of the configuration, quoted if the intrinsics turn out undetermined.
     max_nfev : int
         Evaluation budget of each pass.
+    image_size : (width, height), optional
+        The scale of the lengths for ``determinacy`` and the image for ``verdict``; default the extent of the
+        observations (the largest coordinate seen, plus one).
 
     Returns
     -------
@@ -161,16 +192,29 @@ def bundle_adjust(
     Raises
     ------
     DegenerateError
-        When the normal matrix is singular in the intrinsics (the views do not determine them).
+        When the normal matrix is singular in the intrinsics (the views do not determine them):
+        ``Reason.UNDETERMINED_PARAMETER``, the parameters named; a view left without inlier:
+        ``Reason.TOO_FEW``.
 
     Examples
     --------
     >>> from selfcal.simulate import multi_view
     >>> s = multi_view(0, n_views=4, n_points=60, noise=0.5)
     >>> K0 = Intrinsics(s.K.fx * 1.05, s.K.fy * 0.95, s.K.cx + 5, s.K.cy - 5)
-    >>> ba = bundle_adjust(s.observations, K0, s.rotations, s.translations, s.points)
-    >>> bool(abs(ba.intrinsics.fx / s.K.fx - 1) < 0.02), bool(ba.rms < 0.8)
-    (True, True)
+    >>> ba = bundle_adjust(s.observations, K0, s.rotations, s.translations, s.points, image_size=s.image_size)
+    >>> bool(abs(ba.intrinsics.fx / s.K.fx - 1) < 0.02), bool(ba.rms < 0.8), ba.parameter_names
+    (True, True, ('fx', 'fy', 'cx', 'cy'))
+
+    Two views that only translate cannot tell the intrinsics from the points' depths:
+
+    >>> X, t = s.points[:40], np.array([1.0, 0.2, 0.1])
+    >>> obs = np.stack([s.K.project(X), s.K.project(X + t)])
+    >>> bundle_adjust(obs, K0, [np.eye(3)] * 2, [np.zeros(3), t], X, why="pure translation")
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the views do not determine fx, fy, cx, cy (normal matrix rank-deficient, ...): pure translation
+
+    ``exc.code`` is ``Reason.UNDETERMINED_PARAMETER`` and ``exc.parameters`` names them.
     """
     obs = np.asarray(observations, dtype=np.float64)
     Rs = np.asarray(rotations, dtype=np.float64)
@@ -214,24 +258,41 @@ def bundle_adjust(
     e_in = np.where(inl, err, np.nan)
     counts = inl.sum(axis=1)
     if np.any(counts == 0):
-        raise DegenerateError(f"views {np.flatnonzero(counts == 0).tolist()} keep no inlier observation")
+        raise DegenerateError(
+            f"views {np.flatnonzero(counts == 0).tolist()} keep no inlier observation", code=Reason.TOO_FEW
+        )
     rms_v = np.sqrt(np.nansum(e_in**2, axis=1) / counts)
     R_out = Rotation.from_rotvec(cams[:, :3]).as_matrix()
     R_out[0] = np.eye(3)
+    Kf = Intrinsics.from_params(q)
+    names = tuple(free)
+    stddev = stddev_from(cov[:k, :k], names)
+    size = _extent(obs) if image_size is None else as_image_size(image_size)
+    levels = assess(stddev, Kf, size)
     return BundleResult(
-        Intrinsics.from_params(q),
-        tuple(free),
-        cov[:k, :k],
-        R_out,
-        cams[:, 3:].copy(),
-        X,
-        err,
-        inl,
-        rms_v,
-        float(np.sqrt(np.nansum(e_in**2) / counts.sum())),
-        float(np.sqrt(sigma2)),
-        bool(res.success),
+        intrinsics=Kf,
+        covariance=cov[:k, :k],
+        parameter_names=names,
+        stddev=stddev,
+        rms=float(np.sqrt(np.nansum(e_in**2) / counts.sum())),
+        determinacy=levels,
+        verdict=verdict_from(levels, implausible=not principal_point_inside(Kf, size)),
+        rotations=R_out,
+        translations=cams[:, 3:].copy(),
+        points=X,
+        errors=err,
+        inliers=inl,
+        rms_per_view=rms_v,
+        sigma=float(np.sqrt(sigma2)),
+        success=bool(res.success),
     )
+
+
+def _extent(obs) -> tuple[int, int]:
+    """``(width, height)`` of the smallest image holding every observation (pixel centres from 0)."""
+    with np.errstate(invalid="ignore"):
+        top = np.nanmax(obs.reshape(-1, 2), axis=0)
+    return int(np.ceil(top[0])) + 1, int(np.ceil(top[1])) + 1
 
 
 def _solve(obs, mask, q, idx, cams0, cam_free, X0, loss, loss_scale, max_nfev):

@@ -15,6 +15,7 @@ from .._validate import as_matrix, as_point_pairs
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
 from ..linalg import skew_matrix
+from ..reasons import Reason
 
 __all__ = ["Motion", "essential_from_fundamental", "decompose_essential", "triangulate_pair", "factor"]
 
@@ -82,7 +83,10 @@ def decompose_essential(E) -> list[tuple[np.ndarray, np.ndarray]]:
     E = as_matrix(E, "E")
     U, s, Vt = np.linalg.svd(E)
     if s[1] <= 1e-9 * s[0]:
-        raise DegenerateError(f"E has rank < 2 (singular values {s}): the translation direction is undefined")
+        raise DegenerateError(
+            f"E has rank < 2 (singular values {s}): the translation direction is undefined",
+            code=Reason.DEGENERATE_GEOMETRY,
+        )
     # Sign fixes keep both factors proper rotations; E's sign is arbitrary anyway.
     if np.linalg.det(U) < 0:
         U = -U
@@ -161,7 +165,8 @@ def factor(F, K, x1, x2, *, K2=None) -> Motion:
     if n_front <= len(x1) // 2:
         raise DegenerateError(
             f"cheirality: no decomposition of E puts more than half of the points in front of both cameras "
-            f"(best {n_front} of {len(x1)}): the intrinsics or F are wrong"
+            f"(best {n_front} of {len(x1)}): the intrinsics or F are wrong",
+            code=Reason.INCONSISTENT,
         )
     Fm = Kb.K_inv.T @ skew_matrix(t) @ R @ K1.K_inv
     d = symmetric_epipolar_distances(Fm, x1, x2)

@@ -18,6 +18,7 @@ import numpy as np
 from .._validate import as_points
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
+from ..reasons import Reason
 
 __all__ = [
     "projection_matrices",
@@ -122,7 +123,25 @@ def incremental_poses(
     Returns ``(rotations (V,3,3), translations (V,3), points (N,3))`` re-expressed so that view 0 is at
     ``(I, 0)`` and the distance between the first pair's centres is 1.
 
-    Raises ``DegenerateError`` when a view sees fewer than ``min_points`` triangulated points.
+    Raises ``DegenerateError`` when a view sees fewer than ``min_points`` triangulated points
+    (``Reason.NO_OVERLAP``) or PnP cannot place it (``Reason.DEGENERATE_GEOMETRY``).
+
+    Examples
+    --------
+    >>> from selfcal.simulate import multi_view
+    >>> s = multi_view(0, n_views=4, n_points=60)
+    >>> Rs, ts, X = incremental_poses(s.observations, s.K, (0, 1), s.rotations[1], s.translations[1])
+    >>> bool(np.allclose(Rs, s.rotations, atol=1e-6)), int(np.isfinite(X).all(axis=1).sum())
+    (True, 60)
+
+    A view that shares too few points with the others cannot be placed:
+
+    >>> obs = s.observations.copy()
+    >>> obs[3, 5:] = np.nan
+    >>> incremental_poses(obs, s.K, (0, 1), s.rotations[1], s.translations[1])
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: view 3 sees only 4 of the triangulated points (at least 6 are needed to place it): it is not connected to the other views
     """
     obs = np.asarray(observations, dtype=np.float64)
     V = obs.shape[0]
@@ -148,7 +167,8 @@ def incremental_poses(
         if counts[v] < min_points:
             raise DegenerateError(
                 f"view {v} sees only {counts[v]} of the triangulated points (at least {min_points} are needed "
-                "to place it): it is not connected to the other views"
+                "to place it): it is not connected to the other views",
+                code=Reason.NO_OVERLAP,
             )
         use = np.flatnonzero(seen[v] & known)
         cv2.setRNGSeed(v)  # reproducible RANSAC
@@ -179,7 +199,8 @@ def incremental_poses(
             )
         if not ok:
             raise DegenerateError(
-                f"view {v} could not be placed from its {counts[v]} triangulated points (PnP)"
+                f"view {v} could not be placed from its {counts[v]} triangulated points (PnP)",
+                code=Reason.DEGENERATE_GEOMETRY,
             )
         Rs[v] = cv2.Rodrigues(rvec)[0]
         ts[v] = tvec.ravel()
@@ -230,7 +251,8 @@ def umeyama(src, dst, *, with_scale: bool = True) -> Similarity:
     sv = np.linalg.svd(xc, compute_uv=False)
     if sv[1] <= 1e-9 * sv[0]:
         raise DegenerateError(
-            "the source points are collinear: the rotation about their line is undetermined"
+            "the source points are collinear: the rotation about their line is undetermined",
+            code=Reason.DEGENERATE_GEOMETRY,
         )
     U, D, Vt = np.linalg.svd(yc.T @ xc / len(x))
     S = np.diag([1.0, 1.0, np.sign(np.linalg.det(U) * np.linalg.det(Vt))])

@@ -1,6 +1,6 @@
 """MIN-LIN and MIN-DIST refinement of displacements (Luong–Faugeras section 4.1, eqs. 21–22), optionally jointly
 with the intrinsics: one displacement with alpha_u, alpha_v (section 4.3, "using a single displacement") and the
-engine of the global method over many displacements (eq. 23, used by :mod:`.global_`).
+engine of the joint refinement over many displacements (eq. 23, used by :mod:`.joint`).
 
 Each motion has five parameters: the rotation vector ``r`` (``R = exp([r]_x)``) and two coordinates of the unit
 translation ``t`` in the tangent plane of the sphere at its start ``t0``: ``t = (t0 + B a) / |t0 + B a|`` with
@@ -22,6 +22,7 @@ from .._validate import as_point_pairs, check_choice
 from ..camera import Intrinsics
 from ..errors import InputError
 from ..linalg import rotation_from_rotvec, rotvec_from_rotation, skew_matrix
+from ..records import stddev_from
 from ._covariance import parameter_covariance
 from .factor import Motion, symmetric_epipolar_distances, triangulate_pair
 
@@ -82,16 +83,19 @@ def _cheirality(K: Intrinsics, x1, x2, R, t):
 class EpipolarFit:
     """Result of :func:`refine_epipolar`.
 
-    ``intrinsics`` (the fixed ones unchanged), ``motions`` (one :class:`Motion` per displacement), ``free``
-    (names of the refined intrinsic parameters, the order of ``covariance``'s first rows), ``covariance``
-    (``(k + 5 n, k + 5 n)``: intrinsics then 5 motion parameters per displacement), ``rms`` over all residuals,
-    ``sigma2`` the residual variance, ``criterion``, ``n_residuals``, ``success`` of the optimiser.
+    ``intrinsics`` (the fixed ones unchanged), ``motions`` (one :class:`Motion` per displacement),
+    ``parameter_names`` (the refined intrinsic parameters, the order of ``covariance``'s first rows),
+    ``covariance`` (``(k + 5 n, k + 5 n)``: intrinsics then 5 motion parameters per displacement), ``stddev``
+    (standard deviations of the refined intrinsics by name, pixels), ``rms`` over all residuals (pixels for
+    MIN-DIST: the symmetric epipolar distances; algebraic for MIN-LIN), ``sigma2`` the residual variance,
+    ``criterion``, ``n_residuals``, ``success`` of the optimiser.
     """
 
     intrinsics: Intrinsics
     motions: tuple[Motion, ...]
-    free: tuple[str, ...]
+    parameter_names: tuple[str, ...]
     covariance: np.ndarray
+    stddev: dict
     rms: float
     sigma2: float
     criterion: str
@@ -100,13 +104,9 @@ class EpipolarFit:
 
     @property
     def intrinsic_covariance(self) -> np.ndarray:
-        k = len(self.free)
+        """The ``(k, k)`` block of ``covariance`` of the refined intrinsics (``parameter_names``)."""
+        k = len(self.parameter_names)
         return self.covariance[:k, :k]
-
-    @property
-    def stddev(self) -> dict:
-        """Standard deviations of the refined intrinsic parameters, by name."""
-        return {n: float(np.sqrt(self.covariance[i, i])) for i, n in enumerate(self.free)}
 
 
 def refine_epipolar(
@@ -227,6 +227,7 @@ def refine_epipolar(
         tuple(motions_out),
         tuple(free),
         cov,
+        stddev_from(cov[:k, :k], tuple(free)),
         float(np.sqrt(np.mean(res.fun**2))),
         sigma2,
         criterion,
@@ -277,7 +278,7 @@ def refine_motion_and_scales(x1, x2, K, R0, t0, *, criterion: str = "min-dist") 
     >>> K0 = Intrinsics(700.0, 1000.0, s.K.cx, s.K.cy)
     >>> m0 = factor(s.F, K0, s.x1, s.x2)
     >>> fit = refine_motion_and_scales(s.x1, s.x2, K0, m0.R, m0.t)
-    >>> fit.free
-    ('fx', 'fy')
+    >>> fit.parameter_names, sorted(fit.stddev)
+    (('fx', 'fy'), ['fx', 'fy'])
     """
     return refine_epipolar([(x1, x2)], K, [(R0, t0)], free=("fx", "fy"), criterion=criterion)

@@ -14,6 +14,8 @@ import numpy as np
 
 from .._validate import check_choice
 from ..errors import DegenerateError
+from ..reasons import Note, Reason
+from ..records import Configuration, PairGeometry
 
 __all__ = ["Decision", "choose_mode", "MODES", "is_pure_translation"]
 
@@ -26,21 +28,21 @@ HOMOGRAPHY_MAJORITY = 0.75
 @dataclass(frozen=True)
 class Decision:
     """``mode`` ("moving", "rotating" or "distortion"), the dominant ``configuration``, ``reasons`` for the
-    choice and ``warnings`` (evidence that disagrees with a forced mode), all in words."""
+    choice (words) and ``warnings`` (:class:`~selfcal.reasons.Note`, ``Reason.EVIDENCE_DISAGREES``: evidence
+    that disagrees with a forced mode); ``counts``: pairs per configuration."""
 
     mode: str
-    configuration: str
+    configuration: Configuration
     reasons: tuple[str, ...]
-    warnings: tuple[str, ...] = ()
+    warnings: tuple[Note, ...] = ()
     counts: dict | None = None
 
 
-def is_pure_translation(p, *, threshold: float = 1.0) -> bool:
-    """Whether pair ``p`` (a PairGeometry) is explained by a pure translation: the skew-symmetric model
-    ``F = [e]_x`` fits its inliers (``p.T_rms``) about as well as the general F does (within twice ``p.F_rms``,
-    or ``threshold`` pixels)."""
-    t_rms = getattr(p, "T_rms", float("inf"))
-    return bool(np.isfinite(t_rms) and t_rms <= max(2.0 * getattr(p, "F_rms", 0.0), threshold))
+def is_pure_translation(p: PairGeometry, *, threshold: float = 1.0) -> bool:
+    """Whether pair ``p`` is explained by a pure translation: the skew-symmetric model ``F = [e]_x`` fits its
+    inliers (``p.T_rms``) about as well as the general F does (within twice ``p.F_rms``, or ``threshold``
+    pixels)."""
+    return bool(np.isfinite(p.T_rms) and p.T_rms <= max(2.0 * p.F_rms, threshold))
 
 
 def choose_mode(pairs, *, mode: str = "auto", names=None, threshold: float = 1.0) -> Decision:
@@ -68,18 +70,30 @@ def choose_mode(pairs, *, mode: str = "auto", names=None, threshold: float = 1.0
 
     Examples
     --------
-    >>> from types import SimpleNamespace as NS
-    >>> d = choose_mode([NS(configuration="PANORAMIC", F=None, i=0, j=1)] * 3)
+    >>> import numpy as np
+    >>> from selfcal.records import PairGeometry
+    >>> pano = PairGeometry(0, 1, np.zeros((0, 2)), np.zeros((0, 2)), Configuration.PANORAMIC, H=np.eye(3))
+    >>> d = choose_mode([pano] * 3)
     >>> d.mode, d.configuration
-    ('rotating', 'PANORAMIC')
+    ('rotating', <Configuration.PANORAMIC: 'panoramic'>)
+
+    A camera that only translates is refused:
+
+    >>> none = np.zeros((0, 2))
+    >>> shift = PairGeometry(0, 1, none, none, Configuration.GENERAL, F_rms=0.3, T_rms=0.3)
+    >>> choose_mode([shift] * 3)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: pure translation: 3 of 3 usable pairs are explained by a camera that only ...
     """
     check_choice(mode, MODES, "mode")
     pairs = list(pairs)
     label = (lambda v: str(names[v])) if names is not None else (lambda v: f"view {v}")
-    usable = [p for p in pairs if p.configuration != "DEGENERATE"]
+    C = Configuration
+    usable = [p for p in pairs if p.configuration is not C.DEGENERATE]
     counts = Counter(p.configuration for p in pairs)
     summary = ", ".join(
-        f"{counts[c]} {c}" for c in ("GENERAL", "PANORAMIC", "PLANAR", "DEGENERATE") if counts[c]
+        f"{counts[c]} {c}" for c in (C.GENERAL, C.PANORAMIC, C.PLANAR, C.DEGENERATE) if counts[c]
     )
     if mode == "distortion":
         return Decision(
@@ -88,84 +102,85 @@ def choose_mode(pairs, *, mode: str = "auto", names=None, threshold: float = 1.0
     if not usable:
         if not pairs:
             raise DegenerateError(
-                "fewer than two usable images: calibration needs at least two overlapping views"
+                "fewer than two usable images: calibration needs at least two overlapping views",
+                code=Reason.TOO_FEW,
             )
         worst = ", ".join(f"{label(p.i)}-{label(p.j)}" for p in pairs[:4])
         raise DegenerateError(
             f"no image pair shares enough consistent matches (no overlap or too few matches: {worst}"
-            f"{', ...' if len(pairs) > 4 else ''})"
+            f"{', ...' if len(pairs) > 4 else ''})",
+            code=Reason.NO_OVERLAP,
         )
-    general = [p for p in usable if p.configuration == "GENERAL"]
+    general = [p for p in usable if p.configuration is C.GENERAL]
     translation = [p for p in usable if is_pure_translation(p, threshold=threshold)]
     n = len(usable)
     if len(translation) >= HOMOGRAPHY_MAJORITY * n and mode != "rotating":
         raise DegenerateError(
             f"pure translation: {len(translation)} of {n} usable pairs are explained by a camera that only "
             "translates (F = [e]_x), for which the Kruppa equations are tautologies and the focal length is "
-            "undetermined; rotate the camera between views"
+            "undetermined; rotate the camera between views",
+            code=Reason.PURE_TRANSLATION,
+            parameters=("fx", "fy"),
         )
     if mode == "auto":
-        if counts["PANORAMIC"] >= max(counts["GENERAL"], counts["PLANAR"]) and counts["PANORAMIC"] > 0:
+        if counts[C.PANORAMIC] >= max(counts[C.GENERAL], counts[C.PLANAR]) and counts[C.PANORAMIC] > 0:
             return Decision(
                 "rotating",
-                "PANORAMIC",
+                C.PANORAMIC,
                 (
-                    f"{counts['PANORAMIC']} of {n} usable pairs are explained by a homography of the whole image "
+                    f"{counts[C.PANORAMIC]} of {n} usable pairs are explained by a homography of the whole image "
                     f"(pure rotation about the camera centre): rotating/zooming camera ({summary})",
                 ),
                 counts=dict(counts),
             )
-        if general and counts["PLANAR"] < HOMOGRAPHY_MAJORITY * n:
+        if general and counts[C.PLANAR] < HOMOGRAPHY_MAJORITY * n:
             return Decision(
                 "moving",
-                "GENERAL",
+                C.GENERAL,
                 (
-                    f"{counts['GENERAL']} of {n} usable pairs have a general epipolar geometry (the camera moved "
+                    f"{counts[C.GENERAL]} of {n} usable pairs have a general epipolar geometry (the camera moved "
                     f"and the scene is not planar): moving camera, Kruppa then global refinement ({summary})",
                 ),
                 counts=dict(counts),
             )
         return Decision(
             "rotating",
-            "PLANAR",
+            C.PLANAR,
             (
-                f"{counts['PLANAR']} of {n} usable pairs are explained by a homography that is not a conjugate "
+                f"{counts[C.PLANAR]} of {n} usable pairs are explained by a homography that is not a conjugate "
                 "rotation: a rotating camera that zooms (or a planar scene, which the rotating fit then rejects) "
                 f"({summary})",
             ),
             counts=dict(counts),
         )
-    warnings = []
     if mode == "moving":
         if not general:
             raise DegenerateError(
-                f"moving-camera calibration needs pairs with a general epipolar geometry, found none ({summary})"
+                f"moving-camera calibration needs pairs with a general epipolar geometry, found none ({summary})",
+                code=Reason.EVIDENCE_DISAGREES,
             )
-        if counts["PANORAMIC"] > counts["GENERAL"]:
-            warnings.append(
-                f"--mode moving was forced although most pairs look like a pure rotation ({summary})"
-            )
-        return Decision(
-            "moving",
-            "GENERAL",
-            ("moving camera was asked for (--mode moving)",),
-            tuple(warnings),
-            dict(counts),
-        )
-    if not any(p.H is not None for p in usable) and not any(getattr(p, "H", None) is not None for p in pairs):
+        against = "most pairs look like a pure rotation" if counts[C.PANORAMIC] > counts[C.GENERAL] else ""
+        return _forced("moving", C.GENERAL, against, summary, counts)
+    if not any(p.H is not None for p in pairs):
         raise DegenerateError(
-            f"rotating-camera calibration needs homographies between views, found none ({summary})"
+            f"rotating-camera calibration needs homographies between views, found none ({summary})",
+            code=Reason.EVIDENCE_DISAGREES,
         )
-    if counts["GENERAL"] > counts["PANORAMIC"]:
-        warnings.append(f"--mode rotating was forced although most pairs show parallax ({summary})")
+    against = "most pairs show parallax" if counts[C.GENERAL] > counts[C.PANORAMIC] else ""
+    return _forced("rotating", C.PANORAMIC, against, summary, counts)
+
+
+def _forced(mode: str, configuration: Configuration, against: str, summary: str, counts: Counter) -> Decision:
+    """The decision of a forced ``mode``, with an ``EVIDENCE_DISAGREES`` note when ``against`` says why."""
+    warnings = ()
+    if against:
+        warnings = (
+            Note(Reason.EVIDENCE_DISAGREES, f"--mode {mode} was forced although {against} ({summary})"),
+        )
     return Decision(
-        "rotating",
-        "PANORAMIC",
-        ("rotating camera was asked for (--mode rotating)",),
-        tuple(warnings),
-        dict(counts),
+        mode, configuration, (f"{mode} camera was asked for (--mode {mode})",), warnings, dict(counts)
     )
 
 
-def _dominant(counts: Counter) -> str:
-    return counts.most_common(1)[0][0] if counts else "DEGENERATE"
+def _dominant(counts: Counter) -> Configuration:
+    return counts.most_common(1)[0][0] if counts else Configuration.DEGENERATE

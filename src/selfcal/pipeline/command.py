@@ -10,17 +10,27 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import InputError
-from .calibrate import DISTORTION_CHOICES, calibrate
-from .choose import MODES
-from .features import METHODS
-from .inputs import DEFAULT_MAX_PIXELS
+from rich.console import Console
+from rich.table import Table
 
-__all__ = ["add_parser", "run"]
+from ..errors import InputError
+from ..io import OUTPUT_FILES, write_outputs
+from .calibrate import calibrate
+from .options import CalibrateOptions, leaves
+
+__all__ = ["add_parser", "run", "COMMAND_FLAGS"]
+
+#: The flags of the command itself (not options of ``calibrate``): where to write, what to print.
+COMMAND_FLAGS = ("inputs", "out", "force", "no_report", "quiet", "json")
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
-    """Register ``calibrate`` on an ``argparse`` subparsers object."""
+    """Register ``calibrate`` on an ``argparse`` subparsers object: the command's own flags, then one flag per
+    option of :class:`~selfcal.pipeline.options.CalibrateOptions` (help from the option's doc)."""
     c = sub.add_parser(
         "calibrate",
         help="calibrate a camera from images, a folder, a glob, a video or a correspondence file",
@@ -31,49 +41,49 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "inputs", nargs="+", metavar="INPUT", help="image files, a folder, a glob, a video or matches"
     )
     c.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
-    c.add_argument(
-        "--mode", choices=MODES, default="auto", help="calibration path (default: decided from the data)"
-    )
-    c.add_argument(
-        "--distortion", choices=DISTORTION_CHOICES, default="auto", help="radial distortion (default auto)"
-    )
-    c.add_argument("--focal-guess", type=float, metavar="F", help="prior focal length, pixels")
-    c.add_argument(
-        "--fix-principal-point", action="store_true", help="hold the principal point at the image centre"
-    )
-    c.add_argument(
-        "--zero-skew",
-        action=argparse.BooleanOptionalAction,
-        default=True,
-        help="assume zero skew (default yes)",
-    )
-    c.add_argument("--aspect", type=float, metavar="A", help="known aspect ratio fx/fy")
-    c.add_argument("--features", choices=METHODS, default="sift", help="sift (default) or orb (fast)")
-    c.add_argument("--every", type=int, default=1, metavar="N", help="use one frame in N (default 1)")
-    c.add_argument("--max-frames", type=int, metavar="M", help="use at most M frames")
-    c.add_argument("--max-pixels", type=int, default=DEFAULT_MAX_PIXELS, help="refuse larger images")
-    c.add_argument("--image-size", type=int, nargs=2, metavar=("W", "H"), help="for correspondence files")
     c.add_argument("--force", action="store_true", help="replace existing outputs")
     c.add_argument("--no-report", action="store_true", help="do not write report.html")
     c.add_argument("--quiet", action="store_true", help="no progress bars, only the summary")
     c.add_argument(
         "--json", action="store_true", help="print one JSON object (machine-readable) and nothing else"
     )
-    c.add_argument("--seed", type=int, default=0, help="random seed of the robust estimators (default 0)")
+    options = c.add_argument_group("calibration options (selfcal.pipeline.CalibrateOptions)")
+    for leaf in leaves():
+        help_ = leaf.doc if leaf.default is None else f"{leaf.doc} (default: {leaf.default})"
+        if isinstance(leaf.default, bool):
+            action = argparse.BooleanOptionalAction if leaf.default else "store_true"
+            options.add_argument(
+                _flag(leaf.name), dest=leaf.name, action=action, default=leaf.default, help=help_
+            )
+            continue
+        options.add_argument(
+            _flag(leaf.name),
+            dest=leaf.name,
+            type=leaf.kind,
+            default=leaf.default,
+            choices=leaf.choices,
+            metavar=leaf.metavar,
+            nargs=leaf.nargs,
+            help=help_,
+        )
     c.set_defaults(func=run)
     return c
 
 
-def _existing_outputs(out: Path) -> list[Path]:
-    from ..io import OUTPUT_FILES
+def options_from_args(args) -> CalibrateOptions:
+    """The :class:`CalibrateOptions` of parsed ``args`` (every option's flag, by its public name)."""
+    values = {leaf.name: getattr(args, leaf.name) for leaf in leaves()}
+    if values["image_size"] is not None:
+        values["image_size"] = tuple(values["image_size"])
+    return CalibrateOptions.from_flat(**values)
 
+
+def _existing_outputs(out: Path) -> list[Path]:
     return [out / name for name in OUTPUT_FILES if (out / name).exists()]
 
 
 def run(args) -> int:
     """Run ``selfcal calibrate`` for parsed ``args``; returns the exit code (0)."""
-    from ..io import write_outputs
-
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
@@ -81,22 +91,7 @@ def run(args) -> int:
         clash = _existing_outputs(out)
         if clash:
             raise InputError(f"{clash[0]} already exists: use --force to replace the outputs in {out}")
-    result = calibrate(
-        args.inputs,
-        mode=args.mode,
-        distortion=args.distortion,
-        focal_guess=args.focal_guess,
-        fix_principal_point=args.fix_principal_point,
-        zero_skew=args.zero_skew,
-        aspect=args.aspect,
-        features=args.features,
-        every=args.every,
-        max_frames=args.max_frames,
-        max_pixels=args.max_pixels,
-        image_size=tuple(args.image_size) if args.image_size else None,
-        rng=args.seed,
-        progress=not (args.quiet or args.json),
-    )
+    result = calibrate(args.inputs, options_from_args(args), progress=not (args.quiet or args.json))
     written = write_outputs(result, out, force=args.force, report=not args.no_report)
     if args.json:
         doc = result.summary()
@@ -109,9 +104,6 @@ def run(args) -> int:
 
 
 def _print_summary(result, written, out: Path) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
     con = Console()
     t = Table(title=f"selfcal: {result.method} ({result.configuration})", show_edge=False)
     t.add_column("parameter")

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..io import read_colmap_matches, read_colmap_model
 
 __all__ = ["Correspondences", "read_correspondences", "from_pair_coordinates", "from_tracks"]
 
@@ -231,10 +232,8 @@ def read_correspondences(path, *, image_size=None) -> Correspondences:
 
 def _read_colmap(p: Path, image_size) -> Correspondences:
     """A COLMAP text model (its tracks) or database (its verified matches), through ``selfcal.io``."""
-    from .. import io as sio
-
     if p.is_dir():
-        model = sio.read_colmap_model(p)
+        model = read_colmap_model(p)
         if not model.images:
             raise InputError(f"{p}: the COLMAP model holds no image")
         cam = model.cameras[model.images[0].camera_id]
@@ -242,7 +241,7 @@ def _read_colmap(p: Path, image_size) -> Correspondences:
         return from_tracks(model.observations(), size, [im.name for im in model.images])
     if image_size is None:
         raise InputError(f"{p}: image size unknown for a COLMAP database: pass image_size=(W, H)")
-    rows = sio.read_colmap_matches(p)
+    rows = read_colmap_matches(p)
     names = sorted({r["name1"] for r in rows} | {r["name2"] for r in rows})
     index = {n: k for k, n in enumerate(names)}
     pairs = {(index[r["name1"]], index[r["name2"]]): (r["x1"], r["x2"]) for r in rows}

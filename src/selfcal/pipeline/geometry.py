@@ -1,21 +1,23 @@
 """Two-view geometry of every matched image pair: fundamental matrix, homography and the configuration decided
-from them (``selfcal.twoview``), in :func:`pair_geometry`; which pairs to match, in :func:`candidate_pairs`.
+from them (``selfcal.twoview``), in :func:`pair_geometry` (a :class:`selfcal.records.PairGeometry`); which pairs
+to match, in :func:`candidate_pairs`.
 
 Conventions: ``x2^T F x1 = 0`` and ``x2 ~ H x1`` with ``x1`` in view ``i`` and ``x2`` in view ``j``, pixels.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
+from .. import twoview
 from .._validate import as_point_pairs, as_rng
 from ..errors import DegenerateError, InputError
 from ..linalg import skew_matrix
+from ..records import Configuration, PairGeometry
 
 __all__ = [
-    "PairGeometry",
     "pair_geometry",
     "add_homography",
     "translation_rms",
@@ -25,76 +27,6 @@ __all__ = [
 
 #: Fewer putative matches than this and a pair is not fitted at all.
 MIN_MATCHES = 15
-
-
-@dataclass(frozen=True)
-class PairGeometry:
-    """The two-view geometry of views ``i < j``.
-
-    Attributes
-    ----------
-    i, j : int
-        View indices.
-    x1, x2 : ndarray (M, 2)
-        The putative matches (pixels in views i and j).
-    configuration : str
-        ``"GENERAL"``, ``"PLANAR"``, ``"PANORAMIC"`` or ``"DEGENERATE"`` (from ``selfcal.twoview``), or
-        ``"DEGENERATE"`` with ``note`` when no model could be fitted.
-    F, F_covariance : ndarray (3, 3), (9, 9) or None
-        Fundamental matrix and the covariance of its entries.
-    F_inliers, H_inliers : ndarray (M,) bool
-    F_rms, H_rms : float
-        Symmetric epipolar distance / transfer error of the inliers, pixels (``inf`` when not fitted).
-    H, H_covariance : ndarray (3, 3), (9, 9) or None
-    T_rms : float
-        Symmetric epipolar distance RMS of the best pure-translation model ``F = [e]_x`` on the inliers
-        (:func:`translation_rms`), pixels: close to ``F_rms`` when the camera only translated.
-    note : str
-        Why a fit failed, empty otherwise.
-    """
-
-    i: int
-    j: int
-    x1: np.ndarray
-    x2: np.ndarray
-    configuration: str
-    F: np.ndarray | None = None
-    F_inliers: np.ndarray | None = None
-    F_rms: float = float("inf")
-    F_covariance: np.ndarray | None = None
-    H: np.ndarray | None = None
-    H_inliers: np.ndarray | None = None
-    H_rms: float = float("inf")
-    H_covariance: np.ndarray | None = None
-    T_rms: float = float("inf")
-    note: str = ""
-
-    @property
-    def n_matches(self) -> int:
-        return int(self.x1.shape[0])
-
-    @property
-    def n_inliers(self) -> int:
-        """Inliers of the model that explains the pair (H for PANORAMIC/PLANAR, F otherwise)."""
-        inl = self.H_inliers if self.configuration in ("PANORAMIC", "PLANAR") else self.F_inliers
-        return 0 if inl is None else int(np.count_nonzero(inl))
-
-    def to_dict(self) -> dict:
-        """Report-ready dict (arrays kept as arrays)."""
-        return {
-            "i": self.i,
-            "j": self.j,
-            "x1": self.x1,
-            "x2": self.x2,
-            "F": self.F,
-            "H": self.H,
-            "F_inliers": self.F_inliers,
-            "H_inliers": self.H_inliers,
-            "configuration": self.configuration,
-            "F_rms": self.F_rms,
-            "H_rms": self.H_rms,
-            "note": self.note,
-        }
 
 
 def pair_geometry(i: int, j: int, x1, x2, *, threshold: float = 1.0, rng=None) -> PairGeometry:
@@ -122,15 +54,13 @@ def pair_geometry(i: int, j: int, x1, x2, *, threshold: float = 1.0, rng=None) -
     >>> from selfcal.simulate import two_view
     >>> s = two_view(rng=0, n_points=80, noise=0.2)
     >>> pair_geometry(0, 1, s.x1, s.x2).configuration
-    'GENERAL'
+    <Configuration.GENERAL: 'general'>
     """
-    from .. import twoview
-
     a, b = as_point_pairs(x1, x2)
     rng = as_rng(rng)
     if a.shape[0] < MIN_MATCHES:
         return PairGeometry(
-            i, j, a, b, "DEGENERATE", note=f"{a.shape[0]} matches, at least {MIN_MATCHES} needed"
+            i, j, a, b, Configuration.DEGENERATE, note=f"{a.shape[0]} matches, at least {MIN_MATCHES} needed"
         )
     kw = {}
     try:
@@ -138,13 +68,13 @@ def pair_geometry(i: int, j: int, x1, x2, *, threshold: float = 1.0, rng=None) -
         kw.update(
             F=fr.F, F_inliers=np.asarray(fr.inliers, bool), F_rms=float(fr.rms), F_covariance=fr.covariance
         )
-        config = _config_name(fr.configuration)
+        config = fr.configuration
     except (DegenerateError, InputError) as exc:
-        config, kw["note"] = "DEGENERATE", f"fundamental matrix: {exc}"
+        config, kw["note"] = Configuration.DEGENERATE, f"fundamental matrix: {exc}"
     if "F" in kw:
         inl = kw["F_inliers"]
         kw["T_rms"] = translation_rms(a[inl], b[inl]) if inl.sum() >= 3 else float("inf")
-    if config == "GENERAL":
+    if config is Configuration.GENERAL:
         return PairGeometry(i, j, a, b, config, **kw)
     try:
         hr = twoview.homography(a, b, robust=True, threshold=threshold, rng=rng, classify=False)
@@ -181,8 +111,6 @@ def translation_rms(x1, x2) -> float:
 
 def add_homography(p: PairGeometry, *, threshold: float = 1.0, rng=None) -> PairGeometry:
     """``p`` with its homography fitted, if it has none and enough matches (a forced rotating mode)."""
-    from .. import twoview
-
     if p.H is not None or p.n_matches < MIN_MATCHES:
         return p
     try:
@@ -192,10 +120,6 @@ def add_homography(p: PairGeometry, *, threshold: float = 1.0, rng=None) -> Pair
     return replace(
         p, H=hr.H, H_inliers=np.asarray(hr.inliers, bool), H_rms=float(hr.rms), H_covariance=hr.covariance
     )
-
-
-def _config_name(c) -> str:
-    return str(getattr(c, "name", c)).upper()
 
 
 def candidate_pairs(n_views: int, *, sequential: bool = False, window: int = 6, max_all: int = 30) -> list:

@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..reasons import Note, Reason
 
 __all__ = [
     "IMAGE_EXTENSIONS",
@@ -279,7 +280,7 @@ def iter_frames(
     skip_bad : bool, default True
         Skip unreadable images with a message appended to ``warnings``; ``False`` raises on the first.
     warnings : list, optional
-        Receives one message per skipped file.
+        Receives one :class:`~selfcal.reasons.Note` (``Reason.SKIPPED_INPUT``) per skipped file.
 
     Raises
     ------
@@ -306,7 +307,7 @@ def iter_frames(
             if not skip_bad:
                 raise
             if warnings is not None:
-                warnings.append(f"skipped {exc}")
+                warnings.append(Note(Reason.SKIPPED_INPUT, f"skipped {exc}"))
             continue
         count += 1
         yield name, img

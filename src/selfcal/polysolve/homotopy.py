@@ -30,7 +30,7 @@ extrapolation of its samples, valid for any winding number ``c`` since ``z(s) - 
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from enum import IntEnum
 
 import numpy as np
@@ -39,7 +39,7 @@ from .._validate import as_rng
 from ..errors import InputError
 from .system import as_coefficients
 
-__all__ = ["PathStatus", "HomotopyResult", "solve", "generic_start"]
+__all__ = ["PathStatus", "HomotopyResult", "TrackerOptions", "solve", "generic_start"]
 
 MAX_UNKNOWNS = 12  # 4096 paths: beyond this total-degree homotopy is the wrong tool
 # Step control: the first Newton correction after the predictor must be below _PREDICTOR_TOL |z| (guards
@@ -50,6 +50,52 @@ _HMAX = 0.5
 _SAFETY = 0.6  # next step aims the predictor error at _SAFETY^5 of the tolerance
 _GROWTH = 2.0  # largest step growth after a success
 _STRAIGHT_STEPS = 40  # batched steps allowed from 1 - endgame_start straight to t = 1 before the end game
+
+
+@dataclass(frozen=True)
+class TrackerOptions:
+    """How the paths are tracked and their endpoints decided (the defaults suit the Kruppa systems).
+
+    Attributes
+    ----------
+    tol : float, default 1e-10
+        Relative size of the last Newton correction for an endpoint to count as converged, in (0, 1).
+    endgame_start : float, default 0.01
+        The end game starts at ``1 - t = endgame_start``, in (0, 1).
+    endgame_ratio : float, default 0.25
+        Its samples are at ``1 - t = endgame_start * endgame_ratio^k``, ratio in (0, 1).
+    endgame_samples : int, default 10
+        ``k = 0..endgame_samples``, at least 0 (the geometric extrapolation of a singular endpoint needs 2).
+    max_steps : int, default 5000
+        Cap on batched predictor-corrector steps, at least 1.
+
+    Examples
+    --------
+    >>> TrackerOptions(tol=1e-12).check().tol
+    1e-12
+    >>> TrackerOptions(endgame_ratio=1.5).check()
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.InputError: TrackerOptions.endgame_ratio must lie in (0, 1), got 1.5
+    """
+
+    tol: float = 1e-10
+    endgame_start: float = 0.01
+    endgame_ratio: float = 0.25
+    endgame_samples: int = 10
+    max_steps: int = 5000
+
+    def check(self) -> TrackerOptions:
+        """Raise ``InputError`` naming the first bad value; return ``self`` (to chain)."""
+        for name in ("tol", "endgame_start", "endgame_ratio"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float, np.floating, np.integer)) and 0.0 < float(v) < 1.0):
+                raise InputError(f"TrackerOptions.{name} must lie in (0, 1), got {v!r}")
+        for name, least in (("endgame_samples", 0), ("max_steps", 1)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= least):
+                raise InputError(f"TrackerOptions.{name} must be an integer >= {least}, got {v!r}")
+        return self
 
 
 class PathStatus(IntEnum):
@@ -274,9 +320,15 @@ def _converged(z, norms, tol):
     )
 
 
-def _run(target, start, z0, gamma, patch, tol, endgame_start, endgame_ratio, endgame_samples, max_steps):
+def _run(target, start, z0, gamma, patch, options: TrackerOptions):
     """Track the paths from the start points ``z0`` (S, P, n+1) of ``start`` to ``target`` (S, n, n+1, n+1) and
     classify their endpoints; returns ``(points, status, residual, cond, iterations)`` flattened to ``S P``."""
+    tol, max_steps = options.tol, options.max_steps
+    endgame_start, endgame_ratio, endgame_samples = (
+        options.endgame_start,
+        options.endgame_ratio,
+        options.endgame_samples,
+    )
     S, P = z0.shape[:2]
     B = S * P
     z = (z0 / np.einsum("spj,j->sp", z0, patch)[..., None]).reshape(B, -1)
@@ -341,6 +393,8 @@ def _run(target, start, z0, gamma, patch, tol, endgame_start, endgame_ratio, end
 
 
 _GENERIC: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+# The generic start system's roots are polished tighter than the default: every later solve starts from them.
+_GENERIC_OPTIONS = TrackerOptions(tol=1e-12)
 
 
 def generic_start(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -355,7 +409,7 @@ def generic_start(n: int) -> tuple[np.ndarray, np.ndarray]:
             rng = np.random.default_rng(seed)
             Q0 = as_coefficients(rng.normal(size=(n, n + 1, n + 1)) + 1j * rng.normal(size=(n, n + 1, n + 1)))
             Q0 /= np.linalg.norm(Q0.reshape(n, -1), axis=1)[:, None, None]
-            res = _total_degree(Q0[None], *_patch_gamma(rng, n, None), 1e-12, 0.01, 0.25, 10, 5000)
+            res = _total_degree(Q0[None], *_patch_gamma(rng, n, None), _GENERIC_OPTIONS)
             if np.all(res[1] == PathStatus.FINITE) and not np.any(_duplicates(res[0], res[1])):
                 roots = res[0][0] / np.linalg.norm(res[0][0], axis=-1, keepdims=True)
                 _GENERIC[n] = (Q0, roots)
@@ -370,10 +424,10 @@ def _patch_gamma(rng, n, gamma):
     return gamma, patch
 
 
-def _total_degree(Q, gamma, patch, *options):
+def _total_degree(Q, gamma, patch, options: TrackerOptions):
     """``_run`` from the total-degree start system; points, status, residual, cond shaped (S, P, ...), steps."""
     G, z0 = _total_degree_start(Q.shape[1])
-    out = _run(Q, G, np.broadcast_to(z0, (len(Q),) + z0.shape), gamma, patch, *options)
+    out = _run(Q, G, np.broadcast_to(z0, (len(Q),) + z0.shape), gamma, patch, options)
     return tuple(a.reshape((len(Q), len(z0)) + a.shape[1:]) for a in out[:4]) + (out[4],)
 
 
@@ -394,11 +448,8 @@ def solve(
     rng=None,
     method: str = "total-degree",
     gamma: complex | None = None,
-    tol: float = 1e-10,
-    endgame_start: float = 0.01,
-    endgame_ratio: float = 0.25,
-    endgame_samples: int = 10,
-    max_steps: int = 5000,
+    options: TrackerOptions | None = None,
+    **overrides,
 ) -> HomotopyResult:
     """All ``2^n`` roots (in projective space) of a square quadratic system, or of a batch of them at once.
 
@@ -417,12 +468,11 @@ def solve(
         is not the default.
     gamma : complex, optional
         Override the random ``gamma`` (tests).
-    tol : float
-        Relative size of the last Newton correction for an endpoint to count as converged, default ``1e-10``.
-    endgame_start, endgame_ratio, endgame_samples
-        The end game samples ``1 - t = endgame_start * endgame_ratio^k``, ``k = 0..endgame_samples``.
-    max_steps : int
-        Cap on batched predictor-corrector steps.
+    options : TrackerOptions, optional
+        Tolerance, end game and step cap (default ``TrackerOptions()``).
+    **overrides
+        Fields of :class:`TrackerOptions` given directly (``tol=1e-12``, ``max_steps=200``, ...), a convenience
+        applied over ``options``.
 
     Returns
     -------
@@ -439,10 +489,23 @@ def solve(
     >>> roots = solve(sys).real_roots()
     >>> sorted(map(tuple, np.round(roots, 8).tolist()))
     [(1.0, -2.0), (1.0, 2.0), (2.0, -2.0), (2.0, 2.0)]
+
+    Options out of range are refused before any path is tracked:
+
+    >>> solve(sys, max_steps=0)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.InputError: TrackerOptions.max_steps must be an integer >= 1, got 0
     """
     Q = as_coefficients(Q)
     if method not in ("parameter", "total-degree"):
         raise InputError(f"method must be 'total-degree' or 'parameter', got {method!r}")
+    unknown = sorted(set(overrides) - {f.name for f in fields(TrackerOptions)})
+    if unknown:
+        raise InputError(
+            f"unknown tracker option(s) {', '.join(unknown)}: see selfcal.polysolve.TrackerOptions"
+        )
+    options = replace(TrackerOptions() if options is None else options, **overrides).check()
     single = Q.ndim == 3
     if single:
         Q = Q[None]
@@ -452,20 +515,19 @@ def solve(
             f"homotopy continuation on {n} unknowns would track {2**n} paths; at most {MAX_UNKNOWNS}"
         )
     rng = as_rng(rng)
-    options = (tol, endgame_start, endgame_ratio, endgame_samples, max_steps)
     fallback = np.zeros(S, dtype=bool)
     gamma, patch = _patch_gamma(rng, n, gamma)
     if method == "total-degree":
-        points, status, residual, cond, count = _total_degree(Q, gamma, patch, *options)
+        points, status, residual, cond, count = _total_degree(Q, gamma, patch, options)
         fallback[:] = True
     else:
         Q0, roots = generic_start(n)
-        out = _run(Q, Q0[None], np.broadcast_to(roots, (S,) + roots.shape), gamma, patch, *options)
+        out = _run(Q, Q0[None], np.broadcast_to(roots, (S,) + roots.shape), gamma, patch, options)
         points, status, residual, cond = (a.reshape((S, len(roots)) + a.shape[1:]) for a in out[:4])
         count = out[4]
         fallback = np.any(status != PathStatus.FINITE, axis=1) | _duplicates(points, status)
         if np.any(fallback):
-            redo = _total_degree(Q[fallback], gamma, patch, *options)
+            redo = _total_degree(Q[fallback], gamma, patch, options)
             points[fallback], status[fallback], residual[fallback], cond[fallback] = redo[:4]
             count += redo[4]
     if single:

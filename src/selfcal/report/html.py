@@ -1,42 +1,38 @@
 """``report.html``: one self-contained page (inline CSS, SVG and base64 images; no script, no external resource)
-that shows a calibration so a person can judge it at a glance — the estimate with its uncertainty, each warning in
-words, why the method was chosen, the matches and epipolar lines, the Kruppa candidates, residual histograms,
-the distortion function and a rectified image, a zoom's per-frame focal length, a mosaic and the scene.
+that shows a calibration so a person can judge it at a glance — the estimate with its uncertainty and
+determinacy, each warning in words with its code, why the method was chosen, the matches and epipolar lines, the
+Kruppa candidates, the residual histogram, the distortion function and a rectified image, a zoom's per-frame focal
+length with error bars, a mosaic and the scene.
 
-What it reads from a ``CalibrationResult`` (every item optional except the intrinsics):
-``stddev``, ``covariance``, ``frames``, ``poses``, ``points``, ``distortion``, ``reasons``, ``warnings``, ``input``,
-``rms`` and ``diagnostics`` keys:
-
-- ``"pairs"``: list of dicts ``i, j, x1 (M, 2), x2 (M, 2)``, optional ``inliers`` (or ``F_inliers`` /
-  ``H_inliers``; a mask or indices), ``F``, ``configuration``;
-- ``"thumbnails"``: list of images, one per view of ``"names"`` (any size: scaled to ``image_size``); they
-  also give the rectified preview (with a ``RadialModel``) and the mosaic of a rotating camera
-  (``selfcal.rotating.mosaic``, views of ``"frame_names"``) when the pipeline did not make them;
-- ``"kruppa_candidates"``: ``selfcal.kruppa`` candidates (``.intrinsics``, ``.score`` votes), ``Intrinsics``,
-  dicts or a ``(k, 4|5)`` array, with optional ``"kruppa_residuals"``;
-- ``"residuals"``: an array (or a dict name -> array; ``(N, 2)`` rows are reduced to their norm), pixels;
-  ``"rms_per_view"``: the reprojection rms of each view;
-- ``"frame_stddev"``: per-frame ``fx`` standard deviations; ``"focals"``: per-frame focal when ``frames`` is absent;
-- ``"rectified"`` (and ``"distorted"``: the image before rectification), ``"mosaic"``: images;
-- ``"truth"`` (``Intrinsics``) and ``"truth_frames"``: known values, drawn against the estimate (the demo).
+It reads the typed records of :mod:`selfcal.records` only: the fields of a ``CalibrationResult`` and of its
+``Diagnostics`` (``names``, ``pairs`` of ``PairGeometry``, ``thumbnails``, ``kruppa_candidates``,
+``kruppa_residuals``, ``residuals``, ``rms_per_view``, ``frame_stddev``, ``seconds``, ``truth``,
+``truth_frames``). A figure whose data the path did not record is not drawn, and the page says so in one line
+(section "Not shown"); nothing is made up.
 """
 
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 
+from .._version import VERSION
 from ..camera import Intrinsics
+from ..determinacy import Determinacy
+from ..distortion.sampling import OPENCV_NAMES, best_opencv, radial_model, sample_radial
 from ..errors import SelfCalError
-from ..io.atomic import write_atomically
-from ..io.radial_fit import OPENCV_NAMES, best_opencv, radial_model, sample_radial
-from ..pipeline.result import PARAMETER_NAMES, CalibrationResult
+from ..reasons import Note, Reason
+from ..records import PARAMETER_NAMES, CalibrationResult, Configuration
+from ..rotating.mosaic import mosaic
 from .images import img_tag, pair_figure
 from .svg import esc, histogram, interval_rows, line_chart
+from .views import posed_views
 
-__all__ = ["render_html", "write_report"]
+__all__ = ["render_html", "HISTOGRAM_BINS"]
+
+#: Bins of the residual histogram.
+HISTOGRAM_BINS = 30
 
 _CSS = """
 :root { --ink:#1f2933; --muted:#616e7c; --line:#e4e7eb; --bg:#f5f7fa; --card:#fff; --accent:#2563eb;
@@ -66,6 +62,9 @@ section > p.lead { color:var(--muted); margin:0 0 14px; max-width:78ch; }
 .warnings li { border-left:4px solid #f59e0b; background:#fffbeb; padding:10px 14px; margin:8px 0;
   border-radius:0 8px 8px 0; }
 .reasons li { margin:4px 0; }
+.warnings .code { font-family: ui-monospace, Menlo, Consolas, monospace; font-size:12px; color:var(--warn);
+  margin-right:8px; }
+.absent li { color:var(--muted); margin:3px 0; }
 .row { display:flex; flex-wrap:wrap; gap:18px 28px; align-items:flex-start; }
 .row > figure { flex:1 1 440px; min-width:0; } .row > * { min-width:0; max-width:100%; }
 figure { margin:0; } figcaption { color:var(--muted); font-size:13px; margin-top:6px; max-width:70ch; }
@@ -112,25 +111,19 @@ def _figure(content: str, caption: str) -> str:
     return f"<figure>{content}<figcaption>{caption}</figcaption></figure>"
 
 
-def _as_intrinsics(v) -> Intrinsics | None:
-    if v is None:
-        return None
-    if isinstance(v, Intrinsics):
-        return v
-    if isinstance(getattr(v, "intrinsics", None), Intrinsics):  # e.g. a selfcal.kruppa Candidate
-        return v.intrinsics
-    if isinstance(v, dict):
-        return Intrinsics(*(v.get(k, 0.0) for k in PARAMETER_NAMES))
-    return Intrinsics.from_params(v)
+def _code(w) -> Reason:
+    """A warning's code: a ``Note``'s own, ``OTHER`` for bare words."""
+    return w.code if isinstance(w, Note) else Reason.OTHER
 
 
-def _truth(result: CalibrationResult) -> Intrinsics | None:
-    return _as_intrinsics(result.diagnostics.get("truth"))
+def _level(result: CalibrationResult, name: str) -> str:
+    lv = result.determinacy.get(name)
+    return "" if lv is None else Determinacy(lv).name.lower()
 
 
 # ------------------------------------------------------------------------------------------------ sections
 def _hero(result: CalibrationResult) -> str:
-    i, sd, truth = result.intrinsics, result.stddev or {}, _truth(result)
+    i, sd, d = result.intrinsics, result.stddev, result.diagnostics
     cards = []
     for name in PARAMETER_NAMES:
         v = getattr(i, name)
@@ -141,7 +134,10 @@ def _hero(result: CalibrationResult) -> str:
             if result.covariance is not None
             else ""
         )
-        t = f'<div class="t">truth {getattr(truth, name):.2f}</div>' if truth is not None else ""
+        level = _level(result, name)
+        if level and level != "determined":
+            s += f" · {level}"
+        t = f'<div class="t">truth {getattr(d.truth, name):.2f}</div>' if d.truth is not None else ""
         cards.append(
             f'<div class="card"><div class="k">{name}</div><div class="v">{v:.2f}</div>'
             f'<div class="s">{esc(s)}</div>{t}</div>'
@@ -160,8 +156,8 @@ def _hero(result: CalibrationResult) -> str:
     )
     if n is not None:
         extra.append(("views", str(n)))
-    if isinstance(result.diagnostics.get("seconds"), (int, float)):
-        extra.append(("time", f"{result.diagnostics['seconds']:.1f} s"))
+    if d.seconds is not None:
+        extra.append(("time", f"{d.seconds:.1f} s"))
     for k, v in extra:
         cards.append(f'<div class="card"><div class="k">{esc(k)}</div><div class="v">{esc(v)}</div></div>')
     return f'<div class="cards">{"".join(cards)}</div>'
@@ -170,7 +166,9 @@ def _hero(result: CalibrationResult) -> str:
 def _warnings(result: CalibrationResult) -> str:
     if not result.warnings:
         return ""
-    items = "".join(f"<li>{esc(w)}</li>" for w in result.warnings)
+    items = "".join(
+        f'<li><span class="code">{esc(_code(w).value)}</span>{esc(w)}</li>' for w in result.warnings
+    )
     n = len(result.warnings)
     return _section(
         "warnings",
@@ -182,11 +180,11 @@ def _warnings(result: CalibrationResult) -> str:
 
 def _decision(result: CalibrationResult) -> str:
     reasons = "".join(f"<li>{esc(r)}</li>" for r in result.reasons) or "<li>no reason was recorded</li>"
-    inp = result.input or {}
-    rows = [("method", result.method), ("configuration", result.configuration)]
+    inp = result.input
+    rows = [("method", result.method), ("configuration", str(result.configuration))]
     if inp.get("kind"):
         rows.append(("input", str(inp["kind"])))
-    used = list(inp.get("used") or ())
+    used = list(result.diagnostics.names or inp.get("used") or ())
     paths = list(inp.get("paths") or ())
     table = "".join(
         f"<tr><td>{esc(k)}</td><td class='mono' style='text-align:left'>{esc(v)}</td></tr>" for k, v in rows
@@ -194,29 +192,42 @@ def _decision(result: CalibrationResult) -> str:
     files = ""
     if used or paths:
         lst = "".join(f"<li class='mono'>{esc(p)}</li>" for p in (used or paths)[:500])
-        files = f"<details><summary>{len(used or paths)} input {'frames' if used else 'paths'}</summary><ul>{lst}</ul></details>"
-    body = f'<div class="row"><div><table>{table}</table></div><div><ul class="reasons">{reasons}</ul></div></div>{files}'
+        what = "frames" if used else "paths"
+        files = f"<details><summary>{len(used or paths)} input {what}</summary><ul>{lst}</ul></details>"
+    body = (
+        f'<div class="row"><div><table>{table}</table></div><div><ul class="reasons">{reasons}</ul></div></div>'
+        f"{files}"
+    )
     return _section(
         "decision", "How it was decided", "The path selfcal took, and why the evidence pointed there.", body
     )
 
 
 def _uncertainty(result: CalibrationResult) -> str:
-    sd = result.stddev or {}
+    sd = result.stddev
     if not sd:
         return ""
-    truth = _truth(result)
+    truth = result.diagnostics.truth
     rows = []
     for name in PARAMETER_NAMES:
         if name not in sd:
             continue
         v, s = getattr(result.intrinsics, name), float(sd[name])
         rel = f" ({200 * s / abs(v):.2g}%)" if name in ("fx", "fy") and v else ""
-        row = {"name": name, "value": v, "sigma": s, "text": f"{v:.2f} ± {2 * s:.3g}{rel}"}
+        level = _level(result, name)
+        row = {
+            "name": name,
+            "value": v,
+            "sigma": s,
+            "text": f"{v:.2f} ± {2 * s:.3g}{rel}" + (f" {level}" if level else ""),
+        }
         if truth is not None:
             row["truth"] = getattr(truth, name)
         rows.append(row)
-    cap = "Each bar spans the estimate ± 2σ (dark: ± 1σ), all on one pixel axis so they compare directly."
+    cap = (
+        "Each bar spans the estimate ± 2σ (dark: ± 1σ), all on one pixel axis so they compare directly; the "
+        "word after each value is the determinacy policy's verdict on it."
+    )
     if truth is not None:
         cap += " The orange diamond is the true value."
     return _section(
@@ -227,48 +238,30 @@ def _uncertainty(result: CalibrationResult) -> str:
     )
 
 
-def _inliers(pair: dict):
-    """The pair's inliers: ``inliers``, else those of its F (a GENERAL pair) or of its H."""
-    for key in ("inliers", "F_inliers" if pair.get("F") is not None else "H_inliers", "H_inliers"):
-        if pair.get(key) is not None:
-            return pair[key]
-    return None
-
-
 def _pairs(result: CalibrationResult) -> str:
-    pairs = [p for p in (result.diagnostics.get("pairs") or []) if p is not None and "x1" in p and "x2" in p]
+    d = result.diagnostics
+    pairs = [p for p in d.pairs if p.n_matches > 0]
     if not pairs:
         return ""
-    thumbs = result.diagnostics.get("thumbnails")
-    order = sorted(range(len(pairs)), key=lambda k: -len(np.asarray(pairs[k]["x1"])))
+    order = sorted(range(len(pairs)), key=lambda k: -pairs[k].n_matches)
     figs = []
     for k in order[:2]:
         p = pairs[k]
-        n = len(np.asarray(p["x1"]))
-        inl = _inliers(p)
-        n_in = (
-            n
-            if inl is None
-            else int(np.count_nonzero(np.asarray(inl)))
-            if np.asarray(inl).dtype == bool
-            else len(inl)
-        )
-        cfg = f", {esc(p['configuration'])}" if p.get("configuration") else ""
         figs.append(
             _figure(
-                pair_figure({**p, "inliers": _inliers(p)}, result.image_size, thumbs, kind="matches"),
-                f"Views {p.get('i', 0)} and {p.get('j', 1)}: {n} matches, {n_in} inliers{cfg} "
+                pair_figure(p, result.image_size, d.thumbnails, kind="matches"),
+                f"Views {p.i} and {p.j}: {p.n_matches} matches, {p.n_inliers} inliers, {esc(p.configuration)} "
                 "(blue: inliers, red: rejected).",
             )
         )
     body = "".join(figs)
-    epi = [p for p in pairs if p.get("F") is not None]
+    epi = [p for p in pairs if p.F is not None and p.F_inliers is not None]
     if epi:
-        p = max(epi, key=lambda q: len(np.asarray(q["x1"])))
+        p = max(epi, key=lambda q: (q.configuration is Configuration.GENERAL, q.n_matches))
         body += _figure(
-            pair_figure({**p, "inliers": _inliers(p)}, result.image_size, thumbs, kind="epipolar"),
-            "Epipolar lines: each point's line in the other view, one colour per correspondence. With a good "
-            "fundamental matrix every line passes through its partner point.",
+            pair_figure(p, result.image_size, d.thumbnails, kind="epipolar"),
+            f"Epipolar lines of views {p.i} and {p.j}: each point's line in the other view, one colour per "
+            "correspondence. With a good fundamental matrix every line passes through its partner point.",
         )
     return _section(
         "matches", "Matches and epipolar geometry", "What the calibration was computed from.", body
@@ -279,61 +272,76 @@ _BOLD = ' style="font-weight:700"'
 
 
 def _kruppa(result: CalibrationResult) -> str:
-    cands = result.diagnostics.get("kruppa_candidates")
-    if cands is None or len(cands) == 0:
+    d = result.diagnostics
+    cands = list(d.kruppa_candidates)
+    if not cands:
         return ""
-    if isinstance(cands, np.ndarray) and cands.ndim == 2:
-        cands = list(cands)
-    cams = [_as_intrinsics(c) for c in cands]
+    cams = [c.intrinsics for c in cands]
+    votes = [int(c.score) for c in cands]
     fx = np.array([c.fx for c in cams])
     fy = np.array([c.fy for c in cams])
     chosen = int(np.argmin([np.linalg.norm(c.params[:4] - result.intrinsics.params[:4]) for c in cams]))
-    votes = [getattr(c, "score", None) for c in cands]
-    if all(v is not None for v in votes):
-        column, values = "votes", [f"{int(v)}" for v in votes]
-    else:
-        res = result.diagnostics.get("kruppa_residuals")
-        column = "residual"
-        values = (
-            [f"{float(r):.3g}" for r in res]
-            if res is not None and len(res) == len(cams)
-            else [""] * len(cams)
-        )
     series = [
         {"x": fx, "y": fy, "markers": True, "line": False, "highlight": [chosen], "label": "candidates"}
     ]
-    truth = _truth(result)
-    if truth is not None:
+    if d.truth is not None:
         series.append(
-            {"x": [truth.fx], "y": [truth.fy], "markers": True, "line": False, "cls": "s2", "label": "truth"}
+            {
+                "x": [d.truth.fx],
+                "y": [d.truth.fy],
+                "markers": True,
+                "line": False,
+                "cls": "s2",
+                "label": "truth",
+            }
         )
     chart = line_chart(
         series, xlabel="fx (px)", ylabel="fy (px)", width=460, height=320, title="Kruppa candidates"
     )
-    rank = sorted(range(len(cams)), key=lambda k: -(votes[k] or 0)) if column == "votes" else range(len(cams))
+    rank = sorted(range(len(cams)), key=lambda k: -votes[k])
     shown = [chosen] + [k for k in rank if k != chosen][:11]  # the best supported first
     rows = "".join(
         f"<tr{_BOLD if k == chosen else ''}><td>{k + 1}{' ✓' if k == chosen else ''}</td>"
         f"<td>{cams[k].fx:.1f}</td><td>{cams[k].fy:.1f}</td><td>{cams[k].cx:.1f}</td><td>{cams[k].cy:.1f}</td>"
-        f"<td>{values[k]}</td></tr>"
+        f"<td>{votes[k]}</td></tr>"
         for k in shown
     )
     more = f"<p class='note'>and {len(cams) - len(shown)} more</p>" if len(cams) > len(shown) else ""
-    table = f"<table><tr><th>#</th><th>fx</th><th>fy</th><th>cx</th><th>cy</th><th>{column}</th></tr>{rows}</table>{more}"
-    cap = "Every admissible solution of the Kruppa equations; the ringed one was kept."
+    table = (
+        "<table><tr><th>#</th><th>fx</th><th>fy</th><th>cx</th><th>cy</th><th>votes</th></tr>"
+        f"{rows}</table>{more}"
+    )
+    cap = "Every admissible solution of the Kruppa equations; the ringed one is nearest the final estimate."
+    body = f'<div class="row">{_figure(chart, cap)}<div>{table}</div></div>'
+    if d.kruppa_residuals is not None and len(d.kruppa_residuals):
+        r = np.asarray(d.kruppa_residuals, dtype=np.float64).ravel()
+        res_chart = line_chart(
+            [{"x": np.arange(len(r)), "y": r, "markers": True, "line": False, "label": "residual"}],
+            xlabel="displacement",
+            ylabel="Kruppa residual",
+            ylim=(0.0, max(float(np.nanmax(r)) * 1.15, 1e-12)),
+            title="Kruppa residual per displacement",
+        )
+        body += _figure(
+            res_chart,
+            f"The norm of each displacement's Kruppa proportionality error at the start ({len(r)} displacements, "
+            f"median {float(np.nanmedian(r)):.3g}): one far above the others is a pair to doubt.",
+        )
     return _section(
         "kruppa",
         f"Kruppa candidates ({len(cams)})",
         "The Kruppa equations have several solutions; the one most consistent with all views is kept.",
-        f'<div class="row">{_figure(chart, cap)}<div>{table}</div></div>',
+        body,
     )
 
 
 def _per_view_rms(result: CalibrationResult) -> str:
-    rms = result.diagnostics.get("rms_per_view")
-    if rms is None or len(rms) < 2:
+    d = result.diagnostics
+    if d.rms_per_view is None or len(d.rms_per_view) < 2:
         return ""
-    v = np.asarray(rms, dtype=np.float64).ravel()
+    v = np.asarray(d.rms_per_view, dtype=np.float64).ravel()
+    if not np.any(np.isfinite(v)):
+        return ""
     chart = line_chart(
         [{"x": np.arange(len(v)), "y": v, "markers": True, "line": False, "label": "rms per view"}],
         xlabel="view",
@@ -342,33 +350,30 @@ def _per_view_rms(result: CalibrationResult) -> str:
         title="rms per view",
     )
     worst = int(np.nanargmax(v))
-    names = list(result.diagnostics.get("names") or (result.input or {}).get("used") or ())
-    who = f" ({esc(names[worst])})" if worst < len(names) else ""
+    who = f" ({esc(d.names[worst])})" if worst < len(d.names) else ""
+    left = int(np.count_nonzero(~np.isfinite(v)))
+    out = f"; {left} view{'s' if left > 1 else ''} left out" if left else ""
     return _figure(
-        chart, f"Reprojection rms of each view; the worst is view {worst}{who}, {v[worst]:.3g} px."
+        chart, f"Reprojection rms of each view; the worst is view {worst}{who}, {v[worst]:.3g} px{out}."
     )
 
 
 def _residuals(result: CalibrationResult) -> str:
-    res = result.diagnostics.get("residuals")
-    named = {} if res is None else res if isinstance(res, dict) else {"reprojection error (px)": res}
     figs = [_per_view_rms(result)]
-    for name, v in named.items():
-        a = np.asarray(v, dtype=np.float64)
-        if a.ndim == 2 and a.shape[1] == 2:
-            a = np.hypot(a[:, 0], a[:, 1])
-        a = a.ravel()
+    res = result.diagnostics.residuals
+    if res is not None:
+        a = np.asarray(res, dtype=np.float64).ravel()
         a = a[np.isfinite(a)]
-        if a.size == 0:
-            continue
-        rms, med = float(np.sqrt(np.mean(a**2))), float(np.median(np.abs(a)))
-        marks = ((med, f"median {med:.3g}"), (rms, f"rms {rms:.3g}"))
-        figs.append(
-            _figure(
-                histogram(a, xlabel=str(name), marks=marks, title=str(name)),
-                f"{esc(name)}: {a.size} values, median {med:.3g}, rms {rms:.3g}, max {float(np.abs(a).max()):.3g}.",
+        if a.size:
+            rms, med = float(np.sqrt(np.mean(a**2))), float(np.median(np.abs(a)))
+            marks = ((med, f"median {med:.3g}"), (rms, f"rms {rms:.3g}"))
+            figs.append(
+                _figure(
+                    histogram(a, bins=HISTOGRAM_BINS, xlabel="residual (px)", marks=marks, title="residuals"),
+                    f"{a.size} residuals, median {med:.3g} px, rms {rms:.3g} px, max {float(np.abs(a).max()):.3g} px "
+                    f"({_RESIDUAL_WORDS.get(result.method, 'pixels')}).",
+                )
             )
-        )
     if not any(figs):
         return ""
     return _section(
@@ -379,20 +384,23 @@ def _residuals(result: CalibrationResult) -> str:
     )
 
 
+_RESIDUAL_WORDS = {
+    "moving": "reprojection error of every inlier observation at the final estimate",
+    "rotating": "transfer error of the inlier matches under the estimated rotations and intrinsics",
+}
+
+
 def _rectified_preview(result: CalibrationResult):
-    """``(image as taken, rectified)``: the pipeline's own, else the first thumbnail rectified by the model
-    (``RadialModel.rectify_image`` at the thumbnail's scale), else ``(None, None)``."""
-    d, m = result.diagnostics, result.distortion
-    if d.get("rectified") is not None:
-        return d.get("distorted"), d["rectified"]
-    thumbs = d.get("thumbnails")
-    if not thumbs or not all(hasattr(m, a) for a in ("rectify_image", "samples", "discrete")):
+    """``(image as taken, rectified)``: the first thumbnail rectified by the model (``RadialModel.rectify_image``
+    at the thumbnail's scale), or ``(None, None)`` without thumbnails."""
+    thumbs, m = result.diagnostics.thumbnails, radial_model(result.distortion)
+    if not thumbs:
         return None, None
     img = np.asarray(thumbs[0])
     s = img.shape[1] / result.image_size[0]
     _, values = m.samples(1.0)
     # The same lens at the thumbnail's scale: x -> (x + 0.5) s - 0.5, and f(r) -> s f(r / s).
-    small = type(m).discrete((np.asarray(m.center) + 0.5) * s - 0.5, values * s, step=s)
+    small = type(m).discrete((np.asarray(m.centre) + 0.5) * s - 0.5, values * s, step=s)
     return img, small.rectify_image(img)
 
 
@@ -458,7 +466,7 @@ def _distortion(result: CalibrationResult) -> str:
     coeffs = ", ".join(f"{c:.4g}" for c in best.coeffs)
     body = '<div class="row">' + _figure(
         chart_f,
-        f"The focal length as a function of the distance to the centre ({m.center[0]:.1f}, {m.center[1]:.1f}); "
+        f"The focal length as a function of the distance to the centre ({m.centre[0]:.1f}, {m.centre[1]:.1f}); "
         "a pinhole is the flat line.",
     )
     body += _figure(
@@ -483,70 +491,71 @@ def _distortion(result: CalibrationResult) -> str:
     )
 
 
+def _frame_stddev_fx(result: CalibrationResult) -> np.ndarray | None:
+    """Each frame's ``fx`` standard deviation (``Diagnostics.frame_stddev``), ``None`` when not recorded."""
+    sd = result.diagnostics.frame_stddev
+    if sd is None or result.frames is None or len(sd) != len(result.frames):
+        return None
+    return np.array([float(s.get("fx", np.nan)) for s in sd])
+
+
 def _zoom(result: CalibrationResult) -> str:
     frames = result.frames
-    if frames is not None:
-        fx = np.array([f.fx for f in frames])
-        fy = np.array([f.fy for f in frames])
-    else:
-        foc = result.diagnostics.get("focals")
-        if foc is None or len(foc) < 2:
-            return ""
-        fx, fy = np.asarray(foc, dtype=np.float64).ravel(), None
-    if len(fx) < 2:
+    if frames is None or len(frames) < 2:
         return ""
+    d = result.diagnostics
+    fx = np.array([f.fx for f in frames])
+    fy = np.array([f.fy for f in frames])
     v = np.arange(len(fx))
-    sd = result.diagnostics.get("frame_stddev")
-    err = 0.0
-    if sd is not None:
-        err = np.array([d.get("fx", 0.0) if isinstance(d, dict) else float(d) for d in sd], dtype=np.float64)
-        err = 2 * err if err.shape == fx.shape else 0.0
-    series = [{"x": v, "y": fx, "markers": True, "yerr": err, "label": "fx ± 2σ" if np.any(err) else "fx"}]
-    if fy is not None and not np.allclose(fx, fy):
+    sd = _frame_stddev_fx(result)
+    err = 0.0 if sd is None else 2 * np.nan_to_num(sd)
+    series = [{"x": v, "y": fx, "markers": True, "yerr": err, "label": "fx ± 2σ" if sd is not None else "fx"}]
+    if not np.allclose(fx, fy):
         series.append({"x": v, "y": fy, "markers": True, "cls": "s1", "label": "fy"})
-    tf = result.diagnostics.get("truth_frames")
-    if tf is not None and len(tf) == len(fx):
-        series.append({"x": v, "y": [_as_intrinsics(t).fx for t in tf], "cls": "s2 dash", "label": "truth"})
+    if d.truth_frames is not None and len(d.truth_frames) == len(fx):
+        series.append({"x": v, "y": [t.fx for t in d.truth_frames], "cls": "s2 dash", "label": "truth"})
     chart = line_chart(
         series, xlabel="frame", ylabel="focal length (px)", width=760, height=300, title="zoom", legend="tl"
     )
     ratio = fx.max() / fx.min()
-    table = ""
-    if frames is not None:
-        names = list(result.diagnostics.get("frame_names") or (result.input or {}).get("used") or ())
-        rows = "".join(
-            f"<tr><td>{k}</td><td class='mono' style='text-align:left'>{esc(names[k]) if k < len(names) else ''}"
-            f"</td><td>{f.fx:.1f}</td><td>{f.fy:.1f}</td><td>{f.cx:.1f}</td><td>{f.cy:.1f}</td></tr>"
-            for k, f in enumerate(frames)
-        )
-        table = (
-            "<details><summary>every frame's intrinsics</summary><table><tr><th>frame</th><th>name</th>"
-            f"<th>fx</th><th>fy</th><th>cx</th><th>cy</th></tr>{rows}</table></details>"
-        )
+    views = posed_views(result)
+    names = [d.names[k] for k in views] if views is not None and d.names else []
+    rows = "".join(
+        f"<tr><td>{k}</td><td class='mono' style='text-align:left'>{esc(names[k]) if k < len(names) else ''}"
+        f"</td><td>{f.fx:.1f}</td><td>{'' if sd is None else f'{sd[k]:.2g}'}</td><td>{f.fy:.1f}</td>"
+        f"<td>{f.cx:.1f}</td><td>{f.cy:.1f}</td></tr>"
+        for k, f in enumerate(frames)
+    )
+    table = (
+        "<details><summary>every frame's intrinsics</summary><table><tr><th>frame</th><th>name</th>"
+        f"<th>fx</th><th>σ fx</th><th>fy</th><th>cx</th><th>cy</th></tr>{rows}</table></details>"
+    )
+    cap = "Each frame's focal length; the first frame's is reported as the camera's intrinsics."
+    if sd is not None:
+        cap += " The bars are ± 2σ of each frame's fx."
     return _section(
         "zoom",
         "Focal length per frame",
         f"A zooming camera: the focal length varies by a factor {ratio:.2f} over {len(fx)} frames.",
-        _figure(chart, "Each frame's focal length; the first frame's is reported as the camera's intrinsics.")
-        + table,
+        _figure(chart, cap) + table,
     )
 
 
-def _mosaic_from_thumbnails(result: CalibrationResult):
-    """A panorama from the kept thumbnails and the recovered rotations (``selfcal.rotating.mosaic``), or None."""
-    thumbs = result.diagnostics.get("thumbnails")
+def _mosaic_images(result: CalibrationResult):
+    """The thumbnails of the frames, in frame order, or ``None`` when they are not all known."""
+    thumbs = result.diagnostics.thumbnails
     if not thumbs or result.frames is None or not result.poses or len(result.poses) != len(result.frames):
         return None
-    names = list(result.diagnostics.get("names") or ())
-    used = list(result.diagnostics.get("frame_names") or (result.input or {}).get("used") or ())
-    if names and len(used) == len(result.frames) and all(u in names for u in used):
-        images = [thumbs[names.index(u)] for u in used]
-    elif len(thumbs) == len(result.frames):
-        images = list(thumbs)
-    else:
+    views = posed_views(result)
+    if views is None or len(thumbs) != len(result.diagnostics.names):
         return None
-    from ..rotating import mosaic
+    return [thumbs[v] for v in views]
 
+
+def _mosaic(result: CalibrationResult) -> str:
+    images = _mosaic_images(result)
+    if images is None:
+        return ""
     s = np.asarray(images[0]).shape[1] / result.image_size[0]
     # pixel centres at integers: a resize by s maps x to (x + 0.5) s - 0.5
     Ks = [
@@ -554,13 +563,6 @@ def _mosaic_from_thumbnails(result: CalibrationResult):
         for f in result.frames
     ]
     pano, _ = mosaic(images, Ks, [np.asarray(R, dtype=np.float64) for R, _ in result.poses], max_size=1600)
-    return pano
-
-
-def _mosaic(result: CalibrationResult) -> str:
-    pano = result.diagnostics.get("mosaic")
-    if pano is None:
-        pano = _mosaic_from_thumbnails(result)
     tag = img_tag(pano, "mosaic", max_width=1100)
     if not tag:
         return ""
@@ -592,8 +594,14 @@ def _scene(result: CalibrationResult) -> str:
     series.append({"x": C[:, 0], "y": C[:, 2], "markers": True, "label": "cameras", "highlight": [0]})
     x = np.concatenate([s["x"] for s in series])
     z = np.concatenate([s["y"] for s in series])
-    lo, hi = np.percentile(x, [1, 99]), np.percentile(z, [1, 99])
-    half = 0.55 * max(hi[1] - hi[0], lo[1] - lo[0], 1e-9)
+    # the view: the points but their farthest 1% (dropped), and every camera with its axis tick
+    lo = np.array([min(np.percentile(x, 1), C[:, 0].min()), max(np.percentile(x, 99), C[:, 0].max())])
+    hi = np.array([min(np.percentile(z, 1), C[:, 2].min()), max(np.percentile(z, 99), C[:, 2].max())])
+    half = 0.62 * max(hi[1] - hi[0], lo[1] - lo[0], 1e-9)
+    if len(series) > 1:
+        inside = (series[0]["x"] >= lo[0]) & (series[0]["x"] <= lo[1])
+        inside &= (series[0]["y"] >= hi[0]) & (series[0]["y"] <= hi[1])
+        series[0] = {**series[0], "x": series[0]["x"][inside], "y": series[0]["y"][inside]}
     # each camera's viewing direction (its optical axis R^T e3, seen from above)
     for (R, _), c in zip(result.poses, C, strict=True):
         d = np.asarray(R, float)[2]
@@ -638,6 +646,40 @@ def _details(result: CalibrationResult) -> str:
     return _section("details", "Numbers", "", body)
 
 
+def _absent(result: CalibrationResult) -> str:
+    """One line per figure the page would show that this result has no data for (never drawn from made-up data)."""
+    d = result.diagnostics
+    lines = []
+    if not result.stddev:
+        lines.append("uncertainty of each parameter: the path recorded no covariance")
+    if not d.pairs:
+        lines.append("matches and epipolar lines: no pairs were recorded")
+    else:
+        if not any(p.F is not None and p.F_inliers is not None for p in d.pairs):
+            lines.append("epipolar lines: no pair has a fundamental matrix")
+        if not d.thumbnails:
+            lines.append("photographs under the matches: no thumbnails (correspondence input)")
+    if not d.kruppa_candidates:
+        lines.append(
+            "Kruppa candidates: none recorded (only the moving-camera path solves the Kruppa equations)"
+        )
+    if d.residuals is None:
+        lines.append("residual histogram: the path recorded no residuals")
+    if result.frames is not None and len(result.frames) > 1:
+        if _frame_stddev_fx(result) is None:
+            lines.append(
+                "error bars of the per-frame focal length: no per-frame standard deviations recorded"
+            )
+        if _mosaic_images(result) is None:
+            lines.append("mosaic: the thumbnails of the frames are not all known")
+    if not lines:
+        return ""
+    items = "".join(f"<li>{esc(x)}</li>" for x in lines)
+    return _section(
+        "absent", "Not shown", "Figures this result has no data for.", f'<ul class="absent">{items}</ul>'
+    )
+
+
 _SECTIONS = (
     _warnings,
     _uncertainty,
@@ -649,48 +691,59 @@ _SECTIONS = (
     _zoom,
     _mosaic,
     _scene,
+    _absent,
 )
+
+
+def _badge(result: CalibrationResult) -> str:
+    """``n warnings`` when there are any (a fallback is one, with code ``fallback``), ``weak: ...`` when the
+    determinacy policy calls a parameter weak or worse, else ``no warnings``."""
+    n = len(result.warnings)
+    if n:
+        return f'<span class="badge warn">{n} warning{"s" if n > 1 else ""}</span>'
+    weak = [k for k, lv in result.determinacy.items() if Determinacy(lv) >= Determinacy.WEAK]
+    if weak:
+        return f'<span class="badge warn">weak: {esc(", ".join(weak))}</span>'
+    return '<span class="badge ok">no warnings</span>'
 
 
 def render_html(result: CalibrationResult, *, title: str = "Camera calibration") -> str:
     """The report page of ``result`` as one HTML string (UTF-8, self-contained).
 
-    A figure whose diagnostics are malformed is replaced by a one-line note naming the problem, so a report is
-    always produced for a valid result.
+    A figure that cannot be computed from valid data (a ``SelfCalError``: e.g. a lens no OpenCV model holds) is
+    replaced by a one-line note naming the problem; a figure whose data is absent is listed under "Not shown".
 
     Examples
     --------
     >>> from selfcal import Intrinsics
-    >>> from selfcal.pipeline import CalibrationResult
-    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving: kruppa", "GENERAL",
-    ...                       warnings=("the principal point is weakly constrained",))
+    >>> from selfcal.reasons import Note, Reason
+    >>> from selfcal.records import CalibrationResult, Configuration
+    >>> w = Note(Reason.WEAK_PARAMETER, "the principal point is weakly constrained", parameters=("cx", "cy"))
+    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving", Configuration.GENERAL,
+    ...                       warnings=(w,))
     >>> page = render_html(r)
-    >>> page.startswith("<!DOCTYPE html>"), "weakly constrained" in page
-    (True, True)
+    >>> page.startswith("<!DOCTYPE html>"), "weakly constrained" in page, "weak-parameter" in page
+    (True, True, True)
+    >>> render_html({"fx": 800})
+    Traceback (most recent call last):
+    ...
+    TypeError: render_html needs a CalibrationResult, got dict
     """
-    from .. import __version__
-
     if not isinstance(result, CalibrationResult):
         raise TypeError(f"render_html needs a CalibrationResult, got {type(result).__name__}")
     parts = []
     for build in _SECTIONS:
         try:
             parts.append(build(result))
-        except (SelfCalError, ValueError, TypeError, KeyError, IndexError, AttributeError) as exc:
+        except SelfCalError as exc:
             name = build.__name__.strip("_")
             parts.append(
                 f'<section><p class="note">The {name} figure could not be drawn: {esc(exc)}</p></section>'
             )
-    n_w = len(result.warnings)
-    badge = (
-        f'<span class="badge warn">{n_w} warning{"s" if n_w > 1 else ""}</span>'
-        if n_w
-        else '<span class="badge ok">no warnings</span>'
-    )
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     header = (
         f'<header class="top"><div><h1>{esc(title)}</h1><p class="sub">{esc(result.method)} · '
-        f"{esc(result.configuration)} · {stamp}</p></div>{badge}</header>"
+        f"{esc(result.configuration)} · {stamp}</p></div>{_badge(result)}</header>"
     )
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
@@ -700,10 +753,9 @@ def render_html(result: CalibrationResult, *, title: str = "Camera calibration")
         + _hero(result)
         + "".join(parts)
         + _details(result)
-        + f"<footer>selfcal {esc(__version__)} · schema selfcal.calibration/1</footer></main></body></html>\n"
+        + f"<footer>selfcal {esc(VERSION)} · {esc(SCHEMA_NOTE)}</footer></main></body></html>\n"
     )
 
 
-def write_report(result: CalibrationResult, path, *, force: bool = False) -> Path:
-    """Write ``report.html`` atomically (refuses to overwrite an existing file unless ``force``)."""
-    return write_atomically({Path(path): render_html(result)}, force=force)[0]
+#: The footer's word on the files written beside the page.
+SCHEMA_NOTE = "calibration.json schema selfcal.calibration/2"

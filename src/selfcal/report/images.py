@@ -95,36 +95,27 @@ def _panel(img, size, x0: float, scale: float, label: str) -> str:
 
 
 def _inlier_mask(inliers, n: int) -> np.ndarray:
-    if inliers is None:
-        return np.ones(n, bool)
-    m = np.asarray(inliers)
-    if m.dtype == bool and m.shape == (n,):
-        return m
-    out = np.zeros(n, bool)
-    idx = m.astype(np.int64).ravel()
-    out[idx[(idx >= 0) & (idx < n)]] = True
-    return out
+    """A pair's boolean inlier mask (``PairGeometry`` keeps masks), all true when the pair has none."""
+    return np.ones(n, bool) if inliers is None else np.asarray(inliers, dtype=bool).reshape(n)
 
 
-def pair_figure(
-    pair: dict, size, images=None, *, kind: str = "matches", max_lines: int = 60, rng=None
-) -> str:
+def pair_figure(pair, size, images=(), *, kind: str = "matches", max_lines: int = 60, rng=None) -> str:
     """Two views side by side in one SVG: ``kind="matches"`` joins matched points (inliers blue, outliers red);
-    ``kind="epipolar"`` draws, for a few inliers, the epipolar line of each point in the other view (one colour
-    per correspondence), so a correct ``F`` makes every line pass through its point.
+    ``kind="epipolar"`` draws, for a few inliers of ``F``, the epipolar line of each point in the other view
+    (one colour per correspondence), so a correct ``F`` makes every line pass through its point.
 
-    ``pair`` has ``x1``, ``x2`` ``(M, 2)``, optional ``inliers`` (mask or indices), ``F``, ``i``, ``j``;
-    ``images`` the list of views (thumbnails of any size, scaled to ``size``) or ``None``.
+    ``pair`` is a :class:`selfcal.records.PairGeometry` (``i``, ``j``, ``x1``, ``x2``, ``inliers``, ``F``,
+    ``F_inliers``); ``images`` the thumbnails of the views (any size, scaled to ``size``), ``()`` for none.
     """
     w, h = size
-    x1 = np.asarray(pair["x1"], float).reshape(-1, 2)
-    x2 = np.asarray(pair["x2"], float).reshape(-1, 2)
-    inl = _inlier_mask(pair.get("inliers"), len(x1))
-    i, j = pair.get("i", 0), pair.get("j", 1)
+    x1 = np.asarray(pair.x1, float).reshape(-1, 2)
+    x2 = np.asarray(pair.x2, float).reshape(-1, 2)
+    inl = _inlier_mask(pair.F_inliers if kind == "epipolar" else pair.inliers, len(x1))
+    i, j = pair.i, pair.j
     gap = 14
     scale = _PANEL_W / w
     pw, ph = w * scale, h * scale
-    ims = list(images) if images is not None else []
+    ims = list(images)
     im1 = ims[i] if 0 <= i < len(ims) else None
     im2 = ims[j] if 0 <= j < len(ims) else None
     body = [_panel(im1, size, 0.0, scale, f"view {i}"), _panel(im2, size, pw + gap, scale, f"view {j}")]
@@ -144,7 +135,7 @@ def pair_figure(
                     f'<circle class="{"mpt" if inl[k] else "mpt out"}" cx="{px:.1f}" cy="{py:.1f}" r="2"/>'
                 )
     else:
-        F = np.asarray(pair["F"], float)
+        F = np.asarray(pair.F, float)
         good = np.flatnonzero(inl)
         if len(good) > 10:
             good = good[np.argsort(x1[good, 0])][np.linspace(0, len(good) - 1, 10).astype(int)]

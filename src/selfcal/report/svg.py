@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["nice_ticks", "Frame", "line_chart", "histogram", "interval_rows", "esc"]
+__all__ = ["nice_ticks", "Frame", "line_chart", "histogram_bins", "histogram", "interval_rows", "esc"]
 
 
 def esc(text) -> str:
@@ -219,6 +219,28 @@ def line_chart(
     return fr.svg("".join(body), title)
 
 
+def histogram_bins(values, bins: int = 30) -> tuple[np.ndarray, np.ndarray]:
+    """``(counts, edges)`` of the finite ``values`` over ``bins`` equal bins: from 0 when the values are
+    non-negative and start below a quarter of their maximum (errors and distances), else from their minimum.
+
+    Examples
+    --------
+    >>> counts, edges = histogram_bins([0.5, 1.0, 1.5, 4.0, float("nan")], bins=4)
+    >>> counts.tolist(), edges.tolist()
+    ([1, 2, 0, 1], [0.0, 1.0, 2.0, 3.0, 4.0])
+    """
+    v = np.asarray(values, float).ravel()
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        v = np.zeros(1)
+    lo, hi = float(v.min()), float(v.max())
+    if lo >= 0 and lo < 0.25 * hi:
+        lo = 0.0
+    if hi <= lo:
+        hi = lo + 1.0
+    return np.histogram(v, bins=bins, range=(lo, hi))
+
+
 def histogram(
     values,
     *,
@@ -230,17 +252,10 @@ def histogram(
     cls: str = "s0",
     marks: tuple = (),
 ) -> str:
-    """Histogram of ``values`` (finite ones), with vertical ``marks`` ``(value, label)`` (e.g. median, RMS)."""
-    v = np.asarray(values, float).ravel()
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        v = np.zeros(1)
-    lo, hi = float(v.min()), float(v.max())
-    if lo >= 0 and lo < 0.25 * hi:
-        lo = 0.0  # errors and distances start at zero
-    if hi <= lo:
-        hi = lo + 1.0
-    counts, edges = np.histogram(v, bins=bins, range=(lo, hi))
+    """Histogram of ``values`` (finite ones, binned by :func:`histogram_bins`: one bar per non-empty bin), with
+    vertical ``marks`` ``(value, label)`` (e.g. median, RMS)."""
+    counts, edges = histogram_bins(values, bins)
+    lo, hi = float(edges[0]), float(edges[-1])
     fr = Frame(width, height, (lo, hi), (0.0, float(counts.max()) * 1.1 or 1.0))
     body = [fr.axes(xlabel, "count")]
     base = float(fr.py(0))

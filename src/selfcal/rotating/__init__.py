@@ -1,7 +1,7 @@
 """``selfcal.rotating``: a camera rotating about its centre with per-frame intrinsics (Seo & Hong 1999).
 
 - :func:`calibrate` — per-frame K and rotations from the homographies frame 0 -> k (models ``"varying"``,
-  ``"fixed-pp"``, ``"fixed-pp-known-aspect"``, ``"constant"``), with a maximum-likelihood refinement on matches.
+  ``"shared-pp"``, ``"shared-pp-known-aspect"``, ``"constant"``), with a maximum-likelihood refinement on matches.
 - :func:`track` — a sequence of frames or frame-to-frame matches in, per-frame focal, principal point and
   pan/tilt/roll out, unreliable frames flagged.
 - :func:`mosaic` — the frames warped onto a cylinder or a plane with the recovered rotations.

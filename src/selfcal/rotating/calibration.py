@@ -8,14 +8,17 @@ a world point ``X`` to ``x ~ K_k R_k X`` (frame 0 is the world frame, ``R_0 = I`
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._validate import as_image_size, as_matrices, as_matrix, as_point_pairs, check_choice
 from ..camera import Intrinsics
+from ..determinacy import Determinacy, assess, describe, kind_of, parameters_at, verdict_from
 from ..errors import DegenerateError, InputError
 from ..linalg import project_to_so3, rotvec_from_rotation
+from ..reasons import Note, Reason
+from ..records import Verdict, stddev_from
 from .constant import constant_diac
 from .equations import conditioner, orthogonality_error
 from .params import MIN_HOMOGRAPHIES, MODELS, matrices_from_params, parameter_names, params_from_matrices
@@ -29,8 +32,6 @@ REFINEMENTS = ("auto", "none", "transfer", "weighted", "ml")
 # Rotations whose axes leave a parameter determined by less than this (degrees of the relevant rotation-vector
 # components, largest over the frames) are treated as the degenerate rotations of sections 4 and 5.
 DEGENERATE_DEG = 0.5
-# A focal standard deviation above this fraction of the focal length marks the calibration "weak".
-WEAK_FOCAL = 0.1
 # Focal lengths below this fraction of max(w, h) (a field of view over 157 degrees) are not a pinhole camera's.
 MIN_FOCAL = 0.1
 
@@ -44,20 +45,28 @@ class RotatingResult:
     intrinsics : tuple of :class:`~selfcal.Intrinsics`, one per frame (N + 1).
     rotations : (N + 1, 3, 3) ``R_k`` (frame 0 -> frame k camera coordinates), ``R_0 = I``, in SO(3).
     error : the orthogonality error ``E`` of eq. (8) at the final estimate (conditioned coordinates).
-    rms : residual RMS in pixels of the refinement (for ``"ml"`` the pixel-noise estimate
-        ``sqrt(SSR / (m - n))`` of the reprojection residuals; grid transfer for
-        ``"transfer"``, whitened units for ``"weighted"``), ``nan``-free: 0.0 when ``refinement == "none"``.
+    rms : residual RMS in pixels of the refinement: for ``"ml"`` the pixel-noise estimate
+        ``sqrt(SSR / (m - n))`` of the reprojection residuals of the matches; for ``"transfer"`` the RMS
+        transfer distance (pixels) of a grid of frame-0 points between the model's and the given homographies;
+        for ``"weighted"`` the RMS of the whitened homography entries (unitless, about 1 when the model holds);
+        0.0 when ``refinement == "none"``.
     covariance : (P, P) first-order covariance of the model parameters (pixels), ordered as
         ``parameter_names``; ``None`` when the refinement gives none (``"none"``, ``"transfer"``).
     parameter_names : names of the model's parameters, e.g. ``("cx", "cy", "f[0]", "f[1]")``.
+    stddev : dict name -> standard deviation (pixels) from ``covariance``; ``{}`` without one.
+    determinacy : dict name -> :class:`selfcal.determinacy.Determinacy` of every model parameter, by the one
+        policy (:func:`selfcal.determinacy.assess`) on ``stddev``; for ``"transfer"`` on the standard deviations
+        that 1 px of transfer noise would give (the refinement has no noise estimate); ``{}`` for ``"none"``.
+    verdict : :class:`selfcal.records.Verdict`: ``IMPLAUSIBLE`` when a principal point lies outside the image or
+        a focal length is below ``MIN_FOCAL * max(w, h)``; else ``INCONSISTENT`` when the refinement's RMS
+        (``"ml"``, ``"transfer"``) exceeds ``max_rms`` px — the homographies are not those of a rotating camera
+        of this model; else ``WEAK`` when any parameter is ``WEAK`` or worse in ``determinacy`` — the rotations
+        barely determine it (e.g. mostly about the optical axis); else ``GOOD``. Degenerate rotations raise.
+    warnings : tuple of :class:`selfcal.reasons.Note`, one per reason the verdict is not ``GOOD``
+        (``WEAK_PARAMETER`` / ``UNDETERMINED_PARAMETER`` naming the parameters, ``INCONSISTENT``,
+        ``IMPLAUSIBLE``).
     model, search, refinement : what was run.
     converged : the final solver reported success.
-    configuration : ``"general"``; ``"weak"`` when a focal length's standard deviation (for 1 px of noise with
-        ``"transfer"``, the estimated noise with ``"ml"``/``"weighted"``) exceeds ``WEAK_FOCAL`` of the focal
-        length — the rotations barely determine it (e.g. mostly about the optical axis); ``"inconsistent"`` when
-        the refinement's RMS exceeds ``max_rms`` px — the homographies are not those of a rotating camera of
-        this model; ``"implausible"`` when a principal point lies outside the image or a focal length is below
-        ``MIN_FOCAL * max(w, h)``. Degenerate rotations raise instead.
     """
 
     intrinsics: tuple
@@ -70,15 +79,10 @@ class RotatingResult:
     search: str
     refinement: str
     converged: bool
-    configuration: str = "general"
-
-    @property
-    def stddev(self) -> dict:
-        """Standard deviation of every model parameter (pixels), empty without a covariance."""
-        if self.covariance is None:
-            return {}
-        sd = np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
-        return dict(zip(self.parameter_names, sd.tolist(), strict=True))
+    stddev: dict = field(default_factory=dict)
+    determinacy: dict = field(default_factory=dict)
+    verdict: Verdict = Verdict.GOOD
+    warnings: tuple[Note, ...] = ()
 
     @property
     def focal_lengths(self) -> np.ndarray:
@@ -105,20 +109,66 @@ def _check_degenerate(model: str, R: np.ndarray) -> None:
     """Sections 4–5: rotations about the optical axis only leave the scale undetermined; about the x axis only
     alpha (fx), about the y axis only beta (fy), for the models with per-frame aspect."""
     w = np.degrees(np.array([rotvec_from_rotation(r) for r in R[1:]]))
+    names = parameter_names(model, len(R))
     if np.abs(w[:, :2]).max() < DEGENERATE_DEG:
         raise DegenerateError(
             "the rotations are about the optical axis only (largest pan/tilt "
-            f"{np.abs(w[:, :2]).max():.2f} degrees): the focal lengths are undetermined"
+            f"{np.abs(w[:, :2]).max():.2f} degrees): the focal lengths are undetermined",
+            code=Reason.OPTICAL_AXIS_ROTATION,
+            parameters=tuple(n for n in names if kind_of(n) == "focal"),
         )
-    if model in ("fixed-pp", "varying"):
+    if model in ("shared-pp", "varying"):
         if np.abs(w[:, 1:]).max() < DEGENERATE_DEG:
             raise DegenerateError(
-                "the rotations are about the x axis only: alpha (fx, the horizontal scale factor) is undetermined"
+                "the rotations are about the x axis only: alpha (fx, the horizontal scale factor) is undetermined",
+                code=Reason.OPTICAL_AXIS_ROTATION,
+                parameters=tuple(n for n in names if n.startswith("fx[")),
             )
         if np.abs(w[:, [0, 2]]).max() < DEGENERATE_DEG:
             raise DegenerateError(
-                "the rotations are about the y axis only: beta (fy, the vertical scale factor) is undetermined"
+                "the rotations are about the y axis only: beta (fy, the vertical scale factor) is undetermined",
+                code=Reason.OPTICAL_AXIS_ROTATION,
+                parameters=tuple(n for n in names if n.startswith("fy[")),
             )
+
+
+def _parameter_values(names, intr) -> dict[str, float]:
+    """Pixel value of every model parameter (``f[k]`` is frame k's ``fy``; unindexed names are frame 0's)."""
+    out = {}
+    for n in names:
+        base, _, k = n.partition("[")
+        K = intr[int(k[:-1]) if k else 0]
+        out[n] = float(getattr(K, "fy" if base == "f" else base))
+    return out
+
+
+def _verdict(
+    levels, sd, values, image_size, implausible, inconsistent, basis
+) -> tuple[Verdict, tuple[Note, ...]]:
+    """The verdict and its notes (see :class:`RotatingResult`); ``implausible``/``inconsistent``: the words, or
+    ``""`` when the estimate is not; ``basis``: what the standard deviations are for (appended to the notes)."""
+    notes = []
+    weak = [n for n, lv in levels.items() if lv == Determinacy.WEAK]
+    if weak:
+        spread = ", ".join(f"{n} ±{sd[n]:.3g} px" for n in weak)
+        notes.append(
+            Note(Reason.WEAK_PARAMETER, f"the rotations determine {spread} poorly{basis}", tuple(weak))
+        )
+    bad = parameters_at(levels, Determinacy.UNDETERMINED)
+    if bad:
+        notes.append(
+            Note(
+                Reason.UNDETERMINED_PARAMETER,
+                "the rotations do not determine " + describe(bad, sd, values, image_size) + basis,
+                bad,
+            )
+        )
+    if inconsistent:
+        notes.insert(0, Note(Reason.INCONSISTENT, inconsistent))
+    if implausible:
+        notes.insert(0, Note(Reason.IMPLAUSIBLE, implausible))
+    verdict = verdict_from(levels, implausible=bool(implausible), inconsistent=bool(inconsistent))
+    return verdict, tuple(notes)
 
 
 def _check_matches(matches, n):
@@ -147,11 +197,12 @@ def calibrate(
     Parameters
     ----------
     Hs : sequence of N (3, 3) arrays; ``Hs[k-1]`` maps frame 0 to frame k (``x_k ~ H_k x_0``, eq. 1).
-    model : ``"varying"`` (everything but the skew varies, sections 3 and 6, N >= 4), ``"fixed-pp"`` (fixed
-        principal point, per-frame scale factors, section 5, N >= 2), ``"fixed-pp-known-aspect"`` (fixed principal
-        point, ``fx = aspect * fy``, section 4, N >= 1) or ``"constant"`` (Hartley's constant K, N >= 2).
+    model : ``"varying"`` (everything but the skew varies, sections 3 and 6, N >= 4), ``"shared-pp"`` (one
+        principal point shared by every frame and estimated, per-frame scale factors, section 5, N >= 2),
+        ``"shared-pp-known-aspect"`` (the shared principal point, ``fx = aspect * fy``, section 4, N >= 1) or
+        ``"constant"`` (Hartley's constant K, N >= 2).
     image_size : ``(width, height)`` in pixels.
-    aspect : ``fx / fy`` for ``"fixed-pp-known-aspect"`` (default 1.0); ignored by the other models.
+    aspect : ``fx / fy`` for ``"shared-pp-known-aspect"`` (default 1.0); ignored by the other models.
     search : ``"lm"`` (Levenberg–Marquardt on eq. 8 from the image centre, default) or ``"area"`` (the paper's
         area search, a vectorised grid of the principal point within ``window`` of the centre). ``"constant"``
         needs no search (linear).
@@ -163,7 +214,7 @@ def calibrate(
     refine : ``"auto"`` (default: ``"ml"`` with matches, ``"weighted"`` with covariances, else ``"transfer"``,
         the transfer error of a grid of points), one of these explicitly, or ``"none"`` (the paper's eq. 8 only).
     window : half-size of the area search around the image centre, as a fraction of ``max(width, height)``.
-    max_rms : refinement RMS (pixels) above which the result is flagged ``configuration="inconsistent"``.
+    max_rms : refinement RMS (pixels) above which the verdict is ``Verdict.INCONSISTENT``.
 
     Returns
     -------
@@ -174,8 +225,10 @@ def calibrate(
     InputError
         malformed input, or fewer homographies than the model needs (the message says how many).
     DegenerateError
-        rotations that cannot determine the model (about the optical axis only; for ``"fixed-pp"`` and
-        ``"varying"`` about the x or y axis only; for ``"constant"`` all about one axis), or no real camera.
+        rotations that cannot determine the model (``Reason.OPTICAL_AXIS_ROTATION`` naming the focal parameters:
+        about the optical axis only; for ``"shared-pp"`` and ``"varying"`` about the x or y axis only;
+        ``Reason.CRITICAL_MOTION`` for ``"constant"``: all about one axis), or no real camera
+        (``Reason.IMPLAUSIBLE``).
 
     Examples
     --------
@@ -184,9 +237,22 @@ def calibrate(
     >>> from selfcal.rotating import calibrate, rotation_from_pan_tilt_roll
     >>> K0, K1 = Intrinsics(1000, 1000, 330, 230), Intrinsics(1100, 1100, 330, 230)
     >>> H = K1.K @ rotation_from_pan_tilt_roll(10, 10) @ K0.K_inv
-    >>> res = calibrate([H], model="fixed-pp-known-aspect", image_size=(640, 480))
+    >>> res = calibrate([H], model="shared-pp-known-aspect", image_size=(640, 480))
     >>> [round(k.fx, 3) for k in res.intrinsics]
     [1000.0, 1100.0]
+
+    Exact here, yet one homography would leave the focal lengths to about 2 % for 1 px of transfer error:
+
+    >>> res.verdict.name, res.warnings[0].code.name, res.warnings[0].parameters
+    ('WEAK', 'WEAK_PARAMETER', ('f[0]', 'f[1]'))
+
+    A roll about the optical axis leaves the focal lengths free; the refusal names them:
+
+    >>> roll = K1.K @ rotation_from_pan_tilt_roll(0, 0, 15) @ K0.K_inv
+    >>> calibrate([roll], model="shared-pp-known-aspect", image_size=(640, 480))
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the rotations are about the optical axis only (largest pan/tilt 0.00 degrees): the focal lengths are undetermined
     """
     check_choice(model, MODELS, "model")
     check_choice(search, SEARCHES, "search")
@@ -217,7 +283,7 @@ def calibrate(
     s = 1.0 / T[0, 0]
     Hn = T @ H @ Ti
     Hn /= np.linalg.norm(Hn, axis=(1, 2), keepdims=True)
-    known_aspect = float(aspect) if model == "fixed-pp-known-aspect" else None
+    known_aspect = float(aspect) if model == "shared-pp-known-aspect" else None
     model_aspect = known_aspect or 1.0
 
     if model == "constant":
@@ -235,7 +301,7 @@ def calibrate(
         start = solve_at(Hn, np.zeros(2), aspect=known_aspect or 1.0)
         R_start = np.array([project_to_so3(r) for r in start.R])
         _check_degenerate(model, np.concatenate([np.eye(3)[None], R_start]))
-        if model == "fixed-pp-known-aspect":
+        if model == "shared-pp-known-aspect":
             weights = axis_row_weights(R_start)
         sol = search_principal_points(Hn, search=search, row_weights=weights, **opts)
         Kn = np.zeros((n_frames, 3, 3))
@@ -281,32 +347,44 @@ def calibrate(
     try:
         intr = tuple(Intrinsics.from_K(k) for k in Kpix)
     except InputError as exc:
-        raise DegenerateError(f"the homographies give no real camera: {exc}") from None
+        raise DegenerateError(
+            f"the homographies give no real camera: {exc}", code=Reason.IMPLAUSIBLE
+        ) from None
     Mk = np.linalg.inv(Kn[1:]) @ Hn @ Kn[:1]
     E = float((orthogonality_error(Mk / np.cbrt(np.linalg.det(Mk))[:, None, None]) ** 2).sum())
-    configuration = "general"
+    names = parameter_names(model, n_frames)
+    values = _parameter_values(names, intr)
+    sens_sd = stddev_from(sens, names)
+    levels = assess(sens_sd, values, (w_img, h_img))
     fmin = min(min(k.fx, k.fy) for k in intr)
-    pp_out = any(not (0 <= k.cx <= w_img - 1 and 0 <= k.cy <= h_img - 1) for k in intr)
-    if pp_out or fmin < MIN_FOCAL * max(w_img, h_img):
-        configuration = "implausible"
-    elif kind in ("ml", "transfer") and rms > max_rms:
-        configuration = "inconsistent"
-    elif sens is not None:
-        names = parameter_names(model, n_frames)
-        sd = np.sqrt(np.clip(np.diag(sens), 0.0, None))
-        f_sd = [v for n, v in zip(names, sd, strict=True) if n.startswith(("f", "fx", "fy"))]
-        if max(f_sd) > WEAK_FOCAL * fmin:
-            configuration = "weak"
+    implausible = ""
+    if any(not (0 <= k.cx <= w_img - 1 and 0 <= k.cy <= h_img - 1) for k in intr):
+        implausible = "a principal point lies outside the image: not a rotating camera of this model"
+    elif fmin < MIN_FOCAL * max(w_img, h_img):
+        implausible = (
+            f"a focal length of {fmin:.3g} px is not a pinhole camera's (under {MIN_FOCAL:g} of the image)"
+        )
+    inconsistent = ""
+    if kind in ("ml", "transfer") and rms > max_rms:
+        inconsistent = (
+            f"the refinement's RMS {rms:.3g} px exceeds {max_rms:g} px: the homographies are not those of a "
+            f"rotating camera of model {model!r}"
+        )
+    basis = " (for 1 px of transfer error)" if kind == "transfer" else ""
+    verdict, notes = _verdict(levels, sens_sd, values, (w_img, h_img), implausible, inconsistent, basis)
     return RotatingResult(
         intrinsics=intr,
         rotations=R0,
         error=E,
         rms=float(rms),
         covariance=cov,
-        parameter_names=parameter_names(model, n_frames),
+        parameter_names=names,
         model=model,
         search=search_used,
         refinement=kind,
         converged=converged,
-        configuration=configuration,
+        stddev=stddev_from(cov, names),
+        determinacy=levels,
+        verdict=verdict,
+        warnings=notes,
     )

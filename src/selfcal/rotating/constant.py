@@ -10,6 +10,7 @@ import numpy as np
 
 from ..camera import Intrinsics
 from ..errors import DegenerateError
+from ..reasons import Reason
 
 __all__ = ["constant_diac"]
 
@@ -32,8 +33,9 @@ def constant_diac(Hn: np.ndarray) -> Intrinsics:
     Raises
     ------
     DegenerateError
-        when all rotations share one axis (``omega`` is then a one-parameter family, Hartley 1997) or when the
-        solution is not positive definite (no real camera: noise or a non-rotating camera).
+        when all rotations share one axis (``Reason.CRITICAL_MOTION``: ``omega`` is then a one-parameter family,
+        Hartley 1997) or when the solution is not positive definite (``Reason.IMPLAUSIBLE``, from
+        :meth:`selfcal.Intrinsics.from_kruppa`: no real camera, noise or a non-rotating camera).
     """
     Hn = Hn / np.cbrt(np.linalg.det(Hn))[:, None, None]
     # Rows: the upper triangle of H B_i H^T - B_i for every basis matrix B_i of a symmetric omega.
@@ -43,7 +45,8 @@ def constant_diac(Hn: np.ndarray) -> Intrinsics:
     _, s, Vt = np.linalg.svd(A)
     if s[-2] <= _AXIS_TOL * s[0]:
         raise DegenerateError(
-            "all rotations are about one axis: a constant K is not determined by them (rotate about two axes)"
+            "all rotations are about one axis: a constant K is not determined by them (rotate about two axes)",
+            code=Reason.CRITICAL_MOTION,
         )
     omega = np.einsum("b,bij->ij", Vt[-1], _BASIS)
     return Intrinsics.from_kruppa(omega * np.sign(omega[2, 2]))

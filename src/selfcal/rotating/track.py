@@ -2,8 +2,9 @@
 images via ORB features, or from given matches) are chained from an anchor frame, every ``window`` frames the
 window is calibrated with :func:`selfcal.rotating.calibrate` and the last frame becomes the next anchor
 (re-anchoring bounds the drift of the chain and keeps the memory constant in the number of frames).
-Frames whose homography is unreliable (too few inliers, large transfer error, failed fit) are flagged with the
-reason and skipped; frames whose window cannot be calibrated (degenerate rotations) are flagged too.
+Frames whose homography is unreliable (too few inliers, large transfer error, failed fit) are flagged with a
+:class:`selfcal.reasons.Note` (the reason's code and words) and skipped; frames whose window cannot be calibrated
+(degenerate rotations) are flagged too.
 
 Convention: ``x_k ~ H x_{k-1}``; per-frame rotations are relative to frame 0 (or to the first frame of the
 segment after a break), pan/tilt/roll as :mod:`selfcal.rotating.angles`.
@@ -19,6 +20,9 @@ import numpy as np
 
 from .._validate import as_point_pairs, as_rng, check_choice
 from ..errors import InputError, SelfCalError
+from ..reasons import Note, Reason
+from ..records import Verdict
+from ..twoview import homography as fit_homography
 from .angles import pan_tilt_roll
 from .calibration import MIN_HOMOGRAPHIES, MODELS, calibrate
 
@@ -31,29 +35,32 @@ class TrackResult:
 
     Attributes
     ----------
-    focal : (F, 2) ``(fx, fy)`` pixels; NaN where ``reliable`` is False.
-    principal_point : (F, 2) pixels; NaN where ``reliable`` is False.
+    focal_lengths : (F, 2) ``(fx, fy)`` pixels (as :attr:`RotatingResult.focal_lengths`); NaN where the frame
+        was not estimated.
+    principal_points : (F, 2) ``(cx, cy)`` pixels; NaN where the frame was not estimated.
     angles : (F, 3) pan, tilt, roll in degrees relative to the first frame of the frame's segment.
-    rotations : (F, 3, 3) the same as matrices (NaN where not reliable).
-    reliable : (F,) bool.
-    reason : tuple of F strings, ``""`` for reliable frames, otherwise why the frame was flagged.
+    rotations : (F, 3, 3) the same as matrices (NaN where not estimated).
+    reliable : (F,) bool: estimated and not flagged.
+    flags : tuple of F ``None`` (a reliable frame) or :class:`selfcal.reasons.Note`: why the frame was flagged,
+        with its code (``TOO_FEW`` matches, ``NO_OVERLAP``: too few inliers, ``INCONSISTENT``: a large transfer
+        error or window RMS, ``IMPLAUSIBLE`` window, or the code of the window calibration's refusal).
     segment : (F,) int, increments where the chain broke and orientation restarted.
     inliers : (F,) int, inliers of the homography linking the frame to its predecessor (0 for frame 0).
-    configuration : tuple of F strings, the ``configuration`` of the window calibration that estimated the
-        frame (``"general"`` or ``"weak"``; ``"implausible"`` and ``"inconsistent"`` windows are flagged
-        unreliable), ``""`` where none did.
+    verdict : tuple of F :class:`selfcal.records.Verdict` of the window calibration that estimated the frame
+        (``GOOD`` or ``WEAK``; ``IMPLAUSIBLE`` and ``INCONSISTENT`` windows are flagged unreliable), ``None``
+        where none did.
     model : the camera model used per window.
     """
 
-    focal: np.ndarray
-    principal_point: np.ndarray
+    focal_lengths: np.ndarray
+    principal_points: np.ndarray
     angles: np.ndarray
     rotations: np.ndarray
     reliable: np.ndarray
-    reason: tuple
+    flags: tuple
     segment: np.ndarray
     inliers: np.ndarray
-    configuration: tuple
+    verdict: tuple
     model: str
 
     @property
@@ -91,42 +98,57 @@ class _Features:
         return a[0][i], b[0][j]
 
 
+def _refusal(exc: SelfCalError, words: str) -> Note:
+    """A flag from a refusal: its code and parameters (``OTHER`` for an error without a code)."""
+    return Note(getattr(exc, "code", Reason.OTHER), f"{words}: {exc}", getattr(exc, "parameters", ()))
+
+
 def _link(x1, x2, *, threshold, min_inliers, min_inlier_ratio, max_rms, rng, homography):
-    """Frame-to-frame homography ``x2 ~ H x1`` and ``(H, n_inliers, reason)``; reason is "" when reliable."""
+    """Frame-to-frame homography ``x2 ~ H x1`` and ``(H, n_inliers, flag)``; flag is None when reliable."""
     if len(x1) < max(min_inliers, 4):
-        return None, len(x1), f"{len(x1)} matches, at least {max(min_inliers, 4)} needed"
+        return (
+            None,
+            len(x1),
+            Note(Reason.TOO_FEW, f"{len(x1)} matches, at least {max(min_inliers, 4)} needed"),
+        )
     if homography == "opencv":
         H, mask = cv2.findHomography(x1, x2, cv2.USAC_MAGSAC, threshold)
         if H is None:
-            return None, 0, "no homography found"
+            return None, 0, Note(Reason.NO_OVERLAP, "no homography found")
         inl = mask.ravel().astype(bool)
         y = cv2.perspectiveTransform(x1[inl].reshape(-1, 1, 2), H).reshape(-1, 2)
         rms = float(np.sqrt(np.mean(np.sum((y - x2[inl]) ** 2, axis=1)))) if inl.any() else np.inf
     else:
-        from ..twoview import homography as fit
-
         try:
-            r = fit(x1, x2, robust=True, threshold=threshold, rng=rng, classify=False)
+            r = fit_homography(x1, x2, robust=True, threshold=threshold, rng=rng, classify=False)
         except SelfCalError as exc:
-            return None, 0, f"homography failed: {exc}"
+            return None, 0, _refusal(exc, "homography failed")
         H, inl, rms = r.H, r.inliers, r.rms
     n = int(inl.sum())
     if n < min_inliers or n < min_inlier_ratio * len(x1):
         return (
             None,
             n,
-            f"{n} homography inliers of {len(x1)} matches, at least {min_inliers} and {min_inlier_ratio:.0%} needed",
+            Note(
+                Reason.NO_OVERLAP,
+                f"{n} homography inliers of {len(x1)} matches, at least {min_inliers} and {min_inlier_ratio:.0%} "
+                "needed",
+            ),
         )
     if not rms <= max_rms:
-        return None, n, f"homography transfer RMS {rms:.2f} px exceeds {max_rms} px"
-    return H / np.linalg.norm(H), n, ""
+        return (
+            None,
+            n,
+            Note(Reason.INCONSISTENT, f"homography transfer RMS {rms:.2f} px exceeds {max_rms} px"),
+        )
+    return H / np.linalg.norm(H), n, None
 
 
 def track(
     source: Iterable,
     *,
     image_size: tuple[int, int] | None = None,
-    model: str = "fixed-pp-known-aspect",
+    model: str = "shared-pp-known-aspect",
     aspect: float = 1.0,
     window: int = 5,
     min_inliers: int = 20,
@@ -146,8 +168,8 @@ def track(
         ``(x_prev, x_cur)`` (each (M, 2) pixels, ``F - 1`` pairs for ``F`` frames). Consumed once, streaming.
     image_size : ``(width, height)``; required with matches, taken from the frames otherwise.
     model : camera model of each window, see :func:`selfcal.rotating.calibrate` (default
-        ``"fixed-pp-known-aspect"``, the broadcast zoom lens; ``"varying"`` frees the principal point per frame).
-    aspect : ``fx / fy`` for ``"fixed-pp-known-aspect"``.
+        ``"shared-pp-known-aspect"``, the broadcast zoom lens; ``"varying"`` frees the principal point per frame).
+    aspect : ``fx / fy`` for ``"shared-pp-known-aspect"``.
     window : homographies per calibration window (default 5; at least what the model needs).
     min_inliers, min_inlier_ratio, max_rms : a link with fewer inliers (or a smaller fraction of its matches
         inliers) or a larger transfer RMS (pixels) is unreliable.
@@ -164,6 +186,13 @@ def track(
     -------
     TrackResult
 
+    Raises
+    ------
+    InputError
+        An empty source, matches without ``image_size``, frames of different sizes, bad options (a window
+        shorter than the model needs...). Unreliable links and windows that cannot be calibrated do not
+        raise: their frames are flagged (``TrackResult.flags``).
+
     Examples
     --------
     >>> from selfcal.simulate import zoom_sequence
@@ -171,8 +200,15 @@ def track(
     >>> seq = zoom_sequence(0, n_frames=11, noise=0.3)
     >>> pairs = [seq.matches(k - 1, k) for k in range(1, seq.n_frames)]
     >>> res = track(pairs, image_size=seq.image_size)
-    >>> bool(res.reliable.all()), res.focal.shape
+    >>> bool(res.reliable.all()), res.focal_lengths.shape
     (True, (11, 2))
+
+    The per-frame-principal-point model needs four homographies per window:
+
+    >>> track(pairs, image_size=seq.image_size, model="varying", window=3)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.InputError: window must hold at least 4 homographies for model 'varying', got 3
     """
     check_choice(model, MODELS, "model")
     if refine not in ("transfer", "none"):
@@ -187,19 +223,19 @@ def track(
         threshold=threshold, min_inliers=min_inliers, min_inlier_ratio=min_inlier_ratio, max_rms=max_rms
     )
     opts.update(rng=rng, homography=homography)
-    focal, pp, rots, reason, seg, inl, conf = [], [], [], [], [], [], []
+    focal, pp, rots, flag, seg, inl, verdict = [], [], [], [], [], [], []
 
     # The current window: frame indices and chained homographies from its anchor (frame indices[0]).
     state = {"idx": [], "H": [], "R_anchor": np.eye(3), "segment": 0, "prev": None}
 
-    def new_frame(k, ok_reason, n_inl):
+    def new_frame(k, note, n_inl):
         focal.append(np.full(2, np.nan))
         pp.append(np.full(2, np.nan))
         rots.append(np.full((3, 3), np.nan))
-        reason.append(ok_reason)
+        flag.append(note)
         seg.append(state["segment"])
         inl.append(n_inl)
-        conf.append("")
+        verdict.append(None)
 
     def flush(final=False):
         idx, Hs, R_anchor = state["idx"], state["H"], state["R_anchor"]
@@ -211,24 +247,27 @@ def track(
             idx, R_anchor = p_idx + idx[1:], p_R
         if not Hs or len(Hs) < (need if final else window):
             for k in idx[1:]:
-                if not reason[k]:
-                    reason[k] = f"too few frames in the window for model {model!r} (needs {need + 1})"
+                if flag[k] is None:
+                    flag[k] = Note(
+                        Reason.TOO_FEW, f"too few frames in the window for model {model!r} (needs {need + 1})"
+                    )
             return
         try:
             res = calibrate(Hs, model=model, image_size=size, aspect=aspect, refine=refine)
         except SelfCalError as exc:
             for k in idx:
-                if not reason[k]:
-                    reason[k] = f"window calibration failed: {exc}"
+                if flag[k] is None:
+                    flag[k] = _refusal(exc, "window calibration failed")
             state.update(idx=[idx[-1]], H=[], R_anchor=np.eye(3), segment=state["segment"] + 1, prev=None)
             return
-        bad = res.configuration in ("implausible", "inconsistent")
+        bad = res.verdict in (Verdict.IMPLAUSIBLE, Verdict.INCONSISTENT)
         for j, k in enumerate(idx):
             if j < len(idx) - fresh + 1 and np.isfinite(focal[k]).all():
                 continue  # estimated by the previous window
-            conf[k] = res.configuration
-            if bad and not reason[k]:
-                reason[k] = f"window calibration is {res.configuration}"
+            verdict[k] = res.verdict
+            if bad and flag[k] is None:
+                code = Reason.IMPLAUSIBLE if res.verdict is Verdict.IMPLAUSIBLE else Reason.INCONSISTENT
+                flag[k] = Note(code, f"window calibration is {res.verdict.name}: {res.warnings[0]}")
             K = res.intrinsics[j]
             focal[k] = np.array([K.fx, K.fy])
             pp[k] = np.array([K.cx, K.cy])
@@ -246,13 +285,13 @@ def track(
     if use_matches:
         if size is None:
             raise InputError("image_size is required when tracking from matches")
-        new_frame(0, "", 0)
+        new_frame(0, None, 0)
         items = [first]
     else:
         features = _Features(n_features)
         prev = features.detect(first)
         size = size or tuple(prev[2])
-        new_frame(0, "", 0)
+        new_frame(0, None, 0)
         items = []
     state["idx"] = [0]
     k = 0
@@ -267,7 +306,15 @@ def track(
                 # Matches cannot skip a frame: the chain breaks and this frame anchors a new segment.
                 flush(final=True)
                 state.update(idx=[k], H=[], R_anchor=np.eye(3), segment=state["segment"] + 1, prev=None)
-                new_frame(k, f"chain broken before this frame ({why}); orientation restarts here", n)
+                new_frame(
+                    k,
+                    Note(
+                        why.code,
+                        f"chain broken before this frame ({why}); orientation restarts here",
+                        why.parameters,
+                    ),
+                    n,
+                )
                 continue
         else:
             cur = features.detect(item)
@@ -287,15 +334,16 @@ def track(
             flush()
     flush(final=True)
     focal, pp, rots = np.array(focal), np.array(pp), np.array(rots)
-    reliable = np.isfinite(focal).all(axis=1) & np.array([not r for r in reason])
-    for k in np.flatnonzero(~np.isfinite(focal).all(axis=1) & np.array([not r for r in reason])):
-        reason[k] = "not calibrated"
+    unflagged = np.array([f is None for f in flag])
+    reliable = np.isfinite(focal).all(axis=1) & unflagged
+    for k in np.flatnonzero(~np.isfinite(focal).all(axis=1) & unflagged):
+        flag[k] = Note(Reason.TOO_FEW, "not calibrated: no window with enough frames holds it")
     angles = np.full((len(rots), 3), np.nan)
     good = np.isfinite(rots).all(axis=(1, 2))
     if good.any():
         angles[good] = pan_tilt_roll(rots[good])
     return TrackResult(
-        focal, pp, angles, rots, reliable, tuple(reason), np.array(seg), np.array(inl), tuple(conf), model
+        focal, pp, angles, rots, reliable, tuple(flag), np.array(seg), np.array(inl), tuple(verdict), model
     )
 
 

@@ -5,13 +5,29 @@ seeded ``numpy.random.Generator`` (or an int seed; ``None`` means seed 0).
 - :mod:`.seo_hong` — rotating and zooming camera with per-frame intrinsics.
 - :mod:`.radial` — radially symmetric cameras (barrel to para-catadioptric beyond 180 degrees), line images,
   translation tracks, a plane seen twice.
-- :mod:`.render` — rendered images of a textured non-planar scene (OpenCV remap), lenses, sequences.
+- :mod:`.lenses` — the lenses images are rendered through and the camera's ray projection.
+- :mod:`.scene` — the textured room (walls, boxes, a panel) or wall, and ray intersection with it.
+- :mod:`.render` — the rasteriser (OpenCV remap) and the exact projection of world points.
+- :mod:`.sequences` — rendered sequences with their ground truth (moving, rotating, fisheye, degenerate).
+
+A leaf of the estimators: nothing here imports them (they are tested on what it generates).
 """
 
-from . import luong_faugeras, radial, render, seo_hong
+from . import lenses, luong_faugeras, radial, render, scene, seo_hong, sequences
+from .lenses import *  # noqa: F403
 from .luong_faugeras import *  # noqa: F403
 from .radial import *  # noqa: F403
 from .render import *  # noqa: F403
+from .scene import *  # noqa: F403
 from .seo_hong import *  # noqa: F403
+from .sequences import *  # noqa: F403
 
-__all__ = [*luong_faugeras.__all__, *seo_hong.__all__, *radial.__all__, *render.__all__]
+__all__ = [
+    *luong_faugeras.__all__,
+    *seo_hong.__all__,
+    *radial.__all__,
+    *lenses.__all__,
+    *scene.__all__,
+    *render.__all__,
+    *sequences.__all__,
+]

@@ -301,7 +301,7 @@ def multi_view(
     K = K or lf_intrinsics()
     if n_views < 2:
         raise InputError(f"n_views must be at least 2, got {n_views}")
-    center = np.array([0.0, 0.0, depth])
+    centre = np.array([0.0, 0.0, depth])
     Rs, ts = [np.eye(3)], [np.zeros(3)]
     for _ in range(1, n_views):
         # Camera centre moved by a random offset, then rotated to look back at the cloud, plus a random roll.
@@ -309,7 +309,7 @@ def multi_view(
         d = rng.normal(size=3)
         d[2] *= 0.3
         C = float(norm) * d / np.linalg.norm(d)
-        z = center - C
+        z = centre - C
         z /= np.linalg.norm(z)
         up = np.array([0.0, 1.0, 0.0])
         x = np.cross(up, z)
@@ -324,7 +324,7 @@ def multi_view(
     if planar:
         X = _sample_points(rng, 4 * n_points, spread, True) + np.array([0, 0, depth - spread / 2])
     else:
-        X = center + rng.uniform(-spread / 2, spread / 2, size=(4 * n_points, 3))
+        X = centre + rng.uniform(-spread / 2, spread / 2, size=(4 * n_points, 3))
     obs = np.full((n_views, len(X), 2), np.nan)
     for v in range(n_views):
         x, inside = _visible(K, Rs[v], ts[v], X, image_size)

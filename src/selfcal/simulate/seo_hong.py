@@ -4,7 +4,7 @@ pixel noise; the paper's Table 1 protocol and a zoom sequence of 10+ frames.
 
 Convention: frame k sees a direction ``d`` (frame-0 camera coordinates) at ``x_k ~ K_k R_k d`` with ``R_0 = I``, so
 ``x_k ~ H_k x_0`` with ``H_k = K_k R_k K_0^-1``; rotations are built as ``Rz(roll) Rx(tilt) Ry(pan)`` (degrees,
-see :mod:`selfcal.rotating.angles`). Pixels as OpenCV.
+the convention of :mod:`selfcal.rotating.angles`, whose ``pan_tilt_roll`` reads them back). Pixels as OpenCV.
 """
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .._validate import as_rng
 from ..camera import Intrinsics
 from ..errors import InputError
-from ..rotating.angles import rotation_from_pan_tilt_roll
 
 __all__ = [
     "SH_IMAGE_SIZE",
@@ -83,6 +83,12 @@ class RotatingScene:
         obs = self.observations if noisy else self.observations_true
         ok = np.isfinite(obs[i, :, 0]) & np.isfinite(obs[j, :, 0])
         return obs[i, ok], obs[j, ok]
+
+
+def _rotation(pan, tilt, roll) -> np.ndarray:
+    """``Rz(roll) @ Rx(tilt) @ Ry(pan)`` (degrees): written here, not imported from ``selfcal.rotating``, so that
+    the simulator stays below the estimators it feeds (``tests/simulate`` checks the two conventions agree)."""
+    return Rotation.from_euler("ZXY", [roll, tilt, pan], degrees=True).as_matrix()
 
 
 def _project(K: Intrinsics, R, d, image_size):
@@ -171,7 +177,7 @@ def table1_scene(rng=None, *, noise: float = 0.5, n_points: int = 100) -> Rotati
     t = SH_TABLE1["truth"]
     K0 = Intrinsics(t["f0"], t["f0"], t["u"], t["v"])
     K1 = Intrinsics(t["f1"], t["f1"], t["u"], t["v"])
-    R1 = rotation_from_pan_tilt_roll(t["ry"], t["rx"], t["rz"])
+    R1 = _rotation(t["ry"], t["rx"], t["rz"])
     return rotating_scene(rng, intrinsics=[K0, K1], rotations=[np.eye(3), R1], n_points=n_points, noise=noise)
 
 
@@ -205,7 +211,7 @@ class ZoomProfile:
                 pp = pp + rng.normal(scale=self.pp_drift, size=2)
             fk = self.f_start * self.zoom ** (i / (self.n_frames - 1))
             roll = self.roll_deg * rng.normal() if i else 0.0
-            R = rotation_from_pan_tilt_roll(self.pan_deg * i, self.tilt_deg * np.sin(0.7 * i), roll)
+            R = _rotation(self.pan_deg * i, self.tilt_deg * np.sin(0.7 * i), roll)
             yield Intrinsics(self.aspect * fk, fk, *pp), R
 
 

@@ -7,6 +7,7 @@ import numpy as np
 
 from .._validate import as_point_pairs
 from ..errors import DegenerateError
+from ..reasons import Reason
 
 # Relative size of the second principal axis of a point set below which it is taken as a line: above the
 # rounding of the Gram-matrix route (sqrt(eps) ~ 1.5e-8) yet far below any real spread of matches.
@@ -22,9 +23,9 @@ def check_spread(x: np.ndarray, what: str) -> None:
     s = np.sqrt(np.maximum([mid + rad, mid - rad], 0.0))
     scale = max(1.0, float(np.abs(x).max()))
     if s[0] <= _COLLINEAR_RTOL * scale:
-        raise DegenerateError(f"all points in {what} coincide")
+        raise DegenerateError(f"all points in {what} coincide", code=Reason.DEGENERATE_GEOMETRY)
     if s[1] <= _COLLINEAR_RTOL * s[0]:
-        raise DegenerateError(f"the points in {what} are collinear")
+        raise DegenerateError(f"the points in {what} are collinear", code=Reason.DEGENERATE_GEOMETRY)
 
 
 def point_pairs(x1, x2, min_count: int, what: str = "") -> tuple[np.ndarray, np.ndarray]:

@@ -1,6 +1,7 @@
-"""What a pair of views can tell: the ``Configuration`` of two views, decided by Torr's geometric robust
-information criterion (GRIC) between a fundamental matrix and a homography, and, when the homography wins,
-whether it is conjugate to a rotation (a camera turning about its centre) or induced by a plane.
+"""What a pair of views can tell: the :class:`~selfcal.records.Configuration` of two views (the enum lives in
+the leaf module :mod:`selfcal.records` and is re-exported here), decided by Torr's geometric robust information
+criterion (GRIC) between a fundamental matrix and a homography, and, when the homography wins, whether it is
+conjugate to a rotation (a camera turning about its centre) or induced by a plane.
 
 GRIC (Torr 1998) of a model of dimension ``d`` with ``k`` parameters fitted to ``n`` matches (data
 dimension ``r = 4``) with squared errors ``e_i^2`` and noise ``sigma``::
@@ -13,12 +14,12 @@ the homography. The model with the lower GRIC explains the data with fewer effec
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import DegenerateError, InputError
+from ..records import Configuration  # re-exported: the enum lives in the leaf records module
 from ._charts import central_jacobian
 from .covariance import _homography_covariance
 from .epipolar import _sampson
@@ -30,25 +31,6 @@ __all__ = ["Configuration", "ModelSelection", "gric", "select_model", "is_rotati
 # ratio of each other is taken as conjugate to a rotation (K R K^-1); with one, the test is statistical.
 ROTATION_TOL = 0.03
 GATE = 3.0  # matches within GATE * threshold of F or of H take part in the model selection
-
-
-class Configuration(enum.Enum):
-    """The configuration of two views.
-
-    - ``GENERAL``: a non-planar scene seen from two centres; F is determined.
-    - ``PLANAR``: one homography explains the matches because the scene is a plane (or the camera also
-      zooms); F is not unique (a 2-parameter family ``[e2]_x H``).
-    - ``PANORAMIC``: pure rotation about the centre, ``H = K R K^-1``; F is undefined.
-    - ``DEGENERATE``: the views do not move (the matches are the identity) or the matches determine neither.
-    """
-
-    GENERAL = "general"
-    PLANAR = "planar"
-    PANORAMIC = "panoramic"
-    DEGENERATE = "degenerate"
-
-    def __str__(self) -> str:
-        return self.name
 
 
 @dataclass(frozen=True)

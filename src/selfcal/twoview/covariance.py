@@ -18,6 +18,7 @@ import numpy as np
 from .._validate import as_matrix
 from ..errors import DegenerateError
 from ..linalg import hartley_normalization
+from ..reasons import Reason
 from ._charts import Rank2Chart, UnitChart
 from ._checks import point_pairs
 from .epipolar import _residual_jacobians
@@ -32,14 +33,18 @@ def _propagate(r0: np.ndarray, J: np.ndarray, M: np.ndarray, dM: np.ndarray, dof
     if sigma is None:
         if dof <= 0:
             raise DegenerateError(
-                f"{J.shape[0]} residuals leave no redundancy to estimate the noise of {what}"
+                f"{J.shape[0]} residuals leave no redundancy to estimate the noise of {what}",
+                code=Reason.TOO_FEW,
             )
         sigma2 = float(r0 @ r0) / dof
     else:
         sigma2 = float(sigma) ** 2
     w, V = np.linalg.eigh(J.T @ J)
     if w[0] <= 1e-13 * w[-1]:
-        raise DegenerateError(f"the matches do not determine {what} (its information matrix is singular)")
+        raise DegenerateError(
+            f"the matches do not determine {what} (its information matrix is singular)",
+            code=Reason.DEGENERATE_GEOMETRY,
+        )
     nm = np.linalg.norm(M)
     m = M.ravel() / nm
     G = (dM - np.outer(m, m @ dM)) / nm

@@ -13,6 +13,7 @@ import numpy as np
 from .._validate import as_matrix, as_point_pairs, as_points
 from ..errors import DegenerateError, InputError
 from ..linalg import homogeneous
+from ..reasons import Reason
 
 __all__ = ["epipoles", "epipolar_lines", "epipolar_distances", "symmetric_epipolar_rms", "sampson_distance"]
 
@@ -48,7 +49,10 @@ def epipoles(F) -> tuple[np.ndarray, np.ndarray]:
     if S[0] == 0:
         raise InputError("F is the zero matrix")
     if S[1] < 1e-12 * S[0]:
-        raise DegenerateError(f"F has rank {int(S[0] > 0)}, not 2: its epipoles are not defined")
+        raise DegenerateError(
+            f"F has rank {int(S[0] > 0)}, not 2: its epipoles are not defined",
+            code=Reason.DEGENERATE_GEOMETRY,
+        )
     return _signed(Vt[2]), _signed(U[:, 2])
 
 
@@ -89,7 +93,9 @@ def epipolar_lines(F, x, *, image: int = 2) -> np.ndarray:
     lines = homogeneous(x) @ (F.T if image == 2 else F)
     n = np.hypot(lines[:, 0], lines[:, 1])
     if np.any(n == 0):
-        raise DegenerateError("a point is at an epipole: its epipolar line is not defined")
+        raise DegenerateError(
+            "a point is at an epipole: its epipolar line is not defined", code=Reason.DEGENERATE_GEOMETRY
+        )
     return lines / n[:, None]
 
 

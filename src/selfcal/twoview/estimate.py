@@ -17,6 +17,7 @@ from scipy.stats import binom
 
 from .._validate import as_rng, check_choice
 from ..errors import DegenerateError, InputError
+from ..reasons import Reason
 from ._checks import check_spread, point_pairs
 from .configuration import Configuration, ModelSelection, select_model
 from .covariance import _fundamental_covariance, _homography_covariance
@@ -174,7 +175,8 @@ def _fit(a, b, what, fit, *, robust, threshold, rng, rechecks=_RECHECKS, iters=N
     inl, M_cv = usac_inliers(a, b, model=what, threshold=threshold, rng=rng, **kw)
     if inl.sum() < min_count:
         raise DegenerateError(
-            f"robust {what} estimation kept {inl.sum()} inliers, at least {min_count} are needed"
+            f"robust {what} estimation kept {inl.sum()} inliers, at least {min_count} are needed",
+            code=Reason.TOO_FEW,
         )
     if contender is not None and inl.sum() < contender * len(a):
         return M_cv, inl, inl
@@ -193,7 +195,8 @@ def _fit(a, b, what, fit, *, robust, threshold, rng, rechecks=_RECHECKS, iters=N
     inl = error(M, a, b) < threshold
     if inl.sum() < min_count:
         raise DegenerateError(
-            f"the refined {what} keeps {inl.sum()} inliers, at least {min_count} are needed"
+            f"the refined {what} keeps {inl.sum()} inliers, at least {min_count} are needed",
+            code=Reason.TOO_FEW,
         )
     return M, inl, support
 
@@ -279,6 +282,33 @@ def significant(error, M, a, b, inliers, *, minimal: int, threshold: float) -> b
     return bool(excess >= MIN_EXCESS and binom.sf(excess - 1, n - minimal, p) < CHANCE)
 
 
+# Why F is not unique, per configuration other than GENERAL (the words and the code of the refusal).
+_NOT_GENERAL = {
+    Configuration.PLANAR: (
+        "the matches are PLANAR: a homography explains them, F is not unique",
+        Reason.PLANAR_SCENE,
+    ),
+    Configuration.PANORAMIC: (
+        "the matches are PANORAMIC: the camera only rotated (a homography explains them), F is not defined",
+        Reason.DEGENERATE_GEOMETRY,
+    ),
+    Configuration.DEGENERATE: (
+        "the matches are DEGENERATE: the views did not move, F is not defined",
+        Reason.DEGENERATE_GEOMETRY,
+    ),
+}
+
+
+def _not_general(configuration: Configuration, chance: bool) -> DegenerateError:
+    if chance:
+        return DegenerateError(
+            "the matches are DEGENERATE: no more of them agree with F than random matches would",
+            code=Reason.RANDOM_MATCHES,
+        )
+    message, code = _NOT_GENERAL[configuration]
+    return DegenerateError(message, code=code)
+
+
 def fundamental(
     x1,
     x2,
@@ -329,8 +359,10 @@ def fundamental(
     InputError
         Fewer than 8 matches, NaN/inf, mismatched shapes, unknown method, bad threshold.
     DegenerateError
-        All points coincident or collinear (in either image), fewer than 8 robust inliers, or a
-        configuration other than GENERAL with ``require_general=True``.
+        All points coincident or collinear (in either image; ``Reason.DEGENERATE_GEOMETRY``), fewer than 8
+        robust inliers (``Reason.TOO_FEW``), or a configuration other than GENERAL with
+        ``require_general=True`` (``Reason.PLANAR_SCENE`` for PLANAR, ``Reason.RANDOM_MATCHES`` when the
+        support is no more than chance, ``Reason.DEGENERATE_GEOMETRY`` for PANORAMIC or no motion).
 
     Examples
     --------
@@ -339,6 +371,14 @@ def fundamental(
     >>> r = fundamental(s.x1, s.x2, rng=0)
     >>> r.configuration.name, bool(r.rms < 1.0), bool((r.inliers == ~s.outlier).mean() > 0.9)
     ('GENERAL', True, True)
+
+    A camera that only turned determines no F; ``require_general=True`` refuses:
+
+    >>> p = two_view(rng=0, n_points=200, noise=0.5, motion="rotation")
+    >>> fundamental(p.x1, p.x2, rng=0, require_general=True)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the matches are PANORAMIC: the camera only rotated (a homography explains them), F is not defined
     """
     a, b, threshold, rng = _inputs(x1, x2, method, METHODS, threshold, rng, 8)
     F, inl, sup = _fit_f(a, b, method, robust, threshold, rng)
@@ -347,12 +387,11 @@ def fundamental(
     except DegenerateError:
         H = None
     sel = select_model(a, b, F, H, threshold=threshold)
-    if robust and not significant(_f_error, F, a, b, inl, minimal=7, threshold=threshold):
+    chance = robust and not significant(_f_error, F, a, b, inl, minimal=7, threshold=threshold)
+    if chance:
         sel = replace(sel, configuration=Configuration.DEGENERATE)  # no more support than random matches get
     if require_general and sel.configuration is not Configuration.GENERAL:
-        raise DegenerateError(
-            f"the matches are {sel.configuration.name}: a homography explains them, F is not unique"
-        )
+        raise _not_general(sel.configuration, chance)
     cov = None
     if sel.configuration is Configuration.GENERAL:
         try:
@@ -402,7 +441,8 @@ def homography(
     InputError
         Fewer than 4 matches, NaN/inf, mismatched shapes, unknown method, bad threshold.
     DegenerateError
-        Coincident or collinear points, fewer than 4 robust inliers, a singular homography.
+        Coincident or collinear points or a singular homography (``Reason.DEGENERATE_GEOMETRY``), fewer than
+        4 robust inliers (``Reason.TOO_FEW``).
 
     Examples
     --------
@@ -411,6 +451,15 @@ def homography(
     >>> r = homography(s.x1, s.x2, rng=0)
     >>> r.configuration.name, bool(r.rms < 1.0)
     ('PANORAMIC', True)
+
+    Points on one line determine no homography:
+
+    >>> import numpy as np
+    >>> line = np.stack([np.arange(10.0), 2.0 * np.arange(10.0)], axis=1)
+    >>> homography(line, line + 5.0)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the points in x1 are collinear
     """
     a, b, threshold, rng = _inputs(x1, x2, method, H_METHODS, threshold, rng, 4)
     H, inl, sup = _fit_h(a, b, method, robust, threshold, rng)

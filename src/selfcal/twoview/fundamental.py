@@ -17,6 +17,7 @@ from scipy.sparse import csr_matrix
 
 from ..errors import DegenerateError, InputError
 from ..linalg import hartley_normalization, homogeneous
+from ..reasons import Reason
 from ._charts import Rank2Chart
 from ._checks import point_pairs
 from .epipolar import _algebraic, _residual_jacobians
@@ -135,7 +136,8 @@ def seven_point(x1, x2) -> list[np.ndarray]:
     scale = np.abs(coef).max()
     if scale == 0:
         raise DegenerateError(
-            "the 7 matches leave a pencil of rank-2 fundamental matrices (no unique solution)"
+            "the 7 matches leave a pencil of rank-2 fundamental matrices (no unique solution)",
+            code=Reason.DEGENERATE_GEOMETRY,
         )
     if abs(coef[3]) < 1e-12 * scale:
         cands.append(F2)

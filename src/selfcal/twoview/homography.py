@@ -14,6 +14,7 @@ from scipy.sparse import coo_matrix
 
 from ..errors import DegenerateError, InputError
 from ..linalg import hartley_normalization, homogeneous
+from ..reasons import Reason
 from ._charts import UnitChart
 from ._checks import point_pairs
 from .fundamental import _right_singular, unit_signed
@@ -69,7 +70,10 @@ def _dlt(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     H = np.linalg.inv(T2) @ Hn @ T1
     sv = np.linalg.svd(Hn, compute_uv=False)
     if sv[2] <= 1e-10 * sv[0]:
-        raise DegenerateError("the matches determine a singular homography (points on a line in one image)")
+        raise DegenerateError(
+            "the matches determine a singular homography (points on a line in one image)",
+            code=Reason.DEGENERATE_GEOMETRY,
+        )
     return unit_signed(H)
 
 

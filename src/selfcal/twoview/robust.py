@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 
 from ..errors import DegenerateError
+from ..reasons import Reason
 
 __all__ = ["usac_inliers"]
 
@@ -45,7 +46,11 @@ def usac_inliers(
         else:
             M, mask = cv2.findHomography(a, b, p)
     except cv2.error as exc:  # OpenCV refuses some near-degenerate samples outright
-        raise DegenerateError(f"robust {model} estimation failed: {exc.msg.strip()}") from None
+        raise DegenerateError(
+            f"robust {model} estimation failed: {exc.msg.strip()}", code=Reason.DEGENERATE_GEOMETRY
+        ) from None
     if M is None or mask is None or M.shape != (3, 3):
-        raise DegenerateError(f"robust {model} estimation found no model supported by the matches")
+        raise DegenerateError(
+            f"robust {model} estimation found no model supported by the matches", code=Reason.RANDOM_MATCHES
+        )
     return mask.ravel().astype(bool), np.asarray(M, dtype=np.float64)

@@ -7,6 +7,7 @@ import numpy as np
 
 from .._validate import as_matrix, as_point_pairs
 from ..errors import DegenerateError
+from ..reasons import Reason
 
 __all__ = ["transfer_errors", "sampson_homography_error"]
 
@@ -15,7 +16,7 @@ def _map(H: np.ndarray, x: np.ndarray) -> np.ndarray:
     y = x @ H[:, :2].T + H[:, 2]
     w = y[:, 2:]
     if np.any(np.abs(w) < 1e-300):
-        raise DegenerateError("the homography maps a point to infinity")
+        raise DegenerateError("the homography maps a point to infinity", code=Reason.DEGENERATE_GEOMETRY)
     return y[:, :2] / w
 
 
@@ -32,7 +33,7 @@ def transfer_errors(H, x1, x2) -> np.ndarray:
     H = as_matrix(H, "H")
     a, b = as_point_pairs(x1, x2)
     if abs(np.linalg.det(H)) <= 1e-14 * np.linalg.norm(H) ** 3:
-        raise DegenerateError("H is singular")
+        raise DegenerateError("H is singular", code=Reason.DEGENERATE_GEOMETRY)
     fwd = np.linalg.norm(b - _map(H, a), axis=1)
     bwd = np.linalg.norm(a - _map(np.linalg.inv(H), b), axis=1)
     return np.stack([fwd, bwd], axis=1)

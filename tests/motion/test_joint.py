@@ -1,12 +1,13 @@
-import warnings
-
 import numpy as np
 import pytest
 
 from selfcal.camera import Intrinsics
+from selfcal.determinacy import Determinacy, parameters_at
 from selfcal.errors import DegenerateError, InputError
 from selfcal.linalg import rotvec_from_rotation
-from selfcal.motion import calibrate_global, describe_configuration
+from selfcal.motion import calibrate_global, describe_layout
+from selfcal.reasons import Reason
+from selfcal.records import Verdict
 from selfcal.simulate import lf_intrinsics, multi_view
 
 K_TRUE = lf_intrinsics()
@@ -23,7 +24,8 @@ def test_exact_recovery(general_poses, observe):
     obs, X = observe(Rs, ts, n=120)
     r = calibrate_global(obs, image_size=(512, 512), init=START)
     assert _max_rel(r.intrinsics, K_TRUE) < 1e-6
-    assert r.rms < 1e-5 and r.parameters == ("fx", "fy", "cx", "cy") and r.fixed == ("skew",)
+    assert r.rms < 1e-5 and r.parameter_names == ("fx", "fy", "cx", "cy") and r.fixed == ("skew",)
+    assert r.verdict is Verdict.GOOD and r.warnings == () and set(r.determinacy) == set(r.parameter_names)
     for v in range(5):
         R, t = r.poses[v]
         assert np.linalg.norm(rotvec_from_rotation(R @ Rs[v].T)) < 1e-6
@@ -37,11 +39,12 @@ def test_exact_recovery(general_poses, observe):
 def test_two_views_need_a_fixed_principal_point(general_poses, observe):
     Rs, ts = general_poses
     obs, _ = observe(Rs[:2], ts[:2], n=100)
-    with pytest.raises(DegenerateError, match="single displacement"):
+    with pytest.raises(DegenerateError, match="single displacement") as e:
         calibrate_global(obs, image_size=(512, 512), init=START)
+    assert e.value.code is Reason.UNDETERMINED_PARAMETER and e.value.parameters
     start = Intrinsics(700.0, 1000.0, K_TRUE.cx, K_TRUE.cy)
     r = calibrate_global(obs, image_size=(512, 512), init=start, fix_principal_point=True)
-    assert _max_rel(r.intrinsics, K_TRUE) < 1e-6 and r.configuration == "two-views"
+    assert _max_rel(r.intrinsics, K_TRUE) < 1e-6 and r.layout == "two-views"
 
 
 def test_mouv_default_start_noisy(general_poses, observe):
@@ -54,7 +57,7 @@ def test_mouv_default_start_noisy(general_poses, observe):
         assert err < 4 * r.stddev[n]
     assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03
     assert r.rms_per_view.shape == (5,) and 0.9 < r.rms < 1.6
-    assert r.configuration == "general" and r.covariance.shape == (4, 4) and r.converged
+    assert r.layout == "general" and r.covariance.shape == (4, 4) and r.converged
     lo, hi = r.interval95("fx")
     assert hi - lo == pytest.approx(2 * 1.96 * r.stddev["fx"])
 
@@ -79,12 +82,12 @@ def test_fixed_principal_point_and_free_skew(general_poses, observe):
     Rs, ts = general_poses
     obs, _ = observe(Rs[:4], ts[:4], n=80)
     r = calibrate_global(obs, image_size=(512, 512), init="guess", fix_principal_point=True)
-    assert r.parameters == ("fx", "fy") and (r.intrinsics.cx, r.intrinsics.cy) == (255.5, 255.5)
+    assert r.parameter_names == ("fx", "fy") and (r.intrinsics.cx, r.intrinsics.cy) == (255.5, 255.5)
     assert set(r.stddev) == {"fx", "fy"}
     # The true principal point is ~10 px off the centre: the scales absorb it, within a few percent.
     assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.05
     r5 = calibrate_global(obs, image_size=(512, 512), init=START, zero_skew=False)
-    assert r5.parameters == ("fx", "fy", "cx", "cy", "skew") and abs(r5.intrinsics.skew) < 1e-4
+    assert r5.parameter_names == ("fx", "fy", "cx", "cy", "skew") and abs(r5.intrinsics.skew) < 1e-4
 
 
 def test_collinear_centres_with_rotation_are_not_degenerate(observe, look_at):
@@ -97,10 +100,12 @@ def test_collinear_centres_with_rotation_are_not_degenerate(observe, look_at):
         Rs.append(R)
         ts.append(-R @ C)
     obs, _ = observe(Rs, ts, noise=0.5)
-    with pytest.warns(UserWarning, match="collinear-centres.*determine fx, fy weakly"):
-        r = calibrate_global(obs, image_size=(512, 512), init=START)
-    assert r.configuration == "collinear-centres"
-    assert r.weak == ("fx", "fy")
+    r = calibrate_global(obs, image_size=(512, 512), init=START)  # no Python warning: a Note in the result
+    assert r.layout == "collinear-centres"
+    (note,) = r.warnings
+    assert note.code is Reason.WEAK_PARAMETER and note.parameters == ("fx", "fy")
+    assert "collinear-centres" in note and "determine fx, fy weakly" in note
+    assert r.verdict is Verdict.WEAK
     assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03
 
 
@@ -109,34 +114,38 @@ def test_pure_translation_with_kruppa_start_raises(noise, observe):
     rng = np.random.default_rng(0)
     ts = [np.zeros(3)] + [rng.normal(size=3) for _ in range(2)]
     obs, _ = observe([np.eye(3)] * 3, ts, n=60, noise=noise)
-    with pytest.raises(DegenerateError, match="pure translation"):
+    with pytest.raises(DegenerateError, match="pure translation") as e:
         calibrate_global(obs, image_size=(512, 512))
-    with pytest.raises(DegenerateError, match="pure translation"):
+    assert e.value.code is Reason.PURE_TRANSLATION
+    with pytest.raises(DegenerateError, match="pure translation") as e:
         calibrate_global(obs, image_size=(512, 512), init=START)
+    assert e.value.code is Reason.PURE_TRANSLATION and e.value.parameters
 
 
 def test_planar_motion_raises(ring, observe):
     # Rotations about parallel axes, centres on a plane perpendicular to them: a critical motion.
     Rs, ts = ring
     obs, _ = observe(Rs, ts, n=60)
-    with pytest.raises(DegenerateError, match="planar motion"):
+    with pytest.raises(DegenerateError, match="planar motion") as e:
         calibrate_global(obs, image_size=(512, 512), init=START)
+    assert e.value.code is Reason.CRITICAL_MOTION and e.value.parameters
 
 
 def test_planar_scene_raises():
     s = multi_view(2, n_views=3, n_points=80, planar=True, translation=(1.5, 2.5))
-    with pytest.raises(DegenerateError, match="planar"):
+    with pytest.raises(DegenerateError, match="planar") as e:
         calibrate_global(s.observations, image_size=s.image_size, init=START)
+    assert e.value.code is Reason.PLANAR_SCENE
 
 
-def test_describe_configuration(ring, general_poses, look_at):
-    assert describe_configuration(*ring) == "planar-motion"
-    assert describe_configuration(*general_poses) == "general"
-    assert describe_configuration(*(a[:2] for a in general_poses)) == "two-views"
+def test_describe_layout(ring, general_poses, look_at):
+    assert describe_layout(*ring) == "planar-motion"
+    assert describe_layout(*general_poses) == "general"
+    assert describe_layout(*(a[:2] for a in general_poses)) == "two-views"
     C = np.array([[1.0, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1.0, 0]]) * 2
     Rs = np.array([look_at(c, r) for c, r in zip(C, [0.0, 0.2, -0.2, 0.1], strict=True)])
     ts = -np.einsum("vij,vj->vi", Rs, C)
-    assert describe_configuration(Rs, ts) == "coplanar-centres"
+    assert describe_layout(Rs, ts) == "coplanar-centres"
 
 
 def test_disjoint_views_raise():
@@ -144,8 +153,9 @@ def test_disjoint_views_raise():
     obs = np.full((2, 100, 2), np.nan)
     obs[0, :50] = s.observations[0]
     obs[1, 50:] = s.observations[1]
-    with pytest.raises(DegenerateError, match="too few common points"):
+    with pytest.raises(DegenerateError, match="too few common points") as e:
         calibrate_global(obs, image_size=s.image_size, init=START)
+    assert e.value.code is Reason.NO_OVERLAP
 
 
 def test_bad_input():
@@ -187,32 +197,34 @@ def test_gross_outliers_are_rejected(general_poses, observe):
 def test_ring_of_cameras_names_the_weak_parameters(ring_of_cameras, observe):
     # Close to planar motion about the cameras' y axes: the vanishing point of the axis (fy, cy) is weak.
     Rs, ts = ring_of_cameras(8, jitter_deg=2.0)
-    assert describe_configuration(Rs, ts) == "ring: close to critical"
+    assert describe_layout(Rs, ts) == "ring: close to critical"
     # 1.5 px: enough noise that the weak directions' deviations pass the 0.5 % floor of what is called weak.
     obs, _ = observe(Rs, ts, n=150, noise=1.5, seed=1)
-    with pytest.warns(UserWarning, match=r"ring: close to critical.*determine .*cy weakly"):
-        r = calibrate_global(obs, image_size=(512, 512), init=Intrinsics(700.0, 700.0, 256.0, 256.0), rng=0)
-    assert r.configuration == "ring: close to critical"
-    assert set(r.weak) >= {"fy", "cy"} and "cx" not in r.weak
-    assert "cy" in r.warning and "+-" in r.warning
+    r = calibrate_global(obs, image_size=(512, 512), init=Intrinsics(700.0, 700.0, 256.0, 256.0), rng=0)
+    assert r.layout == "ring: close to critical"
+    weak = set(parameters_at(r.determinacy, Determinacy.WEAK))
+    assert weak >= {"fy", "cy"} and "cx" not in weak
+    (note,) = r.warnings
+    assert note.code is Reason.WEAK_PARAMETER and set(note.parameters) == weak
+    assert "ring: close to critical" in note and "determine" in note and "cy = " in note and "+-" in note
     K = K_TRUE
     # Weak but honest: the stated deviations are larger where the data are weaker, and cover the truth.
     assert r.stddev["cy"] > 3 * r.stddev["cx"]
-    for n in r.parameters:
+    for n in r.parameter_names:
         assert abs(getattr(r.intrinsics, n) - getattr(K, n)) < 4 * r.stddev[n], n
 
 
 def test_exact_ring_on_a_tilted_mount_raises(ring_of_cameras, observe):
     Rs, ts = ring_of_cameras(6)
-    assert describe_configuration(Rs, ts) == "planar-motion"
+    assert describe_layout(Rs, ts) == "planar-motion"
     obs, _ = observe(Rs, ts, n=80)
-    with pytest.raises(DegenerateError, match=r"determine .*cy.*planar motion"):
+    with pytest.raises(DegenerateError, match=r"determine .*cy.*planar motion") as e:
         calibrate_global(obs, image_size=(512, 512), init=START)
+    assert e.value.code is Reason.CRITICAL_MOTION and "cy" in e.value.parameters
 
 
 def test_general_configuration_has_no_weak_parameter(general_poses, observe):
     obs, _ = observe(*general_poses, n=120, noise=0.5, seed=3)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        r = calibrate_global(obs, image_size=(512, 512), init=START)
-    assert r.configuration == "general" and r.weak == () and r.warning == ""
+    r = calibrate_global(obs, image_size=(512, 512), init=START)
+    assert r.layout == "general" and r.warnings == () and r.verdict is Verdict.GOOD
+    assert set(r.determinacy.values()) == {Determinacy.DETERMINED}

@@ -1,7 +1,8 @@
 """The distortion part of the outputs: a ``selfcal.distortion.RadialModel`` sampled over the image (for
-``calibration.json`` and the report) and the OpenCV model that holds it best, fitted by
-``selfcal.distortion.to_opencv`` / ``to_fisheye`` with ``f(0) = fx`` (near the centre the camera is the pinhole
-``K``).
+``calibration.json`` and the report, ``selfcal.io`` and ``selfcal.report`` both read it from here, so that the
+file and the page show the same model) and the OpenCV model that holds it best, fitted by
+``selfcal.distortion.opencv_from_radial`` / ``fisheye_from_radial`` with ``f(0) = fx`` (near the centre the
+camera is the pinhole ``K``).
 
 The radial model (Tardif–Sturm–Roy 2006, eq. 1–2) back-projects a pixel ``x`` at distance ``r`` from the centre
 ``c`` to the ray ``[x - c, f(r)]``; OpenCV's models distort about the principal point of ``camera_matrix``, so they
@@ -12,8 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..distortion import Conversion, RadialModel, to_fisheye, to_opencv
 from ..errors import DegenerateError, InputError
+from ..reasons import Reason
+from .convert import Conversion, fisheye_from_radial, opencv_from_radial
+from .model import RadialModel
 
 __all__ = ["OPENCV_NAMES", "radial_model", "sample_radial", "model_from_samples", "best_opencv"]
 
@@ -43,7 +46,7 @@ def sample_radial(model, image_size, n: int = _SAMPLES) -> tuple[np.ndarray, np.
     m = radial_model(model)
     w, h = image_size
     corners = np.array([[0.0, 0.0], [w - 1.0, 0.0], [0.0, h - 1.0], [w - 1.0, h - 1.0]])
-    r_max = min(float(np.max(np.hypot(*(corners - m.center).T))), m.max_radius)
+    r_max = min(float(np.max(np.hypot(*(corners - m.centre).T))), m.max_radius)
     radii = np.linspace(0.0, r_max, n)
     values = np.asarray(m.f(radii), dtype=np.float64)
     if not np.all(np.isfinite(values)):
@@ -51,11 +54,11 @@ def sample_radial(model, image_size, n: int = _SAMPLES) -> tuple[np.ndarray, np.
     return radii, values
 
 
-def model_from_samples(center, radii, values) -> RadialModel:
+def model_from_samples(centre, radii, values) -> RadialModel:
     """The discrete model (eq. 2, one value per pixel of radius) through samples ``f(radii)``, radii increasing
     from 0 (how ``calibration.json``'s ``radii`` / ``f`` read back when its ``native`` form is absent)."""
     grid = np.arange(0.0, np.floor(radii[-1]) + 1.0)
-    return RadialModel.discrete(center, np.interp(grid, radii, values), step=1.0)
+    return RadialModel.discrete(centre, np.interp(grid, radii, values), step=1.0)
 
 
 def best_opencv(model, fx: float) -> Conversion:
@@ -74,13 +77,15 @@ def best_opencv(model, fx: float) -> Conversion:
     """
     m = radial_model(model)
     fits, why = [], []
-    for fit in (to_opencv, to_fisheye):
+    for fit in (opencv_from_radial, fisheye_from_radial):
         try:
             fits.append(fit(m, focal=float(fx)))
         except DegenerateError as exc:
             why.append(str(exc))
     if not fits:
-        raise DegenerateError(f"no OpenCV distortion model holds this lens: {'; '.join(why)}")
+        raise DegenerateError(
+            f"no OpenCV distortion model holds this lens: {'; '.join(why)}", code=Reason.LENS_DISTORTION
+        )
     if len(fits) == 2 and fits[0].rms > 1.1 * fits[1].rms + 1e-3:
         return fits[1]
     return fits[0]

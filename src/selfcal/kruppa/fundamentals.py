@@ -1,17 +1,30 @@
-"""What every Kruppa solver shares: validation of the fundamental matrices (and the degeneracies visible in
-them alone), the image normalisation the solvers work in, and the parameter models of section 3.3
-(alpha_u, alpha_v, u0, v0, theta; four with zero skew; two with the principal point fixed)."""
+"""The fundamental matrices the Kruppa solvers take: their validation (shape, rank 2, unit norm, the covariances
+scaled alike) and the degeneracies visible in them alone — a pure rotation (``F = 0``), a pure translation
+(antisymmetric ``F``), a repeated displacement (``F_j ~ F_i`` or ``F_j ~ F_i^T``) — decided exactly or, with
+covariances, by a chi-square test against the noise of ``F``.
+
+Examples
+--------
+>>> import numpy as np
+>>> from selfcal.kruppa.fundamentals import validate_fundamentals
+>>> from selfcal.simulate import displacements
+>>> F = displacements(np.random.default_rng(1), 1)[0].F
+>>> validate_fundamentals([F, F.T])
+Traceback (most recent call last):
+...
+selfcal.errors.DegenerateError: displacements 0 and 1 are the same (one is the inverse of the other, F ~ F^T): they give only two independent equations
+"""
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.stats import chi2
 
-from .._validate import as_image_size, as_matrices, as_matrix
-from ..camera import Intrinsics
+from .._validate import as_matrices, as_matrix
 from ..errors import DegenerateError, InputError
+from ..reasons import Reason
+
+__all__ = ["validate_fundamentals", "distinct_displacements"]
 
 RANK_TOL = 1e-6  # sigma_3 / sigma_1 above this: not a fundamental matrix
 SAME_TOL = 1e-7  # |F_i -+ F_j| (unit norm) below this: the same displacement
@@ -37,7 +50,8 @@ def validate_fundamentals(Fs, covariances=None) -> tuple[list[np.ndarray], list[
                 f"displacements {j} and {i} are the same"
                 + (" (one is the inverse of the other, F ~ F^T)" if inverse else "")
                 + ("" if exact else " (their difference is within their covariances)")
-                + ": they give only two independent equations"
+                + ": they give only two independent equations",
+                code=Reason.REPEATED_DISPLACEMENT,
             )
     return out, covs
 
@@ -51,7 +65,8 @@ def _normalised(Fs, covariances) -> tuple[list[np.ndarray], list[np.ndarray | No
         if sv[0] == 0:
             raise DegenerateError(
                 f"displacement {i} is a pure rotation (F is zero): it has no epipolar geometry, so no Kruppa "
-                "equations; calibrate a rotating camera from homographies instead"
+                "equations; calibrate a rotating camera from homographies instead",
+                code=Reason.DEGENERATE_GEOMETRY,
             )
         if sv[2] > RANK_TOL * sv[0]:
             raise InputError(f"Fs[{i}] is not of rank 2 (singular values {sv}); enforce rank 2 first")
@@ -65,7 +80,8 @@ def _normalised(Fs, covariances) -> tuple[list[np.ndarray], list[np.ndarray | No
             raise DegenerateError(
                 f"displacement {i} is a pure translation (F is antisymmetric"
                 + ("" if exact else " within its covariance")
-                + "): its Kruppa equations are tautologies"
+                + "): its Kruppa equations are tautologies",
+                code=Reason.PURE_TRANSLATION,
             )
     return out, covs
 
@@ -189,109 +205,3 @@ def _antisymmetric_within(F: np.ndarray, C: np.ndarray) -> bool:
     along = _ANTISYMMETRIC @ np.linalg.svd(alpha[None, :])[2][1:].T  # (9, 2), orthogonal to a
     B = _tangent(F)
     return _consistent(B.T @ (F.ravel() - a), B.T @ C @ B, B.T @ along)
-
-
-@dataclass(frozen=True)
-class Normalization:
-    """Pixel -> normalised coordinates ``x_n = T x``, ``T = [[1/s, 0, -cx/s], [0, 1/s, -cy/s], [0, 0, 1]]``.
-
-    The solvers work on ``F_n = T^-T F T^-1`` and ``A_n = T A``, whose entries are of order one.
-    """
-
-    scale: float
-    cx: float = 0.0
-    cy: float = 0.0
-
-    @property
-    def T(self) -> np.ndarray:
-        s = self.scale
-        return np.array([[1 / s, 0, -self.cx / s], [0, 1 / s, -self.cy / s], [0, 0, 1.0]])
-
-    def fundamental(self, F: np.ndarray) -> np.ndarray:
-        Ti = np.linalg.inv(self.T)
-        Fn = Ti.T @ F @ Ti
-        return Fn / np.linalg.norm(Fn)
-
-    def to_normalized(self, cam: Intrinsics) -> Intrinsics:
-        return Intrinsics.from_K(self.T @ cam.K)
-
-    def to_pixels(self, cam: Intrinsics) -> Intrinsics:
-        return Intrinsics.from_K(np.linalg.inv(self.T) @ cam.K)
-
-    def kruppa_to_pixels(self, Kn: np.ndarray) -> np.ndarray:
-        Ti = np.linalg.inv(self.T)
-        K = Ti @ Kn @ Ti.T
-        return K / K[2, 2]
-
-    def parameter_jacobian(self, n_params: int) -> np.ndarray:
-        """d(pixel parameters) / d(normalised parameters), diagonal: ``s`` for lengths, 1 for theta."""
-        return np.diag([self.scale] * min(n_params, 4) + [1.0] * max(0, n_params - 4))
-
-
-def normalization(Fs: list[np.ndarray], image_size=None) -> Normalization:
-    """The image centre and size when ``image_size = (w, h)`` is known; otherwise no shift and the focal-length
-    scale suggested by the entries of ``F = A^-T E A^-1`` (its last row and column are ``~1/f``, its upper-left
-    block ``~1/f^2``)."""
-    if image_size is not None:
-        w, h = as_image_size(image_size)
-        return Normalization(float(max(w, h)), (w - 1) / 2.0, (h - 1) / 2.0)
-    est = []
-    for F in Fs:
-        block = np.linalg.norm(F[:2, :2])
-        edge = np.sqrt(np.linalg.norm(F[:2, 2]) * np.linalg.norm(F[2, :2]))
-        if block > 0 and edge > 0:
-            est.append(edge / block)
-    s = float(np.median(est)) if est else 1.0
-    return Normalization(s if np.isfinite(s) and s > 0 else 1.0)
-
-
-@dataclass(frozen=True)
-class Model:
-    """Which intrinsic parameters are free: all five (``alpha_u, alpha_v, u0, v0, theta``), four with zero skew
-    (theta = pi/2), or ``alpha_u, alpha_v`` with the principal point fixed at ``principal_point``."""
-
-    zero_skew: bool = False
-    principal_point: tuple[float, float] | None = None
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        if self.principal_point is not None:
-            return ("alpha_u", "alpha_v")
-        return ("alpha_u", "alpha_v", "u0", "v0") + (() if self.zero_skew else ("theta",))
-
-    @property
-    def size(self) -> int:
-        return len(self.names)
-
-    @property
-    def min_displacements(self) -> int:
-        """Two independent equations per displacement, plus eq. (15) when the skew is zero."""
-        return {5: 3, 4: 2, 2: 1}[self.size]
-
-    def params(self, cam: Intrinsics) -> np.ndarray:
-        p = cam.to_paper()
-        return np.array([p[name] for name in self.names])
-
-    def intrinsics(self, p) -> Intrinsics:
-        p = np.asarray(p, dtype=np.float64)
-        if self.principal_point is not None:
-            return Intrinsics(p[0], p[1], *self.principal_point)
-        if self.zero_skew:
-            return Intrinsics(*p[:4])  # exactly zero skew (from_paper would leave cos(pi/2) ~ 6e-17)
-        return Intrinsics.from_paper(*p)
-
-    def normalized(self, norm: Normalization) -> Model:
-        if self.principal_point is None:
-            return self
-        x = norm.T @ np.array([*self.principal_point, 1.0])
-        return Model(self.zero_skew, (float(x[0]), float(x[1])))
-
-
-def default_guess(image_size=None) -> Intrinsics:
-    """The paper's arbitrary starting point (section 3.3): alpha_u = alpha_v = 800, u0 = v0 = 255, theta = pi/2
-    for its 512x512 images; for another ``image_size`` the same focal-to-size ratio and the image centre."""
-    if image_size is None:
-        return Intrinsics(800.0, 800.0, 255.0, 255.0)
-    w, h = as_image_size(image_size)
-    f = 800.0 / 512.0 * max(w, h)
-    return Intrinsics(f, f, (w - 1) / 2.0, (h - 1) / 2.0)

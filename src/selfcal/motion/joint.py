@@ -1,41 +1,59 @@
-"""Global self-calibration (Luong–Faugeras section 4.3, eq. 23): fundamental matrices of the view pairs, a
-Kruppa start (MOUV-KRUPPA) or a default guess (MOUV), FACTOR motions, the joint minimisation of the symmetric
-epipolar distances over the ``5 n + 4`` unknowns (``5 n + 2`` with the principal point fixed), then bundle
-adjustment of the shared intrinsics, all poses and all points (section 5.3's multi-view variant).
-
-(The module is ``global_`` because ``global`` is a Python keyword.)
+"""Joint refinement of the intrinsics and the motions (Luong–Faugeras section 4.3, eq. 23): fundamental matrices
+of the view pairs, a Kruppa start (MOUV-KRUPPA) or a default guess (MOUV), FACTOR motions, the joint minimisation
+of the symmetric epipolar distances over the ``5 n + 4`` unknowns (``5 n + 2`` with the principal point fixed),
+then bundle adjustment of the shared intrinsics, all poses and all points (section 5.3's multi-view variant); the
+camera layout (collinear, coplanar centres, planar motion, a ring) and what it leaves weak.
 
 Convention: view ``v`` maps world ``X`` to ``x ~ K (R_v X + t_v)``; view 0 is ``(I, 0)``; ``x_j^T F x_i = 0``.
 """
 
 from __future__ import annotations
 
-import inspect
-import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from .._validate import as_image_size, as_rng
 from ..camera import Intrinsics
+from ..determinacy import (
+    Determinacy,
+    assess,
+    parameters_at,
+    principal_point_inside,
+    require_determined,
+    verdict_from,
+)
 from ..errors import DegenerateError, InputError
+from ..kruppa import calibrate as kruppa_calibrate
 from ..linalg import null_vector, rotvec_from_rotation, skew_matrix
+from ..reasons import Note, Reason
+from ..records import Verdict
+from ..twoview import fundamental
 from .bundle import bundle_adjust
 from .factor import factor, symmetric_epipolar_distances
 from .reconstruction import incremental_poses, projection_matrices, reprojection_errors
 from .refine import INTRINSIC_NAMES, refine_epipolar
 
-__all__ = ["GlobalCalibration", "calibrate_global", "describe_configuration", "pair_fundamentals"]
+__all__ = ["GlobalCalibration", "calibrate_global", "describe_layout", "pair_fundamentals", "LAYOUTS"]
 
-# A focal (principal point) standard deviation above this fraction of the focal (image width) means the data
-# do not determine it, even when noise keeps the normal matrix numerically regular.
-_MAX_REL_STD = 0.25
-# Standard deviation (pixels) under which no parameter is called weak, however it compares with the others.
-_MIN_WEAK_STD = 0.5
-# ... and relative standard deviation (of the focal, or of the image width) under which none is: a 0.3 % focal
-# uncertainty is a determined focal, whatever the layout of the cameras.
-_MIN_WEAK_REL = 0.005
+#: The camera layouts :func:`describe_layout` names, with what each leaves open (the words of the notes).
+LAYOUTS = {
+    "general": "",
+    "two-views": "a single displacement determines two intrinsic parameters only (fix the principal point)",
+    "collinear-centres": "the camera centres are collinear",
+    "coplanar-centres": "the camera centres are coplanar",
+    "planar-motion": "planar motion: coplanar camera centres with rotation axes perpendicular to their plane "
+    "(a critical motion for self-calibration)",
+    "ring: close to critical": "the cameras turn about a common axis with nearly coplanar centres (a ring): "
+    "close to the planar critical motion",
+    "nearly-coplanar-centres": "the camera centres are nearly coplanar",
+}
+# Layouts that are (close to) a critical motion: a refusal there says CRITICAL_MOTION.
+_CRITICAL = ("planar-motion", "ring: close to critical")
+# Layouts where the near-critical rule of the determinacy policy applies (one direction weak while the noise keeps
+# the normal matrix regular): all but the general one and a single displacement.
+_REGULAR = ("general", "two-views")
 
 
 @dataclass(frozen=True)
@@ -45,31 +63,36 @@ class GlobalCalibration:
     Attributes
     ----------
     intrinsics : Intrinsics
-    stddev : dict
-        Standard deviations (pixels) of the estimated parameters by name (``fx, fy, cx, cy, skew``; fixed ones
-        absent).
     covariance : (k, k) array
-        Covariance of the estimated parameters, in the order of ``parameters``, from the final Jacobian scaled by
-        the residual variance.
-    parameters, fixed : tuple of str
-        Estimated and fixed intrinsic parameter names.
+        Covariance of the estimated parameters, in the order of ``parameter_names``, from the final Jacobian
+        scaled by the residual variance.
+    parameter_names : tuple of str
+        The estimated intrinsic parameters (among ``fx, fy, cx, cy, skew``).
+    stddev : dict
+        Standard deviations (pixels) of the estimated parameters by name (fixed ones absent).
+    rms : float
+        Reprojection RMS (pixels) of the inlier observations at the final estimate (after eq. 23 alone when
+        ``bundle=False``).
+    determinacy : dict
+        Parameter name -> :class:`selfcal.determinacy.Determinacy`, from the policy (with its near-critical rule
+        outside the general layout and a single displacement).
+    verdict : Verdict
+        ``IMPLAUSIBLE`` (principal point outside the image), ``WEAK`` (a parameter weak or worse) or ``GOOD``.
+    warnings : tuple of Note
+        A ``Reason.WEAK_PARAMETER`` note naming the parameters the views determine poorly (``parameters``), with
+        their standard deviations and the layout; empty when all are determined.
+    fixed : tuple of str
+        Intrinsic parameters held fixed.
     poses : tuple of (R (3, 3), t (3,))
         Per view, ``x ~ K (R X + t)``; view 0 is ``(I, 0)``, the scale is arbitrary (see ``reconstruction``).
     points : (N, 3) array
         Reconstructed points, NaN where not triangulated (or rejected as outliers).
-    rms : float
-        Overall reprojection RMS (pixels) of the inlier observations.
     rms_per_view : (V,) array
-    configuration : str
-        From the final poses: ``"general"``, ``"two-views"``, ``"collinear-centres"``, ``"coplanar-centres"``,
-        ``"planar-motion"`` (coplanar centres, rotation axes perpendicular to their plane: a critical motion
-        for self-calibration), ``"ring: close to critical"`` (nearly so, e.g. a turntable or a ring of views)
-        or ``"nearly-coplanar-centres"`` (see :func:`describe_configuration`).
-    weak : tuple of str
-        Estimated parameters the views determine poorly (large relative standard deviation, see
-        ``warning``); empty when all are well determined.
-    warning : str
-        Which parameters are weakly determined and why (also issued as a ``UserWarning``), else "".
+    layout : str
+        The camera layout, from the final poses: ``"general"``, ``"two-views"``, ``"collinear-centres"``,
+        ``"coplanar-centres"``, ``"planar-motion"`` (coplanar centres, rotation axes perpendicular to their
+        plane: a critical motion for self-calibration), ``"ring: close to critical"`` (nearly so, e.g. a
+        turntable or a ring of views) or ``"nearly-coplanar-centres"`` (see :func:`describe_layout`).
     initial : Intrinsics
         The start of eq. (23).
     init_method : str
@@ -89,15 +112,17 @@ class GlobalCalibration:
     """
 
     intrinsics: Intrinsics
-    stddev: dict
     covariance: np.ndarray
-    parameters: tuple[str, ...]
+    parameter_names: tuple[str, ...]
+    stddev: dict
+    rms: float
+    determinacy: dict
+    verdict: Verdict
     fixed: tuple[str, ...]
     poses: tuple
     points: np.ndarray
-    rms: float
     rms_per_view: np.ndarray
-    configuration: str
+    layout: str
     initial: Intrinsics
     init_method: str
     init_note: str
@@ -106,8 +131,7 @@ class GlobalCalibration:
     inliers: np.ndarray
     bundle: bool
     converged: bool
-    weak: tuple[str, ...] = ()
-    warning: str = ""
+    warnings: tuple[Note, ...] = ()
 
     @property
     def rotations(self) -> np.ndarray:
@@ -123,30 +147,9 @@ class GlobalCalibration:
         return v - 1.96 * self.stddev[name], v + 1.96 * self.stddev[name]
 
 
-def _twoview_fundamental():
-    """``selfcal.twoview.fundamental`` where it exists, else ``None`` (then OpenCV is used)."""
-    try:
-        from .. import twoview
-    except ImportError:
-        return None
-    f = getattr(twoview, "fundamental", None)
-    return f if inspect.isfunction(f) else None
-
-
 def _fundamental(x1, x2, threshold, rng):
-    est = _twoview_fundamental()
-    if est is not None:
-        r = est(x1, x2, robust=True, threshold=threshold, rng=rng)
-        return np.asarray(r.F), np.asarray(r.inliers, dtype=bool), str(r.configuration.value)
-    seed = int(rng.integers(2**31))
-    cv2.setRNGSeed(seed)
-    F, mask = cv2.findFundamentalMat(x1, x2, cv2.FM_RANSAC, threshold, 0.9999, 5000)
-    if F is None or F.shape != (3, 3):
-        raise DegenerateError("OpenCV found no fundamental matrix for a pair")
-    inl = mask.ravel().astype(bool)
-    # Least-squares (normalised 8-point) re-fit on the inliers: RANSAC's model comes from a minimal sample.
-    F2, _ = cv2.findFundamentalMat(x1[inl], x2[inl], cv2.FM_8POINT)
-    return (F2 if F2 is not None and F2.shape == (3, 3) else F), inl, "general"
+    r = fundamental(x1, x2, robust=True, threshold=threshold, rng=rng)
+    return np.asarray(r.F), np.asarray(r.inliers, dtype=bool), str(r.configuration.value)
 
 
 def _translation_only(x1, x2, F) -> bool:
@@ -191,7 +194,8 @@ def pair_fundamentals(
     for i in range(V):
         # Stable sort: ties go to the nearer index, i.e. to neighbours in a sequence.
         for j in np.argsort(-common_count[i], kind="stable")[:max_partners]:
-            chosen.add((min(i, int(j)), max(i, int(j))))
+            if j != i:  # the diagonal (-1) sorts last, but is among the first when V <= max_partners
+                chosen.add((min(i, int(j)), max(i, int(j))))
     out, skipped = [], {}
     for i, j in sorted(chosen):
         common = np.flatnonzero(seen[i] & seen[j])
@@ -257,8 +261,8 @@ def _rotation_axes(Rs) -> tuple[np.ndarray, np.ndarray]:
     return np.array(axes).reshape(-1, 3), np.array(angles)
 
 
-def describe_configuration(rotations, translations, *, tol: float = 0.02, near: float = 0.1) -> str:
-    """Classify camera centres and rotation axes (see :class:`GlobalCalibration.configuration`).
+def describe_layout(rotations, translations, *, tol: float = 0.02, near: float = 0.1) -> str:
+    """Classify camera centres and rotation axes: the camera layout (see :attr:`GlobalCalibration.layout`).
 
     ``tol`` and ``near`` bound the ratio of the centres' smallest to largest spread (singular values): below
     ``tol`` the centres are collinear (coplanar); below ``near`` coplanar centres with rotation axes within
@@ -291,65 +295,25 @@ def describe_configuration(rotations, translations, *, tol: float = 0.02, near: 
     return "nearly-coplanar-centres"
 
 
-_WHY = {
-    "collinear-centres": "the camera centres are collinear",
-    "coplanar-centres": "the camera centres are coplanar",
-    "planar-motion": "planar motion: coplanar camera centres with rotation axes perpendicular to their plane "
-    "(a critical motion for self-calibration)",
-    "ring: close to critical": "the cameras turn about a common axis with nearly coplanar centres (a ring): "
-    "close to the planar critical motion",
-    "nearly-coplanar-centres": "the camera centres are nearly coplanar",
-    "two-views": "a single displacement determines two intrinsic parameters only (fix the principal point)",
-    "general": "",
-}
+def _refusal_code(layout: str, translation: bool) -> Reason:
+    """The code of a refusal for lack of information: the motion's where it is (close to) critical."""
+    if translation:
+        return Reason.PURE_TRANSLATION
+    return Reason.CRITICAL_MOTION if layout in _CRITICAL else Reason.UNDETERMINED_PARAMETER
 
 
-def _check_determined(stddev: dict, K: Intrinsics, image_size, why: str) -> None:
-    w = float(image_size[0])
-    loose = [
-        n
-        for n, s in stddev.items()
-        if (n in ("fx", "fy") and s > _MAX_REL_STD * abs(getattr(K, n))) or (n not in ("fx", "fy") and s > w)
-    ]
-    if loose:
-        raise DegenerateError(
-            f"the views do not determine {', '.join(loose)} (standard deviations "
-            + ", ".join(f"{n} {stddev[n]:.3g} px" for n in loose)
-            + ")"
-            + (f": {why}" if why else "")
-        )
-
-
-def _weak_parameters(stddev: dict, K: Intrinsics, image_size, configuration: str) -> tuple[str, ...]:
-    """Estimated parameters the views determine poorly, by relative standard deviation (focal: of the focal;
-    principal point, skew: of the image width): above 5% anywhere, or, outside the general configuration,
-    above 2.5 times the best-determined parameter's, ``_MIN_WEAK_STD`` px and ``_MIN_WEAK_REL`` (a near-critical motion leaves
-    one direction weak while the noise keeps the normal matrix regular)."""
-    if not stddev:
-        return ()
-    w = float(image_size[0])
-    rel = {n: s / (abs(getattr(K, n)) if n in ("fx", "fy") else w) for n, s in stddev.items()}
-    best = min(rel.values())
-    special = configuration not in ("general", "two-views")
-    return tuple(
-        n
-        for n, r in rel.items()
-        if r > 0.05
-        or (special and len(rel) > 1 and r > 2.5 * best and stddev[n] > _MIN_WEAK_STD and r > _MIN_WEAK_REL)
-    )
-
-
-def _weak_warning(weak, stddev, K, configuration, why) -> str:
+def _weak_note(weak, stddev, K, layout, why) -> tuple[Note, ...]:
     if not weak:
-        return ""
-    return (
-        f"configuration {configuration!r}: the views determine {', '.join(weak)} weakly ("
+        return ()
+    message = (
+        f"layout {layout!r}: the views determine {', '.join(weak)} weakly ("
         + ", ".join(f"{n} = {getattr(K, n):.1f} +- {stddev[n]:.2g} px" for n in weak)
         + ")"
         + (f": {why}" if why else "")
         + "; treat these values with their stated standard deviations, or fix them (e.g. "
         "fix_principal_point=True) or add views off the plane / about another axis"
     )
+    return (Note(Reason.WEAK_PARAMETER, message, parameters=tuple(weak)),)
 
 
 def _validate(observations, image_size):
@@ -379,25 +343,18 @@ def _initial(init, Fs, image_size, zero_skew, fix_principal_point):
     note = ""
     if init != "guess":
         try:
-            from ..kruppa import calibrate as kruppa_calibrate
-        except ImportError:
+            K = kruppa_calibrate(
+                Fs,
+                zero_skew=zero_skew,
+                image_size=(w, h),
+                principal_point=centre if fix_principal_point else None,
+            ).intrinsics
+            return K, "kruppa", ""
+        except DegenerateError as exc:
             if init == "kruppa":
-                raise InputError("init='kruppa' needs selfcal.kruppa, which is not installed") from None
-            kruppa_calibrate, note = None, "selfcal.kruppa is not installed"
-        if kruppa_calibrate is not None:
-            try:
-                K = kruppa_calibrate(
-                    Fs,
-                    zero_skew=zero_skew,
-                    image_size=(w, h),
-                    principal_point=centre if fix_principal_point else None,
-                ).intrinsics
-                return K, "kruppa", ""
-            except DegenerateError as exc:
-                if init == "kruppa":
-                    raise
-                # MOUV (the default start) can still succeed where the Kruppa equations have no admissible root.
-                note = f"Kruppa failed: {exc}"
+                raise
+            # MOUV (the default start) can still succeed where the Kruppa equations do not give a start.
+            note = f"Kruppa failed: {exc}"
     # MOUV's default start (the paper uses 800, 800, 255, 255 for 512x512); COLMAP's 1.2 max(w, h) here.
     f = 1.2 * max(w, h)
     return Intrinsics(f, f, *centre), "guess", note
@@ -424,12 +381,12 @@ def calibrate_global(
     observations : (V, N, 2) array
         Pixel positions of ``N`` scene points in ``V >= 2`` views, NaN where a point is not seen.
     image_size : (width, height)
-        Image size in pixels (for the default start and the fixed principal point, the image centre).
+        Image size in pixels (for the default start, the fixed principal point and the determinacy policy).
     init : None, "kruppa", "guess" or Intrinsics
         Start of eq. (23): ``None``/``"kruppa"`` — ``selfcal.kruppa.calibrate`` on the pairs' F (MOUV-KRUPPA;
-        ``None`` falls back to ``"guess"``, noted in ``init_note``, where the Kruppa equations fail or
-        ``selfcal.kruppa`` is missing; ``"kruppa"`` raises instead); ``"guess"`` — focal
-        ``1.2 max(w, h)``, principal point at the image centre (MOUV); an ``Intrinsics`` — that start.
+        ``None`` falls back to ``"guess"``, noted in ``init_note``, where the Kruppa equations give no start;
+        ``"kruppa"`` raises instead); ``"guess"`` — focal ``1.2 max(w, h)``, principal point at the image
+        centre (MOUV); an ``Intrinsics`` — that start.
     fix_principal_point : bool
         Hold ``(cx, cy)`` at the image centre (or at ``init``'s when given): ``5 n + 2`` unknowns.
     zero_skew : bool
@@ -451,22 +408,21 @@ def calibrate_global(
     Returns
     -------
     GlobalCalibration
-
-    Warns
-    -----
-    UserWarning
-        When the views determine some parameters poorly (see ``GlobalCalibration.weak``): e.g. a ring of views
-        about a common axis (close to planar motion) leaves the image of the axis' vanishing point weak (fy, cy
-        for a vertical axis), collinear centres the focal lengths. The message names them with their
-        standard deviations and the configuration.
+        With a ``Reason.WEAK_PARAMETER`` note in ``warnings`` when the views determine some parameters poorly
+        (:mod:`selfcal.determinacy`): e.g. a ring of views about a common axis (close to planar motion) leaves
+        the image of the axis' vanishing point weak (fy, cy for a vertical axis), collinear centres the focal
+        lengths. No Python warning is issued.
 
     Raises
     ------
     InputError
         Malformed observations or options.
     DegenerateError
-        No usable pair; pure translation (the Kruppa start is undefined, and no start determines the
-        intrinsics); or the views do not determine a parameter (the reason names the configuration).
+        No usable pair (``Reason.NO_OVERLAP``, ``PLANAR_SCENE``, ...); pure translation (``PURE_TRANSLATION``:
+        the Kruppa start is undefined, and no start determines the intrinsics); or the views leave a parameter
+        without information — its standard deviation beyond the image, or a singular normal matrix
+        (``UNDETERMINED_PARAMETER``, or ``CRITICAL_MOTION`` for a planar motion or a ring; the parameters in
+        ``exc.parameters``, the layout in the message).
 
     Examples
     --------
@@ -474,8 +430,15 @@ def calibrate_global(
     >>> s = multi_view(0, n_views=4, n_points=80, noise=0.5, translation=(2.0, 3.0))
     >>> K0 = Intrinsics(700.0, 1000.0, 256.0, 256.0)
     >>> r = calibrate_global(s.observations, image_size=s.image_size, init=K0)
-    >>> bool(abs(r.intrinsics.fx / s.K.fx - 1) < 0.03), r.parameters
-    (True, ('fx', 'fy', 'cx', 'cy'))
+    >>> bool(abs(r.intrinsics.fx / s.K.fx - 1) < 0.03), r.parameter_names, r.layout
+    (True, ('fx', 'fy', 'cx', 'cy'), 'general')
+
+    Two views give one displacement, which determines two intrinsic parameters only:
+
+    >>> calibrate_global(s.observations[:2], image_size=s.image_size, init=K0)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the views do not determine ... a single displacement determines two intrinsic parameters only (fix the principal point)
     """
     obs, size = _validate(observations, image_size)
     rng = as_rng(rng)
@@ -493,13 +456,15 @@ def calibrate_global(
         reasons = ", ".join(f"{n} {why}" for why, n in skipped.items())
         raise DegenerateError(
             f"no pair of views determines a fundamental matrix ({reasons}); planar pairs mean a plane scene, "
-            "panoramic ones a camera turning about its centre (see selfcal.rotating)"
+            "panoramic ones a camera turning about its centre (see selfcal.rotating)",
+            code=_SKIP_CODES.get(max(skipped, key=skipped.get), Reason.OTHER) if skipped else Reason.TOO_FEW,
         )
     translation = all(_translation_only(obs[i, idx], obs[j, idx], F) for i, j, F, idx in found)
     if translation and (init is None or init == "kruppa"):
         raise DegenerateError(
             "pure translation: every pair is explained by F = [e]_x (no rotation), so the Kruppa equations "
-            "do not constrain the intrinsics"
+            "do not constrain the intrinsics",
+            code=Reason.PURE_TRANSLATION,
         )
     why_translation = "pure translation (no pair has a rotation)" if translation else ""
     Fs = [F for _, _, F, _ in found]
@@ -520,34 +485,30 @@ def calibrate_global(
         used.append((i, j))
     if not pairs:
         raise DegenerateError(
-            "no pair's essential matrix puts the points in front of both cameras at the start"
+            "no pair's essential matrix puts the points in front of both cameras at the start",
+            code=Reason.INCONSISTENT,
         )
 
     best = int(np.argmax([len(a) for a, _ in pairs]))
     first = used[best]
     obs_init = _without_outliers(obs, found)
 
-    def configuration_of(K, R, t):
+    def layout_of(K, R, t):
         try:
-            return describe_configuration(*incremental_poses(obs_init, K, first, R, t)[:2])
+            return describe_layout(*incremental_poses(obs_init, K, first, R, t)[:2])
         except DegenerateError:
             return "general"
 
-    # Centres' collinearity/coplanarity survive a wrong start, so the start already names the configuration.
-    configuration = _pairwise_planar_motion(motions) or configuration_of(K0, *motions[best])
-    why = why_translation or _WHY[configuration]
-    fit = refine_epipolar(pairs, K0, motions, free=free, criterion="min-dist", why=why)
+    # Centres' collinearity/coplanarity survive a wrong start, so the start already names the layout.
+    layout = _pairwise_planar_motion(motions) or layout_of(K0, *motions[best])
+    why = why_translation or LAYOUTS[layout]
+    with _refusing(layout, translation):
+        fit = refine_epipolar(pairs, K0, motions, free=free, criterion="min-dist", why=why)
     Rs, ts, X = incremental_poses(obs_init, fit.intrinsics, first, fit.motions[best].R, fit.motions[best].t)
-    configuration = _pairwise_planar_motion([(m.R, m.t) for m in fit.motions]) or describe_configuration(
-        Rs, ts
-    )
-    why = why_translation or _WHY[configuration]
+    layout = _pairwise_planar_motion([(m.R, m.t) for m in fit.motions]) or describe_layout(Rs, ts)
+    why = why_translation or LAYOUTS[layout]
     if not bundle:
-        k = len(free)
-        cov = fit.covariance[:k, :k]
-        stddev = fit.stddev
-        _check_determined(stddev, fit.intrinsics, size, why)
-        Kf = fit.intrinsics
+        Kf, cov, stddev = fit.intrinsics, fit.intrinsic_covariance, fit.stddev
         err = reprojection_errors(obs, projection_matrices(Kf, Rs, ts), X)
         inliers = np.isfinite(err)
         with np.errstate(invalid="ignore"):
@@ -555,30 +516,43 @@ def calibrate_global(
         rms = float(np.sqrt(np.nanmean(err**2)))
         converged = fit.success
     else:
-        ba = bundle_adjust(obs, fit.intrinsics, Rs, ts, X, free=free, loss_scale=loss_scale, why=why)
+        with _refusing(layout, translation):
+            ba = bundle_adjust(
+                obs, fit.intrinsics, Rs, ts, X, free=free, loss_scale=loss_scale, why=why, image_size=size
+            )
         Kf, cov, stddev = ba.intrinsics, ba.covariance, ba.stddev
-        _check_determined(stddev, Kf, size, why)
         Rs, ts, X = ba.rotations, ba.translations, ba.points
         inliers, rms_v, rms, converged = ba.inliers, ba.rms_per_view, ba.rms, ba.success
-        configuration = _pairwise_planar_motion([(m.R, m.t) for m in fit.motions]) or describe_configuration(
-            Rs, ts
-        )
-        why = why_translation or _WHY[configuration]
-    weak = _weak_parameters(stddev, Kf, size, configuration)
-    message = _weak_warning(weak, stddev, Kf, configuration, why)
-    if message:
-        warnings.warn(message, UserWarning, stacklevel=2)
+    # Only a parameter without information refuses, a weak or undetermined one is returned, stated; but no
+    # start determines the intrinsics of a pure translation, so there an undetermined one refuses too (with
+    # noise its deviation stays under the image's side: 0.5 px, three views, fx 295 +- 175 px).
+    require_determined(
+        stddev,
+        Kf,
+        size,
+        at_least=Determinacy.UNDETERMINED if translation else Determinacy.UNCONSTRAINED,
+        why=why,
+        code=_refusal_code(layout, translation),
+    )
+    if bundle:
+        layout = _pairwise_planar_motion([(m.R, m.t) for m in fit.motions]) or describe_layout(Rs, ts)
+        why = why_translation or LAYOUTS[layout]
+    levels = assess(stddev, Kf, size, near_critical=layout not in _REGULAR)
+    weak = parameters_at(levels, Determinacy.WEAK)
     return GlobalCalibration(
         intrinsics=Kf,
-        stddev=stddev,
         covariance=cov,
-        parameters=free,
+        parameter_names=free,
+        stddev=stddev,
+        rms=rms,
+        determinacy=levels,
+        verdict=verdict_from(levels, implausible=not principal_point_inside(Kf, size)),
+        warnings=_weak_note(weak, stddev, Kf, layout, why),
         fixed=fixed,
         poses=tuple((Rs[v].copy(), ts[v].copy()) for v in range(len(Rs))),
         points=X,
-        rms=rms,
         rms_per_view=rms_v,
-        configuration=configuration,
+        layout=layout,
         initial=K0,
         init_method=how,
         init_note=note,
@@ -587,6 +561,26 @@ def calibrate_global(
         inliers=inliers,
         bundle=bool(bundle),
         converged=bool(converged),
-        weak=weak,
-        warning=message,
     )
+
+
+# The code of "no usable pair", from the commonest reason the pairs were left out.
+_SKIP_CODES = {
+    "too few common points": Reason.NO_OVERLAP,
+    "too few inliers": Reason.NO_OVERLAP,
+    "planar": Reason.PLANAR_SCENE,
+    "panoramic": Reason.DEGENERATE_GEOMETRY,
+    "degenerate": Reason.DEGENERATE_GEOMETRY,
+}
+
+
+@contextmanager
+def _refusing(layout: str, translation: bool):
+    """Re-raise a refinement's "undetermined" refusal with the layout's code (critical motion, translation)."""
+    try:
+        yield
+    except DegenerateError as exc:
+        code = _refusal_code(layout, translation)
+        if exc.code is not Reason.UNDETERMINED_PARAMETER or code is Reason.UNDETERMINED_PARAMETER:
+            raise
+        raise DegenerateError(str(exc), code=code, parameters=exc.parameters) from exc

@@ -5,6 +5,7 @@ import pytest
 
 from selfcal.distortion import from_plane, from_tracks
 from selfcal.errors import DegenerateError, InputError
+from selfcal.reasons import Reason
 from selfcal.simulate import RadialCamera, plane_two_views, radial_camera, random_lines, translation_tracks
 
 
@@ -22,7 +23,7 @@ def test_tracks_noise_free_recovery():
     m = from_tracks(T, model="polynomial", image_size=(1000, 1000))
     # 25 short tracks sharing one vanishing point, and a degree-6 polynomial that only approximates the
     # equidistant f: the noise-free centre is determined to a few tenths of a pixel (0.36 px here)
-    assert np.hypot(*(m.center - cam.center)) < 0.5
+    assert np.hypot(*(m.centre - cam.center)) < 0.5
     assert _f_error(cam, m, T[np.isfinite(T)].reshape(-1, 2)) < 2e-3
 
 
@@ -42,7 +43,7 @@ def test_tracks_noisy_rectification_straightens_lines():
             d.append(q @ np.linalg.svd(q, full_matrices=False)[2][-1])
         return np.sqrt(np.mean(np.concatenate(d) ** 2))
 
-    assert np.hypot(*(m.center - cam.center)) < 10
+    assert np.hypot(*(m.centre - cam.center)) < 10
     rect = [m.rectify_points(p) for p in held]
     assert rms(rect) < 0.05 * rms(held)
 
@@ -51,16 +52,16 @@ def test_tracks_noisy_rectification_straightens_lines():
 def test_plane_matches_sparse_hough_variant():
     s = plane_two_views("3.5mm-fisheye", rotation_deg=15, translation=0.5, grid_step=8, rng=1)
     m = from_plane(matches=(s.x1, s.x2), image_size=(1000, 1000), model="polynomial", grid_step=30.0)
-    assert np.hypot(*(m.center - s.camera.center)) < 15
+    assert np.hypot(*(m.centre - s.camera.center)) < 15
     assert _f_error(s.camera, m, s.x2) < 0.1
-    assert m.configuration.startswith("plane (sparse)")
+    assert m.source.startswith("plane (sparse)")
 
 
 @pytest.mark.slow
 def test_plane_images_dense_flow():
     s = plane_two_views("3.5mm-fisheye", rotation_deg=10, translation=0.3, render=True, rng=1)
     m = from_plane(*s.images, model="polynomial")
-    assert np.hypot(*(m.center - s.camera.center)) < 5
+    assert np.hypot(*(m.centre - s.camera.center)) < 5
 
 
 def test_bad_input():
@@ -70,7 +71,7 @@ def test_bad_input():
         from_tracks(np.full((5, 10, 2), np.nan))
     with pytest.raises(InputError, match="matches"):
         from_plane()
-    with pytest.raises(InputError, match="image_size or center"):
+    with pytest.raises(InputError, match="image_size or centre"):
         from_plane(matches=(np.zeros((40, 2)), np.ones((40, 2))))
     with pytest.raises(InputError, match="method"):
         from_plane(matches=(np.zeros((40, 2)), np.ones((40, 2))), method="magic")
@@ -80,12 +81,15 @@ def test_bad_input():
 
 def test_degenerate_cases():
     blank = np.zeros((64, 64), np.uint8)
-    with pytest.raises(DegenerateError, match="interest points"):
+    with pytest.raises(DegenerateError, match="interest points") as e:
         from_plane(blank, blank, method="sparse")
-    with pytest.raises(DegenerateError, match="too little texture"):
+    assert e.value.code is Reason.TOO_FEW
+    with pytest.raises(DegenerateError, match="too little texture") as e:
         from_plane(blank, blank, method="dense")
+    assert e.value.code is Reason.TOO_FEW
     # pure translation of a pinhole camera: straight tracks, no distortion to locate the centre with
     pin = RadialCamera("pinhole", "pinhole", 800.0, (), (500.0, 500.0), np.deg2rad(50))
     T = translation_tracks(pin, 25, 12, step=0.15, rng=0)
-    with pytest.raises(DegenerateError, match="undetermined"):
+    with pytest.raises(DegenerateError, match="do not determine cx") as e:
         from_tracks(T, model="polynomial", image_size=(1000, 1000))
+    assert e.value.code is Reason.UNDETERMINED_PARAMETER and e.value.parameters == ("cx", "cy")

@@ -1,4 +1,5 @@
-"""Self-calibration of the radial model without lines (Tardif–Sturm–Roy, section 5).
+"""Self-calibration of the radial model from the camera's motion instead of lines (Tardif–Sturm–Roy, section 5):
+owns :func:`from_plane` and :func:`from_tracks`, which turn the motion into line images for :mod:`.plumbline`.
 
 - :func:`from_plane`: two images of a textured plane of unknown structure (or a camera rotating about its
   optical centre, the same case). A radial line through the distortion centre in one image back-projects to a
@@ -22,6 +23,7 @@ import numpy as np
 
 from .._validate import as_point_pairs
 from ..errors import DegenerateError, InputError
+from ..reasons import Reason
 from .model import RadialModel
 from .plumbline import plumbline, single_threaded_blas
 
@@ -38,15 +40,40 @@ def from_tracks(tracks, *, min_points: int = 3, min_extent: float = 10.0, **kw) 
     min_points, min_extent
         Tracks with fewer visible points, or spanning less than ``min_extent`` px, are dropped.
     **kw
-        Passed to :func:`~.plumbline.plumbline` (``model``, ``degree``, ``center``, ``image_size``, ...).
+        Passed to :func:`~.plumbline.plumbline` (``model``, ``degree``, ``centre``, ``image_size``, ...).
+
+    Returns
+    -------
+    RadialModel
+        As :func:`~.plumbline.plumbline` (the result core: the centre's ``covariance``, ``stddev`` and
+        ``determinacy``; ``rms``, pixels, the Sampson image distance of the track points to their curves;
+        ``verdict``, ``warnings``).
+
+    Raises
+    ------
+    InputError
+        Malformed tracks, or fewer than 3 usable ones.
+    DegenerateError
+        As :func:`~.plumbline.plumbline`: ``Reason.UNDETERMINED_PARAMETER`` (``cx, cy``) when the tracks are
+        straight (no distortion to locate the centre with), ``Reason.DEGENERATE_GEOMETRY`` when all are radial.
 
     Examples
     --------
     >>> from selfcal.simulate import translation_tracks
     >>> T = translation_tracks("3.5mm-fisheye", 40, 15, rng=0)
     >>> m = from_tracks(T, model="polynomial", image_size=(1000, 1000))
-    >>> bool(np.hypot(*(m.center - (512, 523))) < 0.5)
-    True
+    >>> bool(np.hypot(*(m.centre - (512, 523))) < 0.5), m.verdict, sorted(m.stddev)
+    (True, <Verdict.GOOD: 'good'>, ['cx', 'cy'])
+
+    A translating pinhole camera draws straight tracks: nothing locates the distortion centre.
+
+    >>> from selfcal.simulate import RadialCamera
+    >>> pinhole = RadialCamera("pinhole", "pinhole", 800.0, (), (500.0, 500.0), np.deg2rad(50))
+    >>> from_tracks(translation_tracks(pinhole, 25, 12, step=0.15, rng=0), model="polynomial",
+    ...             image_size=(1000, 1000))
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the data do not determine cx (...), cy (...): the line images show no ...
     """
     if isinstance(tracks, np.ndarray) or not isinstance(tracks, (list, tuple)):
         try:
@@ -80,7 +107,7 @@ def _sample_flow(flow: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def radial_line_images(
-    center,
+    centre,
     flow12: np.ndarray,
     flow21: np.ndarray,
     *,
@@ -88,12 +115,12 @@ def radial_line_images(
     spacing: float = 8.0,
     fb_tol: float = 0.3,
 ) -> list[np.ndarray]:
-    """Line images in image 2 of ``n_radial`` radial lines through ``center`` in image 1.
+    """Line images in image 2 of ``n_radial`` radial lines through ``centre`` in image 1.
 
     ``flow12`` (``(h, w, 2)``, image 1 -> 2) gives the matches, ``flow21`` the forward-backward check: points
     whose round trip misses by more than ``fb_tol`` px, or that leave image 2, are dropped."""
     h, w = flow12.shape[:2]
-    c = np.asarray(center, dtype=np.float64)
+    c = np.asarray(centre, dtype=np.float64)
     R = np.hypot(w, h)
     t = np.arange(-R, R, spacing)
     out = []
@@ -115,12 +142,12 @@ def radial_line_images(
 
 
 def hough_line_images(
-    center, x1: np.ndarray, x2: np.ndarray, *, n_lines: int = 24, rho_tol: float = 3.0, min_votes: int = 8
+    centre, x1: np.ndarray, x2: np.ndarray, *, n_lines: int = 24, rho_tol: float = 3.0, min_votes: int = 8
 ) -> list[np.ndarray]:
     """Line images in image 2 from matched interest points ``x1 -> x2``: a Hough transform of ``x1``
-    (``cv2.HoughLinesPointSet``) restricted to lines passing within ``rho_tol`` px of ``center``; the matches
+    (``cv2.HoughLinesPointSet``) restricted to lines passing within ``rho_tol`` px of ``centre``; the matches
     in image 2 of the points on each of the ``n_lines`` strongest lines (at least ``min_votes`` points)."""
-    c = np.asarray(center, dtype=np.float64)
+    c = np.asarray(centre, dtype=np.float64)
     p = (x1 - c).astype(np.float32).reshape(-1, 1, 2)
     # rho cells as wide as the tolerance: the votes of a band of points count together
     res = cv2.HoughLinesPointSet(
@@ -157,7 +184,9 @@ def _gray(img, name):
 def _sparse_matches(g1, g2, max_corners=4000):
     p1 = cv2.goodFeaturesToTrack(g1, max_corners, 0.005, 5)
     if p1 is None or len(p1) < 20:
-        raise DegenerateError("too few interest points in image 1 (is the plane textured?)")
+        raise DegenerateError(
+            "too few interest points in image 1 (is the plane textured?)", code=Reason.TOO_FEW
+        )
     p2, st, _ = cv2.calcOpticalFlowPyrLK(g1, g2, p1, None, winSize=(21, 21), maxLevel=4)
     back, st2, _ = cv2.calcOpticalFlowPyrLK(g2, g1, p2, None, winSize=(21, 21), maxLevel=4)
     ok = (st.ravel() == 1) & (st2.ravel() == 1) & (np.hypot(*(back - p1).reshape(-1, 2).T) < 1.0)
@@ -172,7 +201,7 @@ def from_plane(
     method: str = "dense",
     model: str = "discrete",
     degree: int = 6,
-    center=None,
+    centre=None,
     image_size: tuple[int, int] | None = None,
     n_radial: int = 24,
     grid_radius: float = 60.0,
@@ -189,8 +218,8 @@ def from_plane(
         tracked with pyramidal Lucas–Kanade.
     matches : (x1, x2), optional
         Point matches ``(N, 2)`` each instead of images (the sparse Hough variant); needs ``image_size`` or
-        ``center``.
-    model, degree, center, **kw
+        ``centre``.
+    model, degree, centre, **kw
         As :func:`~.plumbline.plumbline` (the centre defaults to the image centre).
     n_radial : int
         Radial lines (dense) or Hough lines (sparse) drawn in each image.
@@ -201,15 +230,34 @@ def from_plane(
     Returns
     -------
     RadialModel
-        As :func:`~.plumbline.plumbline`, ``configuration`` prefixed with the variant used.
+        As :func:`~.plumbline.plumbline` at the centre found (``rms`` in pixels: the Sampson image distance of
+        the final line images to their curves), ``source`` naming the variant used. The centre is found by a
+        search over candidate line images, not a least-squares fit, so it has no covariance: ``stddev`` and
+        ``determinacy`` are ``{}``.
+
+    Raises
+    ------
+    InputError
+        Malformed images or matches, or neither given.
+    DegenerateError
+        ``Reason.TOO_FEW``: too few interest points, or fewer than 3 line images through any candidate centre
+        (too little texture).
 
     Examples
     --------
     >>> from selfcal.simulate import plane_two_views
     >>> s = plane_two_views("3.5mm-fisheye", rotation_deg=15, translation=0.5, grid_step=6, rng=1)
     >>> m = from_plane(matches=(s.x1, s.x2), image_size=(1000, 1000), model="polynomial")
-    >>> bool(np.hypot(*(m.center - (512, 523))) < 10)  # 7.6 px: the plane variant is less precise than lines
+    >>> bool(np.hypot(*(m.centre - (512, 523))) < 10)  # 7.6 px: the plane variant is less precise than lines
     True
+
+    A blank plane has no texture to match:
+
+    >>> blank = np.zeros((64, 64), np.uint8)
+    >>> from_plane(blank, blank, method="sparse")
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: too few interest points in image 1 (is the plane textured?)
     """
     if method not in ("dense", "sparse"):
         raise InputError(f"method must be 'dense' or 'sparse', got {method!r}")
@@ -218,8 +266,8 @@ def from_plane(
             raise InputError("give either images or matches, not both")
         x1, x2 = as_point_pairs(*matches, min_count=30)
         method = "sparse"
-        if center is None and image_size is None:
-            raise InputError("with matches, give image_size or center")
+        if centre is None and image_size is None:
+            raise InputError("with matches, give image_size or centre")
         flows = None
     else:
         if image1 is None or image2 is None:
@@ -236,8 +284,8 @@ def from_plane(
             flows = None
     c0 = (
         (np.asarray(image_size, dtype=np.float64) - 1) / 2
-        if center is None
-        else np.asarray(center, np.float64)
+        if centre is None
+        else np.asarray(centre, np.float64)
     )
 
     def lines_at(c):
@@ -253,10 +301,10 @@ def from_plane(
         if len(ls) < 3:
             return None, 0
         try:
-            m = plumbline(ls, model=kind, degree=degree, center=c, center_search="none", **kw)
+            m = plumbline(ls, model=kind, degree=degree, centre=c, centre_search="none", **kw)
             lim = 3 * np.median(np.concatenate(m.line_residuals)) + 1e-12
             ls = [p[res < lim] for p, res in zip(ls, m.line_residuals, strict=True) if (res < lim).sum() >= 5]
-            m = plumbline(ls, model=kind, degree=degree, center=c, center_search="none", **kw)
+            m = plumbline(ls, model=kind, degree=degree, centre=c, centre_search="none", **kw)
         except (InputError, DegenerateError):
             return None, 0
         return m, sum(len(p) for p in ls)
@@ -274,7 +322,8 @@ def from_plane(
         costs = np.array([score(p) for p in nodes])
     if not np.isfinite(costs).any():
         raise DegenerateError(
-            "fewer than 3 line images found through any candidate centre (too little texture)"
+            "fewer than 3 line images found through any candidate centre (too little texture)",
+            code=Reason.TOO_FEW,
         )
     c = nodes[int(np.argmin(costs))]
     C, path, step = float(costs.min()), [c0, c], grid_step / 2
@@ -290,10 +339,12 @@ def from_plane(
             step /= 2
     result = fit_at(c, model)[0]
     if result is None:
-        raise DegenerateError("fewer than 3 line images found through the estimated centre")
+        raise DegenerateError(
+            "fewer than 3 line images found through the estimated centre", code=Reason.TOO_FEW
+        )
     return replace(
         result,
-        center_path=np.array(path),
+        centre_path=np.array(path),
         cost_history=(C,),
-        configuration=f"plane ({method}): grid + compass search of the centre, {len(nodes)} + {len(path) - 2} moves",
+        source=f"plane ({method}): grid + compass search of the centre, {len(nodes)} + {len(path) - 2} moves",
     )

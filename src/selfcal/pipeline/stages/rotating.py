@@ -1,0 +1,223 @@
+"""The rotating/zooming camera path (Seo–Hong, ``selfcal.rotating``): the homographies from view 0 to every view
+it reaches, the model the number of homographies and the priors allow, the weighted fit, then the
+maximum-likelihood refinement on the matches, and the refusal of a planar scene that a moving camera saw.
+
+``x_k ~ H_k x_0`` with ``H_k = K_k R_k K_0^-1``; pixels as OpenCV.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ... import rotating
+from ...errors import DegenerateError, SelfCalError
+from ...reasons import Note, Reason
+from ...records import Configuration, PairGeometry
+from ..correspondences import Correspondences
+from ..geometry import MIN_MATCHES, add_homography
+from ..options import CalibrateOptions
+from ..progress import Progress
+from .answer import Answer
+
+__all__ = ["RotatingStage", "run", "choose_model", "frame_stddev", "PLANAR_RMS", "MAX_ML_MATCHES"]
+
+#: A weighted rotating fit of PLANAR-looking homographies whose whitened residual RMS exceeds this is a plane.
+PLANAR_RMS = 3.0
+#: Inlier matches per homography given to the maximum-likelihood refinement of a rotating camera (a random,
+#: seeded subset: its cost grows with the number of scene points, and a few hundred per frame pin the intrinsics).
+MAX_ML_MATCHES = 400
+
+
+@dataclass(frozen=True)
+class RotatingStage(Answer):
+    """The rotating path's :class:`~.answer.Answer` (with ``frame_stddev``: per frame, the standard deviations
+    ``fx, fy, cx, cy`` the model estimates; ``residuals``: the transfer error ``|x_k - H_k x_0|``, pixels, of the
+    inlier matches of the direct pairs (0, k) under the model's homographies).
+
+    Attributes
+    ----------
+    model : str
+        The ``selfcal.rotating`` model fitted.
+    """
+
+    model: str = ""
+
+
+def homographies_from_first(pairs, n_views):
+    """``H_k`` with ``x_k ~ H_k x_0`` for every view reachable from view 0, by the fewest-hop chain of pairs with a
+    homography; the covariance of ``H_k`` where the pair (0, k) was fitted directly."""
+    graph: dict[int, list] = {v: [] for v in range(n_views)}
+    for p in pairs:
+        if p.H is not None and p.configuration is not Configuration.DEGENERATE:
+            graph[p.i].append((p.j, p.H, p))
+            graph[p.j].append((p.i, np.linalg.inv(p.H), p))
+    H0 = {0: np.eye(3)}
+    direct = {}
+    queue = deque([0])
+    while queue:
+        u = queue.popleft()
+        for v, H, p in sorted(graph[u], key=lambda e: -e[2].n_inliers):
+            if v not in H0:
+                H0[v] = H @ H0[u]
+                H0[v] /= np.linalg.norm(H0[v])
+                if u == 0 and p.i == 0:
+                    direct[v] = p.H_covariance
+                queue.append(v)
+    return H0, direct
+
+
+def frame_stddev(sd: dict, k: int) -> dict:
+    """Frame ``k``'s standard deviations ``fx, fy, cx, cy`` from a rotating model's parameter names (``f[k]``,
+    ``fx[k]``, a shared ``cx``, ...); a name the model does not estimate is absent."""
+    out = {}
+    for name, keys in (
+        ("fx", (f"fx[{k}]", "fx", f"f[{k}]", "f")),
+        ("fy", (f"fy[{k}]", "fy", f"f[{k}]", "f")),
+        ("cx", (f"cx[{k}]", "cx")),
+        ("cy", (f"cy[{k}]", "cy")),
+    ):
+        for key in keys:
+            if key in sd:
+                out[name] = float(sd[key])
+                break
+    return out
+
+
+def choose_model(n_h: int, options: CalibrateOptions) -> tuple[str, str]:
+    """The ``selfcal.rotating`` model for ``n_h`` homographies and the priors, and why (words)."""
+    fix_pp, aspect = options.priors.fix_principal_point, options.priors.aspect
+    if fix_pp and aspect is not None:
+        model = "shared-pp-known-aspect"
+    elif fix_pp or 2 <= n_h < 4:
+        model = "shared-pp" if n_h >= 2 else "shared-pp-known-aspect"
+    elif n_h >= 4:
+        model = "varying"
+    else:
+        model = "shared-pp-known-aspect"
+    why = {
+        "varying": f"{n_h} homographies: every frame's focal, aspect and principal point (Seo–Hong sections 3, 6)",
+        "shared-pp": f"{n_h} homographies: one principal point shared by the frames, focal and aspect per frame",
+        "shared-pp-known-aspect": f"{n_h} homograph{'y' if n_h == 1 else 'ies'}: one principal point shared by "
+        "the frames and a known aspect, focal per frame",
+    }[model]
+    return model, f"rotating model {model!r}: {why}"
+
+
+def _ml_matches(pairs, views, rng):
+    """``[(x0, xk), ...]``: the homography inliers of the direct pair (0, k) of each view k, at most
+    :data:`MAX_ML_MATCHES` each; ``None`` when a view has no direct pair or too few inliers."""
+    direct = {p.j: p for p in pairs if p.i == 0 and p.H_inliers is not None}
+    out = []
+    for v in views:
+        p = direct.get(v)
+        if p is None or p.H_inliers.sum() < MIN_MATCHES:
+            return None
+        idx = np.nonzero(p.H_inliers)[0]
+        if len(idx) > MAX_ML_MATCHES:
+            idx = np.sort(rng.choice(idx, MAX_ML_MATCHES, replace=False))
+        out.append((p.x1[idx], p.x2[idx]))
+    return out
+
+
+def _transfer_errors(pairs, views, Hs_model) -> np.ndarray:
+    """``|x_k - H_k x_0|`` of the inliers of each direct pair (0, k), pixels."""
+    direct = {p.j: p for p in pairs if p.i == 0 and p.H_inliers is not None}
+    out = []
+    for v, H in zip(views, Hs_model, strict=True):
+        p = direct.get(v)
+        if p is None:
+            continue
+        a, b = p.x1[p.H_inliers], p.x2[p.H_inliers]
+        q = np.c_[a, np.ones(len(a))] @ np.asarray(H).T
+        out.append(np.linalg.norm(q[:, :2] / q[:, 2:] - b, axis=1))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def run(
+    corr: Correspondences,
+    pairs: tuple[PairGeometry, ...],
+    configuration: Configuration,
+    options: CalibrateOptions,
+    rng,
+    bar: Progress,
+    *,
+    ml_refine: bool = True,
+) -> RotatingStage:
+    """Calibrate a rotating (and zooming) camera from the pairs' homographies.
+
+    ``configuration`` is the dominant one of the decision: a PLANAR fit that no rotating camera explains is a
+    planar scene. ``ml_refine=False`` keeps the weighted fit (a video's KLT tracks drift, so their errors are
+    not the independent pixel noise the maximum-likelihood refinement assumes).
+
+    Raises
+    ------
+    DegenerateError
+        No homography chain from view 0, degenerate rotations (from ``selfcal.rotating``) or a planar scene.
+    """
+    size, threshold = corr.image_size, options.two_view.threshold
+    reasons: list[str] = []
+    warnings: list[Note] = []
+    pairs = tuple(add_homography(p, threshold=threshold, rng=rng) for p in pairs)
+    H0, direct = homographies_from_first(pairs, corr.n_views)
+    views = sorted(H0)
+    if len(views) < 2:
+        raise DegenerateError(
+            f"no homography links {corr.names[0]} to any other view", code=Reason.NO_OVERLAP
+        )
+    lost = [corr.names[v] for v in range(corr.n_views) if v not in H0]
+    if lost:
+        warnings.append(
+            Note(Reason.SKIPPED_INPUT, f"no homography chain reaches {', '.join(lost)}: left out")
+        )
+    Hs = [H0[v] for v in views[1:]]
+    model, why = choose_model(len(Hs), options)
+    reasons.append(why)
+    aspect = 1.0 if options.priors.aspect is None else options.priors.aspect
+    # the homographies' covariances weight the fit (selfcal.rotating's "weighted" refinement); chained ones have
+    # none, and then the transfer error of a grid is refined instead
+    covs = [direct[v] for v in views[1:] if v in direct]
+    weighted = len(covs) == len(Hs) and all(c is not None for c in covs)
+    ml = _ml_matches(pairs, views[1:], rng) if weighted and ml_refine else None
+    with bar.stage("rotating camera"):
+        rr = rotating.calibrate(
+            Hs, model=model, image_size=size, aspect=aspect, covariances=covs if weighted else None
+        )
+        if ml is not None:
+            try:  # the maximum-likelihood estimate (issue 5) from the weighted one: the same H, plus the matches
+                rr = rotating.calibrate(
+                    Hs, model=model, image_size=size, aspect=aspect, matches=ml, refine="ml"
+                )
+                reasons.append(
+                    f"maximum-likelihood refinement on {sum(len(a) for a, _ in ml)} matches (reprojection error)"
+                )
+            except SelfCalError as exc:
+                warnings.append(
+                    Note(
+                        Reason.FALLBACK,
+                        f"the maximum-likelihood refinement failed ({exc}); kept the weighted fit",
+                    )
+                )
+    if configuration is Configuration.PLANAR and weighted and rr.rms > PLANAR_RMS:
+        raise DegenerateError(
+            f"planar scene: the homographies between views do not come from one rotating camera (whitened "
+            f"residual RMS {rr.rms:.2f}); a moving camera looking at a plane leaves the Kruppa equations undetermined",
+            code=Reason.PLANAR_SCENE,
+        )
+    warnings.extend(rr.warnings)
+    frames = tuple(rr.intrinsics)
+    return RotatingStage(
+        intrinsics=frames[0],
+        stddev=frame_stddev(rr.stddev, 0),
+        rms=float(rr.rms),
+        frames=frames,
+        poses=tuple((np.asarray(R), np.zeros(3)) for R in rr.rotations),
+        views=tuple(views),
+        reasons=tuple(reasons),
+        warnings=tuple(warnings),
+        model=model,
+        frame_stddev=tuple(frame_stddev(rr.stddev, k) for k in range(len(frames))),
+        residuals=_transfer_errors(pairs, views[1:], rr.homographies()),
+    )

@@ -1,0 +1,43 @@
+"""Which view of ``Diagnostics.names`` each pose (and each frame of a zoom) is: the one mapping the report's
+figures and the COLMAP / calibration.json writers share (``selfcal.io`` imports it from here).
+
+``CalibrationResult.poses`` holds one entry per POSED view; a view the refinement left out has no pose, an all-NaN
+row of ``Diagnostics.observations`` and a NaN ``rms_per_view``.
+
+Examples
+--------
+>>> import numpy as np
+>>> from selfcal import Intrinsics
+>>> from selfcal.records import CalibrationResult, Configuration, Diagnostics
+>>> d = Diagnostics(names=("a.png", "b.png", "c.png"), rms_per_view=np.array([0.3, np.nan, 0.4]))
+>>> pose = (np.eye(3), np.zeros(3))
+>>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving", Configuration.GENERAL,
+...                       poses=(pose, pose), diagnostics=d)
+>>> posed_views(r)
+[0, 2]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..records import CalibrationResult
+
+__all__ = ["posed_views"]
+
+
+def posed_views(result: CalibrationResult) -> list[int] | None:
+    """The index into ``result.diagnostics.names`` of each pose (of each frame when there are no poses):
+    ``Diagnostics.views`` as the pipeline records it; for a record without it (read from an old file), every view
+    when the counts agree, else the views with a finite ``rms_per_view``, else ``None``."""
+    n = len(result.poses) if result.poses is not None else len(result.frames or ())
+    d = result.diagnostics
+    if d.views and len(d.views) == n:
+        return [int(v) for v in d.views]
+    if n == len(d.names):
+        return list(range(n))
+    if d.rms_per_view is not None and len(d.rms_per_view) == len(d.names):
+        seen = np.flatnonzero(np.isfinite(np.asarray(d.rms_per_view, dtype=np.float64)))
+        if len(seen) == n:
+            return [int(v) for v in seen]
+    return None
