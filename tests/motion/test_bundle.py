@@ -77,3 +77,59 @@ def test_stated_95_interval_covers_the_truth(scene):
         ba = bundle_adjust(obs, _start(scene), scene.rotations, scene.translations, scene.points)
         hits.append(abs(ba.intrinsics.fx - scene.K.fx) <= 1.96 * ba.stddev["fx"])
     assert 0.85 <= np.mean(hits) <= 1.0
+
+
+# ------------------------------------------------------------------------------------------------ the lens
+def _through_lens(scene, k):
+    """The scene's pinhole observations seen through the radial lens ``k`` (selfcal.lens, OpenCV's model)."""
+    from selfcal.lens import distort_pixels
+
+    obs = scene.observations_true.copy()
+    ok = np.isfinite(obs[..., 0])
+    obs[ok] = distort_pixels(obs[ok], scene.K, k)
+    return obs
+
+
+@pytest.fixture(scope="module")
+def wide():
+    # a 512x512 image at f ~ 640 only reaches r ~ 0.55: spread the points to reach the corners
+    return multi_view(3, n_views=6, n_points=250, translation=(2.0, 3.0), spread=9.0)
+
+
+@pytest.mark.parametrize("k", [(-0.2,), (-0.25, 0.08)])
+def test_lens_exact_recovery(wide, k):
+    obs = _through_lens(wide, k)
+    lens = "k1" if len(k) == 1 else "k1k2"
+    ba = bundle_adjust(obs, _start(wide), wide.rotations, wide.translations, wide.points + 0.05, lens=lens)
+    err = ba.intrinsics.relative_error(wide.K)
+    assert max(err.values()) < 1e-6 and ba.rms < 1e-5
+    np.testing.assert_allclose(ba.lens.params, k, atol=1e-7)
+    assert ba.lens.covariance.shape == (len(k), len(k))
+
+
+def test_auto_chooses_pinhole_without_distortion(wide):
+    rng = np.random.default_rng(4)
+    obs = wide.observations_true + rng.normal(scale=0.5, size=wide.observations_true.shape)
+    ba = bundle_adjust(
+        obs, _start(wide), wide.rotations, wide.translations, wide.points, lens="auto", square_pixels="auto"
+    )
+    assert ba.lens.model == "PINHOLE" and ba.lens.params == ()
+    assert not ba.square_pixels  # multi_view's fx != fy
+    assert len(ba.choice) == 4 and ba.lens.reasons
+
+
+def test_auto_chooses_the_lens_and_square_pixels(wide):
+    from selfcal.simulate import multi_view
+
+    K = Intrinsics(640.0, 640.0, 260.0, 250.0)
+    s = multi_view(3, n_views=6, n_points=250, translation=(2.0, 3.0), spread=9.0, K=K)
+    rng = np.random.default_rng(5)
+    obs = _through_lens(s, (-0.25, 0.05)) + rng.normal(scale=0.5, size=s.observations_true.shape)
+    K0 = Intrinsics(K.fx * 1.05, K.fy * 0.96, K.cx + 8, K.cy - 6)
+    ba = bundle_adjust(
+        obs, K0, s.rotations, s.translations, s.points, lens="auto", square_pixels="auto", jackknife=True
+    )
+    assert ba.lens.model in ("SIMPLE_RADIAL", "RADIAL") and ba.square_pixels
+    assert ba.intrinsics.fx == ba.intrinsics.fy and abs(ba.intrinsics.fx / 640 - 1) < 0.01
+    z = (ba.intrinsics.fx - 640) / ba.stddev["fx"]
+    assert abs(z) < 3 and set(ba.jackknife) >= {"f", "k1"}

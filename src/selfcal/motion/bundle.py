@@ -3,6 +3,12 @@ Luong–Faugeras section 5.3) with ``scipy.optimize.least_squares`` (``trf``, ``
 a robust pass (soft-L1 loss) finds the outlying observations, a plain least-squares pass on the others gives the
 maximum-likelihood estimate under Gaussian noise and the covariance of the intrinsics from its Jacobian.
 
+The lens (:mod:`selfcal.lens`) is refined jointly: ``lens="none" | "k1" | "k1k2"`` holds a pinhole or estimates
+OpenCV's radial ``k1`` (``k1, k2``) on the normalised coordinates; ``lens="auto"`` climbs the nested ladder
+none -> k1 -> k1k2 and ``square_pixels="auto"`` tests ``fx = fy`` the same way (see :func:`bundle_adjust`,
+"Model choice"). The stated covariance covers systematic misfit: it is scaled by the larger of the residuals'
+RMS and robust (MAD) scales and, with ``jackknife=True``, widened to the leave-one-view-out spread.
+
 Convention: view ``v`` maps world ``X`` to ``x ~ K (R_v X + t_v)``. Gauge: view 0 stays at ``(I, 0)`` and one
 translation coordinate (the largest of the view farthest from view 0) is held, which fixes the scale.
 """
@@ -18,6 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
+from ..lens import LENS_CHOICES, MODELS, LensModel, distort, distort_jacobian
 from ._covariance import parameter_covariance
 from .refine import INTRINSIC_NAMES
 from .refine import LSMR_OPTIONS as _LSMR
@@ -34,6 +41,12 @@ class BundleResult:
     reconstructed); ``errors`` ``(V, N)`` reprojection distances (NaN where unseen); ``inliers`` ``(V, N)``
     observations kept by the robust pass; ``rms_per_view`` ``(V,)`` and ``rms`` over the inliers (pixels);
     ``sigma`` the estimated noise standard deviation (pixels); ``success`` of the optimiser.
+
+    ``lens`` the refined lens (:class:`selfcal.lens.LensModel`: model, parameters, their covariance and the
+    reasons of the choice); ``square_pixels`` whether ``fx = fy`` was imposed (then ``fx`` and ``fy`` share one
+    parameter and their covariance entries are equal); ``choice`` the ladder's evidence, one line per
+    candidate model; ``jackknife`` the leave-one-view-out standard deviations by name (empty when not run).
+    ``covariance`` is the larger of the Jacobian's (scaled by the robust residual scale) and the jackknife's.
     """
 
     intrinsics: Intrinsics
@@ -48,16 +61,20 @@ class BundleResult:
     rms: float
     sigma: float
     success: bool
+    lens: LensModel = LensModel()
+    square_pixels: bool = False
+    choice: tuple[str, ...] = ()
+    jackknife: dict | None = None
 
     @property
     def stddev(self) -> dict:
         return {n: float(np.sqrt(self.covariance[i, i])) for i, n in enumerate(self.free)}
 
 
-def _project(Kp, rvecs, ts, X, cam, pt):
+def _project(Kp, kl, rvecs, ts, X, cam, pt):
     R = Rotation.from_rotvec(rvecs[cam]).as_matrix()
     Xc = np.einsum("oij,oj->oi", R, X[pt]) + ts[cam]
-    x = Xc[:, :2] / Xc[:, 2:3]
+    x = distort(Xc[:, :2] / Xc[:, 2:3], kl)
     u = Kp[0] * x[:, 0] + Kp[4] * x[:, 1] + Kp[2]
     v = Kp[1] * x[:, 1] + Kp[3]
     return np.column_stack([u, v])
@@ -87,34 +104,65 @@ def _right_jacobians(w):
     return np.eye(3) - a[:, None, None] * W + b[:, None, None] * (W @ W)
 
 
-def _project_jacobian(Kp, idx, rvecs, ts, X, cam, pt):
-    """``(M, 2, k + 9)`` derivatives of each projection by the free intrinsics ``idx``, the view's rotation
-    vector and translation, and the point."""
+def _project_jacobian(Kp, A, kl, rvecs, ts, X, cam, pt):
+    """``(M, 2, k + l + 9)`` derivatives of each projection by the ``k`` free intrinsic parameters (the columns
+    of ``A``: ``q = q_fixed + A p``), the ``l`` lens coefficients ``kl``, the view's rotation vector and
+    translation, and the point."""
     R = Rotation.from_rotvec(rvecs).as_matrix()
     Ro = R[cam]
     Xw = X[pt]
     Xc = np.einsum("oij,oj->oi", Ro, Xw) + ts[cam]
     z = Xc[:, 2]
-    xn, yn = Xc[:, 0] / z, Xc[:, 1] / z
+    xn = Xc[:, :2] / z[:, None]
+    xd = distort(xn, kl)
+    Dx, Dk = distort_jacobian(xn, kl)  # (M, 2, 2), (M, 2, l)
     one, zero = np.ones_like(z), np.zeros_like(z)
-    dk = {
-        0: (xn, zero),
-        1: (zero, yn),
-        2: (one, zero),
-        3: (zero, one),
-        4: (yn, zero),
-    }
-    Jk = np.stack([np.stack(dk[i], axis=1) for i in idx], axis=2) if idx else np.zeros((len(z), 2, 0))
-    fx, fy, s = Kp[0], Kp[1], Kp[4]
-    A = np.stack(
+    Jq = np.stack(
         [
-            np.stack([fx / z, s / z, -(fx * xn + s * yn) / z], axis=1),
-            np.stack([zero, fy / z, -fy * yn / z], axis=1),
+            np.stack([xd[:, 0], zero], axis=1),
+            np.stack([zero, xd[:, 1]], axis=1),
+            np.stack([one, zero], axis=1),
+            np.stack([zero, one], axis=1),
+            np.stack([xd[:, 1], zero], axis=1),
         ],
+        axis=2,
+    )  # (M, 2, 5) by fx, fy, cx, cy, skew
+    fx, fy, s = Kp[0], Kp[1], Kp[4]
+    Kl = np.array([[fx, s], [0.0, fy]])
+    # d xn / d Xc
+    N = np.stack(
+        [np.stack([1 / z, zero, -xn[:, 0] / z], axis=1), np.stack([zero, 1 / z, -xn[:, 1] / z], axis=1)],
         axis=1,
-    )  # (M, 2, 3) d(u, v) / d Xc
+    )
+    A3 = np.einsum("ij,ojk,okl->oil", Kl, Dx, N)  # (M, 2, 3) d(u, v) / d Xc
     dw = -np.einsum("oij,ojk,okl->oil", Ro, _skews(Xw), _right_jacobians(rvecs)[cam])
-    return np.concatenate([Jk, A @ dw, A, A @ Ro], axis=2)
+    return np.concatenate([Jq @ A, np.einsum("ij,ojk->oik", Kl, Dk), A3 @ dw, A3, A3 @ Ro], axis=2)
+
+
+#: Options of ``lens=``: the ladder's rungs (see :data:`selfcal.lens.LENS_CHOICES`) and ``"auto"``.
+LENS_OPTIONS = ("auto", *LENS_CHOICES)
+#: ``lens="auto"``: a lens whose focal relative standard deviation exceeds this (while the simpler rung's does
+#: not) cannot be told apart from the focal length: refused, naming both.
+MAX_LENS_FOCAL_REL_STD = 0.05
+
+
+def _intrinsic_map(free, square: bool):
+    """``(names, A)``: the refined intrinsic parameter names and the ``(5, k)`` map ``q = q_fixed + A p``
+    (with ``square``, ``fx`` and ``fy`` share the parameter ``"f"``)."""
+    names, cols = [], []
+    for n in INTRINSIC_NAMES:
+        if n not in free or (square and n == "fy"):
+            continue
+        c = np.zeros(5)
+        if square and n == "fx":
+            c[:2] = 1.0
+            names.append("f")
+        else:
+            c[INTRINSIC_NAMES.index(n)] = 1.0
+            names.append(n)
+        cols.append(c)
+    A = np.array(cols).T if cols else np.zeros((5, 0))
+    return tuple(names), A
 
 
 def bundle_adjust(
@@ -125,17 +173,21 @@ def bundle_adjust(
     points,
     *,
     free: tuple[str, ...] = ("fx", "fy", "cx", "cy"),
+    lens: str = "none",
+    square_pixels: bool | str = False,
+    jackknife: bool = False,
     loss_scale: float = 2.0,
     outlier_threshold: float | None = None,
     why: str = "",
     max_nfev: int = 100,
 ) -> BundleResult:
-    """Refine shared intrinsics (the ``free`` ones), all poses and all points by minimising reprojection error.
+    """Refine shared intrinsics (the ``free`` ones), the lens, all poses and all points by minimising
+    reprojection error.
 
     Parameters
     ----------
     observations : (V, N, 2) array
-        Pixels, NaN where unseen.
+        Pixels (distorted, as observed), NaN where unseen.
     K : Intrinsics
         Starting intrinsics; the parameters not in ``free`` stay fixed.
     rotations, translations : (V, 3, 3), (V, 3) arrays
@@ -144,6 +196,15 @@ def bundle_adjust(
         Starting points, NaN for points left out.
     free : tuple of str
         Refined intrinsic names from ``("fx", "fy", "cx", "cy", "skew")``.
+    lens : {"none", "k1", "k1k2", "auto"}, default "none"
+        The radial lens (:mod:`selfcal.lens`, started at 0): a pinhole, ``k1``, ``k1, k2``, or the ladder's
+        choice (below).
+    square_pixels : bool or "auto", default False
+        ``True`` imposes ``fx = fy`` (one focal parameter), ``"auto"`` tests it (below); only with ``fx`` and
+        ``fy`` both free.
+    jackknife : bool, default False
+        Also re-solve the chosen model leaving out each view in turn; the stated standard deviations are the
+        larger of the Jacobian's and the jackknife's, ``sqrt((V - 1) / V sum (theta_v - mean)^2)``.
     loss_scale : float
         Scale (pixels) of the soft-L1 loss of the robust pass.
     outlier_threshold : float or None
@@ -154,6 +215,22 @@ def bundle_adjust(
     max_nfev : int
         Evaluation budget of each pass.
 
+    Model choice
+    ------------
+    The robust pass uses the richest candidate (``k1, k2`` and ``fx != fy`` under "auto"), so that the outliers
+    are those of a model that can fit the lens; every candidate is then refined on the same inliers from that
+    solution and scored by BIC on the refined residuals, ``RSS_m / s^2 + p_m ln(n)``, with ``n`` the number of
+    residuals, ``p_m`` the candidate's intrinsic + lens parameter count (poses and points are common to all) and
+    ``s^2`` the richest candidate's residual variance (as GRIC does). The lens ladder is climbed first (with
+    the aspect free), then ``fx = fy`` is tested with the chosen lens; the lowest score wins, and ``choice``
+    lists every candidate's RMS, score and focal. A chosen lens whose focal's relative standard deviation
+    exceeds :data:`MAX_LENS_FOCAL_REL_STD` while the pinhole's does not is refused: the lens and the focal
+    cannot be told apart.
+
+    Uncertainty: ``(J^T J)^-1`` (points eliminated) is scaled by ``max(s_rms, s_mad)^2``, the larger of the
+    residual variance ``|r|^2 / (m - n)`` and the robust scale ``(1.4826 median |r_i|)^2``; with ``jackknife``
+    each standard deviation is further raised to the jackknife's where that is larger (the correlations kept).
+
     Returns
     -------
     BundleResult
@@ -161,7 +238,8 @@ def bundle_adjust(
     Raises
     ------
     DegenerateError
-        When the normal matrix is singular in the intrinsics (the views do not determine them).
+        When the normal matrix is singular in the intrinsics or the lens (the views do not determine them), or
+        the lens and the focal cannot be told apart.
 
     Examples
     --------
@@ -187,8 +265,15 @@ def bundle_adjust(
     bad = [f for f in free if f not in INTRINSIC_NAMES]
     if bad:
         raise InputError(f"free must be names from {INTRINSIC_NAMES}, got {free}")
-    idx = [INTRINSIC_NAMES.index(f) for f in free]
-    k = len(idx)
+    if lens not in LENS_OPTIONS:
+        raise InputError(f"lens must be one of {LENS_OPTIONS}, got {lens!r}")
+    if square_pixels not in (True, False, "auto"):
+        raise InputError(f"square_pixels must be True, False or 'auto', got {square_pixels!r}")
+    can_square = "fx" in free and "fy" in free
+    squares = (
+        [False, True] if square_pixels == "auto" and can_square else [bool(square_pixels) and can_square]
+    )
+    rungs = list(LENS_CHOICES) if lens == "auto" else [lens]
     seen = np.isfinite(obs).all(axis=2) & np.isfinite(X0).all(axis=1)[None, :]
     # Scale gauge: hold the largest translation coordinate of the view farthest from view 0.
     far = 1 + int(np.argmax(np.linalg.norm(ts[1:], axis=1)))
@@ -197,9 +282,19 @@ def bundle_adjust(
     cam_free[far, 3 + int(np.argmax(np.abs(ts[far])))] = False
     cams = np.hstack([Rotation.from_matrix(Rs).as_rotvec(), ts])
     q = K.params.copy()
+    if squares[0]:
+        q[:2] = np.sqrt(q[0] * q[1])
 
-    q, cams, X, _ = _solve(obs, seen, q, idx, cams, cam_free, X0, "soft_l1", loss_scale, max_nfev)
-    err = _errors(obs, q, cams, X)
+    def n_lens(rung):
+        return len(MODELS[LENS_CHOICES[rung]])
+
+    # Robust pass with the richest candidate: its outliers are not the lens's periphery.
+    rich = rungs[-1], squares[0]
+    names, A = _intrinsic_map(free, rich[1])
+    q, kl, cams, X, _ = _solve(
+        obs, seen, q, A, np.zeros(n_lens(rich[0])), cams, cam_free, X0, "soft_l1", loss_scale, max_nfev
+    )
+    err = _errors(obs, q, kl, cams, X)
     if outlier_threshold is None:
         # Median of a 2D Gaussian error norm is sigma sqrt(2 ln 2).
         sigma_r = np.nanmedian(err[seen]) / np.sqrt(2 * np.log(2))
@@ -207,10 +302,77 @@ def bundle_adjust(
     inl = seen & (err < outlier_threshold)
     inl[:, inl.sum(axis=0) < 2] = False  # a point seen once is not determined
     X[~inl.any(axis=0)] = np.nan
-    q, cams, X, res = _solve(obs, inl, q, idx, cams, cam_free, X, "linear", loss_scale, max_nfev)
     n_pts = int(inl.any(axis=0).sum())
-    cov, sigma2 = parameter_covariance(res.jac, res.fun, tuple(free), n_points=n_pts, why=why)
-    err = _errors(obs, q, cams, X)
+
+    fits = {}
+
+    def fit(rung, square, start):
+        q0, kl0, cams0, X0_ = start
+        q0 = q0.copy()
+        if square:
+            q0[:2] = np.sqrt(q0[0] * q0[1])
+        kl0 = np.concatenate([kl0, np.zeros(2)])[: n_lens(rung)]
+        names, A = _intrinsic_map(free, square)
+        out = _solve(obs, inl, q0, A, kl0, cams0, cam_free, X0_, "linear", loss_scale, max_nfev)
+        fits[(rung, square)] = (names, A, *out)
+        return out[:4]
+
+    start = fit(rich[0], rich[1], (q, kl, cams, X))
+    for rung in rungs[-2::-1]:  # down the ladder, each from the richer rung's solution
+        fit(rung, rich[1], start)
+    n_res = 2 * int(inl.sum())
+
+    def rss(key):
+        return float(np.sum(fits[key][-1].fun ** 2))
+
+    def n_par(key):
+        return len(fits[key][0]) + n_lens(key[0])
+
+    rss_rich = rss(rich)
+    dof = max(n_res - (len(fits[rich][-1].x)), 1)
+    s2_ref = rss_rich / dof
+
+    def bic(key):
+        return rss(key) / s2_ref + n_par(key) * np.log(n_res)
+
+    best_lens = min(rungs, key=lambda r: (bic((r, rich[1])), rungs.index(r)))
+    for sq in squares[1:]:
+        fit(best_lens, sq, fits[(best_lens, rich[1])][2:6])
+    best = min(((best_lens, sq) for sq in squares), key=lambda key: (bic(key), not key[1]))
+    choice = tuple(
+        f"{LENS_CHOICES[r]}{', fx = fy' if sq else ''}: RMS {np.sqrt(rss((r, sq)) / n_res * 2):.3f} px, "
+        f"BIC {bic((r, sq)) - bic(best):+.1f} against the chosen one, focal {fits[(r, sq)][2][0]:.2f} px"
+        for r, sq in sorted(fits, key=lambda key: (rungs.index(key[0]), key[1]))
+    )
+
+    names, A, q, kl, cams, X, res = fits[best]
+    lens_names = MODELS[LENS_CHOICES[best[0]]]
+    all_names = names + lens_names
+    cov, sigma2 = parameter_covariance(res.jac, res.fun, all_names, n_points=n_pts, why=why)
+    s_mad = 1.4826 * float(np.median(np.abs(res.fun)))
+    scale2 = max(sigma2, s_mad**2)
+    nk = len(all_names)
+    cov = cov[:nk, :nk] * (scale2 / sigma2 if sigma2 > 0 else 1.0)
+    sigma = float(np.sqrt(scale2))
+    if len(rungs) > 1 and best[0] != "none" and "fx" in free:
+        _lens_vs_focal(fits, best, cov, all_names, rungs, free, obs, inl, n_pts, why)
+
+    jk = {}
+    if jackknife and V > 2:
+        jk = _jackknife(obs, inl, best, fits[best], cam_free, free, loss_scale, max_nfev)
+        sd = np.sqrt(np.diag(cov))
+        raise_to = np.array(
+            [max(1.0, jk.get(n, 0.0) / s) if s > 0 else 1.0 for n, s in zip(all_names, sd, strict=True)]
+        )
+        cov = cov * np.outer(raise_to, raise_to)
+
+    # Back to the intrinsic names asked for (fx and fy share "f" under square pixels).
+    k_int = len(names)
+    rows = [INTRINSIC_NAMES.index(f) for f in free]
+    Aq = A[rows]  # (len(free), k_int)
+    cov_int = Aq @ cov[:k_int, :k_int] @ Aq.T
+    lens_cov = cov[k_int:, k_int:].copy()
+    err = _errors(obs, q, kl, cams, X)
     e_in = np.where(inl, err, np.nan)
     counts = inl.sum(axis=1)
     if np.any(counts == 0):
@@ -218,10 +380,15 @@ def bundle_adjust(
     rms_v = np.sqrt(np.nansum(e_in**2, axis=1) / counts)
     R_out = Rotation.from_rotvec(cams[:, :3]).as_matrix()
     R_out[0] = np.eye(3)
+    why_lens = (
+        (f"lens {LENS_CHOICES[best[0]]} and {'square' if best[1] else 'free-aspect'} pixels chosen by BIC",)
+        if len(fits) > 1
+        else ()
+    )
     return BundleResult(
         Intrinsics.from_params(q),
         tuple(free),
-        cov[:k, :k],
+        cov_int,
         R_out,
         cams[:, 3:].copy(),
         X,
@@ -229,16 +396,72 @@ def bundle_adjust(
         inl,
         rms_v,
         float(np.sqrt(np.nansum(e_in**2) / counts.sum())),
-        float(np.sqrt(sigma2)),
+        sigma,
         bool(res.success),
+        lens=LensModel(LENS_CHOICES[best[0]], tuple(kl), lens_cov if lens_names else None, why_lens + choice),
+        square_pixels=bool(best[1]),
+        choice=choice,
+        jackknife={n: float(v) for n, v in jk.items()} if jackknife else None,
     )
 
 
-def _solve(obs, mask, q, idx, cams0, cam_free, X0, loss, loss_scale, max_nfev):
-    """One ``least_squares`` pass over the observations in ``mask``; parameters: free intrinsics, free pose
-    entries, then the points with an observation (the point columns last, as the Schur step expects)."""
+def _lens_vs_focal(fits, best, cov, all_names, rungs, free, obs, inl, n_pts, why):
+    """Refuse a lens the views cannot tell from the focal: its focal is loose while the pinhole's is not."""
+    i_f = all_names.index("f" if best[1] else "fx")
+    f = fits[best][2][0]
+    rel = np.sqrt(cov[i_f, i_f]) / abs(f)
+    if rel <= MAX_LENS_FOCAL_REL_STD:
+        return
+    names0, _, _, _, _, _, res0 = fits[("none", best[1])]
+    cov0, _ = parameter_covariance(res0.jac, res0.fun, names0, n_points=n_pts, why=why)
+    i0 = names0.index("f" if best[1] else "fx")
+    rel0 = np.sqrt(cov0[i0, i0]) / abs(fits[("none", best[1])][2][0])
+    if rel0 <= MAX_LENS_FOCAL_REL_STD:
+        lens_names = ", ".join(MODELS[LENS_CHOICES[best[0]]])
+        raise DegenerateError(
+            f"the lens ({lens_names}) and the focal length ({'f' if best[1] else 'fx, fy'}) cannot be told "
+            f"apart: the evidence asks for the lens, and with it the focal is uncertain to {100 * rel:.0f}% "
+            f"(a pinhole's {100 * rel0:.1f}%, but biased by the lens); views reaching the image corners, or a "
+            "lens calibrated beforehand, would separate them" + (f": {why}" if why else "")
+        )
+
+
+def _jackknife(obs, inl, best, fitted, cam_free, free, loss_scale, max_nfev) -> dict:
+    """Leave-one-view-out standard deviations of the chosen model's intrinsic and lens parameters."""
+    names, A, q, kl, cams, X, _ = fitted
+    V = obs.shape[0]
+    thetas = []
+    for v in range(V):
+        m = inl.copy()
+        m[v] = False
+        m[:, m.sum(axis=0) < 2] = False
+        if m.sum() < 10:
+            continue
+        Xv = np.where(m.any(axis=0)[:, None], X, np.nan)
+        try:
+            qv, klv, *_ = _solve(obs, m, q, A, kl, cams, cam_free, Xv, "linear", loss_scale, max_nfev // 2)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        p = np.linalg.lstsq(A, qv, rcond=None)[0]
+        thetas.append(np.concatenate([p, klv]))
+    if len(thetas) < 3:
+        return {}
+    T = np.array(thetas)
+    n = len(T)
+    sd = np.sqrt((n - 1) / n * np.sum((T - T.mean(axis=0)) ** 2, axis=0))
+    return dict(zip(names + MODELS[LENS_CHOICES[best[0]]], sd, strict=True))
+
+
+def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev):
+    """One ``least_squares`` pass over the observations in ``mask``; parameters: the free intrinsics
+    ``p`` (``q = q_fixed + A p``), the lens coefficients, the free pose entries, then the points with an
+    observation (the point columns last, as the Schur step expects)."""
     V, N = mask.shape
-    k = len(idx)
+    k = A.shape[1] + len(kl0)
+    k_int = A.shape[1]
+    q = np.asarray(q, dtype=np.float64)
+    p_int0 = np.linalg.lstsq(A, q, rcond=None)[0] if k_int else np.zeros(0)
+    q_fixed = q - A @ p_int0
     pts = np.flatnonzero(mask.any(axis=0))
     col_of_pt = -np.ones(N, dtype=int)
     col_of_pt[pts] = np.arange(len(pts))
@@ -247,19 +470,18 @@ def _solve(obs, mask, q, idx, cams0, cam_free, X0, loss, loss_scale, max_nfev):
     uv = obs[cam, pt]
 
     def unpack(p):
-        qq = q.copy()
-        qq[idx] = p[:k]
+        qq = q_fixed + A @ p[:k_int]
         cams = cams0.copy()
         cams[cam_free] = p[k : k + n_cam]
         X = np.full((N, 3), np.nan)
         X[pts] = p[k + n_cam :].reshape(-1, 3)
-        return qq, cams, X
+        return qq, p[k_int:k], cams, X
 
     def fun(p):
-        qq, cams, X = unpack(p)
-        return (_project(qq, cams[:, :3], cams[:, 3:], X, cam, pt) - uv).ravel()
+        qq, kl, cams, X = unpack(p)
+        return (_project(qq, kl, cams[:, :3], cams[:, 3:], X, cam, pt) - uv).ravel()
 
-    # Each observation's two residuals depend on the intrinsics, its view's free entries and its point.
+    # Each observation's two residuals depend on the intrinsics and lens, its view's free entries and its point.
     col_cam = -np.ones((V, 6), dtype=int)
     col_cam[cam_free] = k + np.arange(n_cam)
     cc = col_cam[cam]
@@ -272,11 +494,11 @@ def _solve(obs, mask, q, idx, cams0, cam_free, X0, loss, loss_scale, max_nfev):
     n_par = k + n_cam + 3 * len(pts)
 
     def jac(p):
-        qq, cams, X = unpack(p)
-        vals = _project_jacobian(qq, idx, cams[:, :3], cams[:, 3:], X, cam, pt)[keep]
+        qq, kl, cams, X = unpack(p)
+        vals = _project_jacobian(qq, A, kl, cams[:, :3], cams[:, 3:], X, cam, pt)[keep]
         return sp.csr_matrix((vals, (rows, cols)), shape=(2 * m, n_par))
 
-    p0 = np.concatenate([q[idx], cams0[cam_free], X0[pts].ravel()])
+    p0 = np.concatenate([p_int0, np.asarray(kl0, dtype=np.float64), cams0[cam_free], X0[pts].ravel()])
     res = least_squares(
         fun,
         p0,
@@ -288,14 +510,14 @@ def _solve(obs, mask, q, idx, cams0, cam_free, X0, loss, loss_scale, max_nfev):
         max_nfev=max_nfev,
         tr_options=_LSMR,
     )
-    qq, cams, X = unpack(res.x)
-    return qq, cams, X, res
+    qq, kl, cams, X = unpack(res.x)
+    return qq, np.asarray(kl).copy(), cams, X, res
 
 
-def _errors(obs, q, cams, X):
+def _errors(obs, q, kl, cams, X):
     V, N = obs.shape[:2]
     cam, pt = np.meshgrid(np.arange(V), np.arange(N), indexing="ij")
     cam, pt = cam.ravel(), pt.ravel()
     with np.errstate(invalid="ignore", divide="ignore"):
-        proj = _project(q, cams[:, :3], cams[:, 3:], X, cam, pt).reshape(V, N, 2)
+        proj = _project(q, kl, cams[:, :3], cams[:, 3:], X, cam, pt).reshape(V, N, 2)
     return np.linalg.norm(proj - obs, axis=2)
