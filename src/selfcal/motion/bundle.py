@@ -230,6 +230,8 @@ def bundle_adjust(
     Uncertainty: ``(J^T J)^-1`` (points eliminated) is scaled by ``max(s_rms, s_mad)^2``, the larger of the
     residual variance ``|r|^2 / (m - n)`` and the robust scale ``(1.4826 median |r_i|)^2``; with ``jackknife``
     each standard deviation is further raised to the jackknife's where that is larger (the correlations kept).
+    When ``square_pixels="auto"`` accepts ``fx = fy``, the stated standard deviations of ``fx`` and ``fy`` are
+    at least the free-aspect fit's: the hypothesis was not rejected, which does not make it exact.
 
     Returns
     -------
@@ -341,7 +343,8 @@ def bundle_adjust(
     best = min(((best_lens, sq) for sq in squares), key=lambda key: (bic(key), not key[1]))
     choice = tuple(
         f"{LENS_CHOICES[r]}{', fx = fy' if sq else ''}: RMS {np.sqrt(rss((r, sq)) / n_res * 2):.3f} px, "
-        f"BIC {bic((r, sq)) - bic(best):+.1f} against the chosen one, focal {fits[(r, sq)][2][0]:.2f} px"
+        f"BIC {bic((r, sq)) - bic(best):+.1f} against the chosen one, fx {fits[(r, sq)][2][0]:.2f} px, "
+        f"fy {fits[(r, sq)][2][1]:.2f} px"
         for r, sq in sorted(fits, key=lambda key: (rungs.index(key[0]), key[1]))
     )
 
@@ -372,6 +375,17 @@ def bundle_adjust(
     Aq = A[rows]  # (len(free), k_int)
     cov_int = Aq @ cov[:k_int, :k_int] @ Aq.T
     lens_cov = cov[k_int:, k_int:].copy()
+    if best[1] and len(squares) > 1:
+        # fx = fy was accepted, not known: fx and fy keep at least the free-aspect fit's standard deviations
+        names_a, A_a, *_, res_a = fits[(best[0], False)]
+        cov_a, s2_a = parameter_covariance(
+            res_a.jac, res_a.fun, names_a + lens_names, n_points=n_pts, why=why
+        )
+        s_a = max(s2_a, (1.4826 * float(np.median(np.abs(res_a.fun)))) ** 2) / s2_a
+        cov_a = A_a[rows] @ cov_a[: len(names_a), : len(names_a)] @ A_a[rows].T * s_a
+        up = np.sqrt(np.maximum(1.0, np.diag(cov_a) / np.maximum(np.diag(cov_int), 1e-300)))
+        up[[i for i, f in enumerate(free) if f not in ("fx", "fy")]] = 1.0
+        cov_int = cov_int * np.outer(up, up)
     err = _errors(obs, q, kl, cams, X)
     e_in = np.where(inl, err, np.nan)
     counts = inl.sum(axis=1)
@@ -426,6 +440,10 @@ def _lens_vs_focal(fits, best, cov, all_names, rungs, free, obs, inl, n_pts, why
         )
 
 
+#: Evaluation budget of each jackknife re-solve (warm-started at the full solution, Gauss-Newton needs a few).
+_JACKKNIFE_NFEV = 12
+
+
 def _jackknife(obs, inl, best, fitted, cam_free, free, loss_scale, max_nfev) -> dict:
     """Leave-one-view-out standard deviations of the chosen model's intrinsic and lens parameters."""
     names, A, q, kl, cams, X, _ = fitted
@@ -439,7 +457,7 @@ def _jackknife(obs, inl, best, fitted, cam_free, free, loss_scale, max_nfev) -> 
             continue
         Xv = np.where(m.any(axis=0)[:, None], X, np.nan)
         try:
-            qv, klv, *_ = _solve(obs, m, q, A, kl, cams, cam_free, Xv, "linear", loss_scale, max_nfev // 2)
+            qv, klv, *_ = _solve(obs, m, q, A, kl, cams, cam_free, Xv, "linear", loss_scale, _JACKKNIFE_NFEV)
         except (ValueError, np.linalg.LinAlgError):
             continue
         p = np.linalg.lstsq(A, qv, rcond=None)[0]

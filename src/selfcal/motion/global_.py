@@ -20,6 +20,7 @@ import numpy as np
 from .._validate import as_image_size, as_rng
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
+from ..lens import LensModel
 from ..linalg import null_vector, rotvec_from_rotation, skew_matrix
 from .bundle import bundle_adjust
 from .factor import factor, symmetric_epipolar_distances
@@ -86,6 +87,11 @@ class GlobalCalibration:
         Whether bundle adjustment produced the final estimate (else eq. 23 did).
     converged : bool
         Whether the final optimiser met its tolerance within its evaluation budget.
+    lens : LensModel
+        The radial lens of the bundle adjustment (``PINHOLE`` when none was asked for or chosen), with the
+        evidence of the choice in ``lens.reasons``.
+    square_pixels : bool
+        Whether ``fx = fy`` was imposed or chosen.
     """
 
     intrinsics: Intrinsics
@@ -108,6 +114,8 @@ class GlobalCalibration:
     converged: bool
     weak: tuple[str, ...] = ()
     warning: str = ""
+    lens: LensModel = LensModel()
+    square_pixels: bool = False
 
     @property
     def rotations(self) -> np.ndarray:
@@ -415,6 +423,9 @@ def calibrate_global(
     threshold: float = 3.0,
     max_partners: int = 4,
     loss_scale: float = 2.0,
+    lens: str = "none",
+    square_pixels: bool | str = False,
+    jackknife: bool = False,
     rng=None,
 ) -> GlobalCalibration:
     """Self-calibrate a moving camera with constant intrinsics from tracked points (eq. 23 then bundle adjustment).
@@ -445,6 +456,9 @@ def calibrate_global(
         :func:`pair_fundamentals`); all pairs when ``V <= max_partners + 1``.
     loss_scale : float
         Soft-L1 scale (pixels) of the robust bundle-adjustment pass.
+    lens, square_pixels, jackknife
+        Passed to :func:`selfcal.motion.bundle_adjust` (the lens ladder, the ``fx = fy`` test, the view
+        jackknife of the covariance); need ``bundle=True`` unless left at their defaults.
     rng : numpy.random.Generator, int or None
         Seeds robust sampling.
 
@@ -479,6 +493,8 @@ def calibrate_global(
     """
     obs, size = _validate(observations, image_size)
     rng = as_rng(rng)
+    if not bundle and (lens != "none" or square_pixels is not False or jackknife):
+        raise InputError("lens, square_pixels and jackknife need bundle=True (eq. 23 is a pinhole's)")
     free = tuple(
         n
         for n in INTRINSIC_NAMES
@@ -542,6 +558,7 @@ def calibrate_global(
         Rs, ts
     )
     why = why_translation or _WHY[configuration]
+    lens_fit, square = LensModel(), False
     if not bundle:
         k = len(free)
         cov = fit.covariance[:k, :k]
@@ -555,7 +572,20 @@ def calibrate_global(
         rms = float(np.sqrt(np.nanmean(err**2)))
         converged = fit.success
     else:
-        ba = bundle_adjust(obs, fit.intrinsics, Rs, ts, X, free=free, loss_scale=loss_scale, why=why)
+        ba = bundle_adjust(
+            obs,
+            fit.intrinsics,
+            Rs,
+            ts,
+            X,
+            free=free,
+            lens=lens,
+            square_pixels=square_pixels,
+            jackknife=jackknife,
+            loss_scale=loss_scale,
+            why=why,
+        )
+        lens_fit, square = ba.lens, ba.square_pixels
         Kf, cov, stddev = ba.intrinsics, ba.covariance, ba.stddev
         _check_determined(stddev, Kf, size, why)
         Rs, ts, X = ba.rotations, ba.translations, ba.points
@@ -589,4 +619,6 @@ def calibrate_global(
         converged=bool(converged),
         weak=weak,
         warning=message,
+        lens=lens_fit,
+        square_pixels=square,
     )

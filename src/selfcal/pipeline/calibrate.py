@@ -76,7 +76,10 @@ def calibrate(
         ``"polynomial"``/``"discrete"``: estimate radial distortion first (``selfcal.distortion``: from point
         tracks when the camera translates, from the best pair when it rotates or sees a plane) and calibrate the
         rest on rectified points; refused, naming why, when the motion does not determine it. ``"auto"``: a
-        pinhole camera, with a warning when the pairs' residuals suggest distortion. ``"none"``: a pinhole.
+        moving camera's bundle adjustment refines the radial lens with the intrinsics, the model (none, ``k1``,
+        ``k1, k2``) and ``fx = fy`` chosen by the evidence (:func:`selfcal.motion.bundle_adjust`), in
+        ``result.lens``; a rotating camera is a pinhole, with a warning when the pairs' residuals suggest
+        distortion. ``"none"``: a pinhole.
     focal_guess : float, optional
         A prior focal length in pixels (initial value of the methods; used alone when they cannot start).
     fix_principal_point : bool, default False
@@ -127,6 +130,7 @@ def calibrate(
         aspect=aspect,
         threshold=float(threshold),
         rng=rng,
+        lens="auto" if distortion == "auto" else "none",
     )
     t0 = time.perf_counter()
     warnings: list[str] = []
@@ -164,7 +168,7 @@ def calibrate(
         reasons = list(decision.reasons)
         model = None
         if decision.mode == "distortion" or _wants_distortion(
-            distortion, pairs, threshold, reasons, warnings
+            distortion, pairs, threshold, reasons, warnings, decision.mode
         ):
             model, corr, pairs = _distortion_first(corr, matches, pairs, distortion, opts, reasons, diag)
             matches = corr.matches  # the rectified keypoints' matches (rows behind the camera dropped)
@@ -188,15 +192,6 @@ def calibrate(
                 )
                 res = _rotating(corr, pairs, decision, size, opts, reasons, warnings, diag, bar)
     _refuse_undetermined(res["stddev"], res["intrinsics"], size, fix_principal_point)
-    if distortion == "auto" and model is None and any("suggests lens distortion" in w for w in warnings):
-        rms = res.get("rms")
-        if rms is not None and rms > DISTORTION_RMS_FRACTION * threshold:
-            raise DegenerateError(
-                f"the images do not fit a pinhole camera (residual RMS {rms:.2f} px, and the pairs keep few "
-                "matches): lens distortion is likely and would bias the focal length; use --distortion "
-                "polynomial (needs a translating or rotating camera, or a plane) or --distortion none to accept "
-                "a pinhole"
-            )
     diag["seconds"] = time.perf_counter() - t0
     return CalibrationResult(
         intrinsics=res["intrinsics"],
@@ -214,6 +209,7 @@ def calibrate(
         input={**source.describe(), "used": list(corr.names)},
         rms=res.get("rms"),
         diagnostics=diag,
+        lens=res.get("lens"),
     )
 
 
@@ -448,12 +444,28 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar):
             init=start,
             fix_principal_point=fix_pp,
             zero_skew=zero_skew,
+            lens=opts.lens,
+            square_pixels=_square_pixels(opts.aspect),
+            jackknife=True,
             rng=opts.rng,
         )
     if gl.warning:
         warnings.append(gl.warning)
     reasons.append(f"global refinement over {obs_used.shape[0]} views and {obs_used.shape[1]} tracks")
     reasons.append(f"global configuration of the views: {gl.configuration}")
+    lens = gl.lens
+    if opts.lens == "auto":
+        reasons.extend(lens.reasons)
+    elif lens.model == "PINHOLE":
+        reasons.append("pinhole camera, as asked (--distortion none)")
+    sq = gl.square_pixels
+    reasons.append(
+        "the stated standard deviations are the larger of the covariance's (at the robust residual scale) and a "
+        "leave-one-view-out jackknife's"
+    )
+    if sq and opts.aspect is None:
+        reasons.append("square pixels (fx = fy): the evidence does not support a separate fy")
+    diag["lens"] = lens.to_dict()
     diag["observations"] = obs_used
     diag["pose_names"] = [corr.names[v] for v in np.nonzero(seen)[0]]
     diag["rms_per_view"] = np.asarray(gl.rms_per_view)
@@ -464,8 +476,18 @@ def _moving(corr, matches, pairs, size, opts, reasons, warnings, diag, bar):
         "poses": tuple((np.asarray(R), np.asarray(t)) for R, t in gl.poses),
         "points": gl.points,
         "rms": float(gl.rms),
-        "method": f"moving: {start_how} + global refinement" + (" + bundle adjustment" if gl.bundle else ""),
+        "lens": lens,
+        "method": f"moving: {start_how} + global refinement"
+        + (" + bundle adjustment" if gl.bundle else "")
+        + (f" with a {lens.model} lens" if lens.model != "PINHOLE" else ""),
     }
+
+
+def _square_pixels(aspect):
+    """``square_pixels`` of the bundle adjustment: tested (``"auto"``) unless a known aspect says."""
+    if aspect is None:
+        return "auto"
+    return bool(np.isclose(aspect, 1.0))
 
 
 def _cov_by_names(cov, names) -> np.ndarray | None:
@@ -630,11 +652,14 @@ DISTORTION_RMS_FRACTION = 0.45
 MAX_DISTORTION_TRACKS = 60
 
 
-def _wants_distortion(distortion, pairs, threshold, reasons, warnings) -> bool:
+def _wants_distortion(distortion, pairs, threshold, reasons, warnings, mode="rotating") -> bool:
     if distortion in ("polynomial", "discrete"):
         reasons.append(f"radial distortion ({distortion}) estimated first, as asked")
         return True
     if distortion == "none":
+        return False
+    if mode == "moving":
+        # the bundle adjustment refines the lens with the intrinsics and chooses its model from the evidence
         return False
     fitted = [p for p in pairs if p.F_inliers is not None and p.n_matches >= MIN_MATCHES]
     if not fitted:

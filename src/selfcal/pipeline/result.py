@@ -39,7 +39,12 @@ class CalibrationResult:
     points : ndarray (N, 3) or None
         Reconstructed scene points (NaN where not triangulated).
     distortion : object or None
-        The radial model (``selfcal.distortion.RadialModel``) when estimated.
+        The radial model (``selfcal.distortion.RadialModel``) when estimated first (``--distortion
+        polynomial|discrete``).
+    lens : selfcal.lens.LensModel or None
+        The radial lens the moving camera's bundle adjustment refined with the intrinsics (OpenCV's ``k1, k2``
+        on normalised coordinates about the principal point; ``PINHOLE`` when the evidence chose none), with the
+        reasons of the choice; ``None`` on the other paths.
     image_size : tuple (width, height)
         Size of the images, pixels.
     method : str
@@ -75,6 +80,7 @@ class CalibrationResult:
     input: dict = field(default_factory=dict)
     rms: float | None = None
     diagnostics: dict = field(default_factory=dict)
+    lens: Any = None
 
     @property
     def K(self) -> np.ndarray:
