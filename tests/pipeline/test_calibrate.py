@@ -139,6 +139,8 @@ def test_distortion_evidence_and_refusal(rng):
     )
     warnings = []
     assert not _wants_distortion("auto", pairs(0.95, 0.25), 1.0, [], warnings) and not warnings
+    # a moving camera's bundle adjustment holds the lens: no warning, no distortion-first
+    assert not _wants_distortion("auto", pairs(0.65, 0.6), 1.0, [], warnings, "moving") and not warnings
     assert not _wants_distortion("none", pairs(0.5, 0.9), 1.0, [], warnings) and not warnings
     reasons = []
     assert _wants_distortion("discrete", pairs(0.95, 0.25), 1.0, reasons, []) and "as asked" in reasons[0]
