@@ -28,7 +28,7 @@ ROOT = SRC / "selfcal"
 #: ``twoview``). Same-layer imports are allowed where acyclic (twoview's examples use simulate's scenes, ...).
 LAYERS: dict[int, tuple[str, ...]] = {
     # leaves: validation, codes and records every stage shares, the camera, linear algebra, the policy
-    0: ("_validate", "_version", "reasons", "errors", "camera", "linalg", "records", "determinacy"),
+    0: ("_validate", "_version", "reasons", "errors", "camera", "linalg", "lens", "records", "determinacy"),
     # the simulator and the generic solvers; simulate imports no estimator (it generates their data)
     1: ("simulate", "polysolve", "twoview", "distortion"),
     # estimators of K from two-view geometry

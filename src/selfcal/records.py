@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from .camera import Intrinsics
+from .lens import LensModel
 from .reasons import Note
 
 __all__ = [
@@ -233,7 +234,12 @@ class CalibrationResult:
     points : ndarray (N, 3) or None
         Reconstructed scene points (NaN where not triangulated).
     distortion : object or None
-        The radial model (``selfcal.distortion.RadialModel``) when estimated.
+        The general radial model (``selfcal.distortion.RadialModel``) when estimated first
+        (``--distortion polynomial|discrete``, ``--mode distortion``).
+    lens : selfcal.lens.LensModel or None
+        The radial lens the moving camera's bundle adjustment refined with the intrinsics (OpenCV's ``k1, k2``
+        on normalised coordinates about the principal point; ``PINHOLE`` when the evidence chose none), with the
+        reasons of the choice; ``None`` on the other paths.
     reasons : tuple of str
         Why this path was chosen and how it ran, in words.
     warnings : tuple of Note
@@ -259,6 +265,7 @@ class CalibrationResult:
     poses: tuple | None = None
     points: np.ndarray | None = None
     distortion: Any = None
+    lens: LensModel | None = None
     reasons: tuple = ()
     warnings: tuple[Note, ...] = ()
     input: dict = field(default_factory=dict)

@@ -34,6 +34,9 @@ def test_moving_camera_recovers_k(moving_small, moving_small_result):
     assert r.input["kind"] == "images" and len(r.input["used"]) == 4
     assert any("started from the Kruppa equations" in why for why in r.reasons) and r.warnings == ()
     assert all(r.determinacy[n] is Determinacy.DETERMINED for n in ("fx", "fy", "cx", "cy"))
+    # a pinhole render: the lens ladder stays at none, and says why
+    assert r.lens is not None and r.lens.model == "PINHOLE" and r.lens.params == ()
+    assert any("BIC" in why for why in r.reasons)
     json.dumps(r.summary())  # console --json output is plain JSON
 
 

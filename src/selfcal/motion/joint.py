@@ -26,6 +26,7 @@ from ..determinacy import (
 )
 from ..errors import DegenerateError, InputError
 from ..kruppa import calibrate as kruppa_calibrate
+from ..lens import LensModel
 from ..linalg import null_vector, rotvec_from_rotation, skew_matrix
 from ..reasons import Note, Reason
 from ..records import Verdict
@@ -109,6 +110,11 @@ class GlobalCalibration:
         Whether bundle adjustment produced the final estimate (else eq. 23 did).
     converged : bool
         Whether the final optimiser met its tolerance within its evaluation budget.
+    lens : LensModel
+        The radial lens of the bundle adjustment (``PINHOLE`` when none was asked for or chosen), with the
+        evidence of the choice in ``lens.reasons``.
+    square_pixels : bool
+        Whether ``fx = fy`` was imposed or chosen.
     """
 
     intrinsics: Intrinsics
@@ -132,6 +138,8 @@ class GlobalCalibration:
     bundle: bool
     converged: bool
     warnings: tuple[Note, ...] = ()
+    lens: LensModel = LensModel()
+    square_pixels: bool = False
 
     @property
     def rotations(self) -> np.ndarray:
@@ -372,6 +380,9 @@ def calibrate_global(
     threshold: float = 3.0,
     max_partners: int = 4,
     loss_scale: float = 2.0,
+    lens: str = "none",
+    square_pixels: bool | str = False,
+    jackknife: bool = False,
     rng=None,
 ) -> GlobalCalibration:
     """Self-calibrate a moving camera with constant intrinsics from tracked points (eq. 23 then bundle adjustment).
@@ -402,6 +413,9 @@ def calibrate_global(
         :func:`pair_fundamentals`); all pairs when ``V <= max_partners + 1``.
     loss_scale : float
         Soft-L1 scale (pixels) of the robust bundle-adjustment pass.
+    lens, square_pixels, jackknife
+        Passed to :func:`selfcal.motion.bundle_adjust` (the lens ladder, the ``fx = fy`` test, the view
+        jackknife of the covariance); need ``bundle=True`` unless left at their defaults.
     rng : numpy.random.Generator, int or None
         Seeds robust sampling.
 
@@ -442,6 +456,8 @@ def calibrate_global(
     """
     obs, size = _validate(observations, image_size)
     rng = as_rng(rng)
+    if not bundle and (lens != "none" or square_pixels is not False or jackknife):
+        raise InputError("lens, square_pixels and jackknife need bundle=True (eq. 23 is a pinhole's)")
     free = tuple(
         n
         for n in INTRINSIC_NAMES
@@ -507,6 +523,7 @@ def calibrate_global(
     Rs, ts, X = incremental_poses(obs_init, fit.intrinsics, first, fit.motions[best].R, fit.motions[best].t)
     layout = _pairwise_planar_motion([(m.R, m.t) for m in fit.motions]) or describe_layout(Rs, ts)
     why = why_translation or LAYOUTS[layout]
+    lens_fit, square = LensModel(), False
     if not bundle:
         Kf, cov, stddev = fit.intrinsics, fit.intrinsic_covariance, fit.stddev
         err = reprojection_errors(obs, projection_matrices(Kf, Rs, ts), X)
@@ -518,8 +535,20 @@ def calibrate_global(
     else:
         with _refusing(layout, translation):
             ba = bundle_adjust(
-                obs, fit.intrinsics, Rs, ts, X, free=free, loss_scale=loss_scale, why=why, image_size=size
+                obs,
+                fit.intrinsics,
+                Rs,
+                ts,
+                X,
+                free=free,
+                lens=lens,
+                square_pixels=square_pixels,
+                jackknife=jackknife,
+                loss_scale=loss_scale,
+                why=why,
+                image_size=size,
             )
+        lens_fit, square = ba.lens, ba.square_pixels
         Kf, cov, stddev = ba.intrinsics, ba.covariance, ba.stddev
         Rs, ts, X = ba.rotations, ba.translations, ba.points
         inliers, rms_v, rms, converged = ba.inliers, ba.rms_per_view, ba.rms, ba.success
@@ -561,6 +590,8 @@ def calibrate_global(
         inliers=inliers,
         bundle=bool(bundle),
         converged=bool(converged),
+        lens=lens_fit,
+        square_pixels=square,
     )
 
 

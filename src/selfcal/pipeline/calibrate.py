@@ -95,7 +95,8 @@ def calibrate(
         decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
         warnings = [*fs.warnings, *decision.warnings]
         reasons = list(decision.reasons)
-        hint = lens.evidence(pairs, opts)
+        # a moving camera's bundle adjustment holds the lens; elsewhere the pairs' misfit is only a warning
+        hint = lens.evidence(pairs, opts) if decision.mode != "moving" else None
         if hint is not None:
             warnings.append(hint)
         ls = None
@@ -159,6 +160,7 @@ def calibrate(
         poses=answer.poses,
         points=answer.points,
         distortion=None if ls is None else ls.model,
+        lens=answer.lens,
         reasons=(*reasons, *answer.reasons),
         warnings=tuple(warnings),
         input={**source.describe(), "used": used},

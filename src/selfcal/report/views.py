@@ -1,5 +1,6 @@
 """Which view of ``Diagnostics.names`` each pose (and each frame of a zoom) is: the one mapping the report's
-figures and the COLMAP / calibration.json writers share (``selfcal.io`` imports it from here).
+figures and the COLMAP / calibration.json writers share (``selfcal.io`` imports it from here); and which lens the
+files and the page show (:func:`radial_lens`).
 
 ``CalibrationResult.poses`` holds one entry per POSED view; a view the refinement left out has no pose, an all-NaN
 row of ``Diagnostics.observations`` and a NaN ``rms_per_view``.
@@ -21,9 +22,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..lens import LensModel
 from ..records import CalibrationResult
 
-__all__ = ["posed_views"]
+__all__ = ["posed_views", "radial_lens"]
+
+
+def radial_lens(result: CalibrationResult) -> LensModel | None:
+    """``result.lens`` when it distorts (not ``PINHOLE``), else ``None``: the lens the moving camera's bundle
+    adjustment refined with the intrinsics, which ``opencv.yaml``, ``cameras.txt`` and the report carry.
+
+    >>> from selfcal import Intrinsics
+    >>> from selfcal.records import CalibrationResult, Configuration
+    >>> r = CalibrationResult(Intrinsics(800, 800, 320, 240), (640, 480), "moving", Configuration.GENERAL,
+    ...                       lens=LensModel("PINHOLE"))
+    >>> radial_lens(r) is None
+    True
+    """
+    lens = result.lens
+    return None if lens is None or lens.model == "PINHOLE" else lens
 
 
 def posed_views(result: CalibrationResult) -> list[int] | None:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...camera import Intrinsics
+from ...lens import LensModel
 from ...reasons import Note
 
 __all__ = ["Answer"]
@@ -36,6 +37,8 @@ class Answer:
         Index (into the names of the views) of each pose / frame.
     reasons, warnings : tuple of str, tuple of Note
         How the path ran (words) and what a user should know.
+    lens : selfcal.lens.LensModel or None
+        The radial lens refined with the intrinsics (moving path), else None.
     kruppa_candidates, kruppa_residuals, observations, residuals, rms_per_view, frame_stddev
         What the report draws of the path, as :class:`selfcal.records.Diagnostics` documents them (the path
         that has none leaves the default); ``observations`` and ``rms_per_view`` rows follow ``views``.
@@ -57,3 +60,4 @@ class Answer:
     residuals: np.ndarray | None = None
     rms_per_view: np.ndarray | None = None
     frame_stddev: tuple[dict, ...] | None = None
+    lens: LensModel | None = None

@@ -14,6 +14,7 @@ import numpy as np
 from ... import kruppa, motion
 from ...camera import Intrinsics
 from ...errors import DegenerateError, SelfCalError
+from ...lens import distort
 from ...reasons import Note, Reason
 from ...records import PARAMETER_NAMES, Configuration, PairGeometry
 from ..choose import is_pure_translation
@@ -171,7 +172,15 @@ def run(
     obs_used = obs[seen]
     with bar.stage("global refinement"):
         gl = motion.calibrate_global(
-            obs_used, image_size=size, init=start, fix_principal_point=fix_pp, zero_skew=zero_skew, rng=rng
+            obs_used,
+            image_size=size,
+            init=start,
+            fix_principal_point=fix_pp,
+            zero_skew=zero_skew,
+            lens="auto" if options.distortion == "auto" else "none",
+            square_pixels=square_pixels(options.priors.aspect),
+            jackknife=True,
+            rng=rng,
         )
     warnings.extend(gl.warnings)
     reasons.append(f"global refinement over {obs_used.shape[0]} views and {obs_used.shape[1]} tracks")
@@ -179,6 +188,16 @@ def run(
     reasons.append(
         f"moving camera: started from the {'Kruppa equations' if start_how == 'kruppa' else 'focal guess'}, "
         "then global refinement" + (" and bundle adjustment" if gl.bundle else "")
+    )
+    if options.distortion == "auto":
+        reasons.extend(gl.lens.reasons)
+    else:
+        reasons.append("pinhole camera, as asked (--distortion none)")
+    if gl.square_pixels and options.priors.aspect is None:
+        reasons.append("square pixels (fx = fy): the evidence does not support a separate fy")
+    reasons.append(
+        "the stated standard deviations are the larger of the covariance's (at the robust residual scale) and a "
+        "leave-one-view-out jackknife's"
     )
     poses = tuple((np.asarray(R), np.asarray(t)) for R, t in gl.poses)
     return MovingStage(
@@ -196,21 +215,34 @@ def run(
         kruppa_candidates=candidates,
         kruppa_residuals=kr_residuals,
         observations=obs_used,
-        residuals=reprojection_errors(gl.intrinsics, poses, gl.points, obs_used, gl.inliers),
+        residuals=reprojection_errors(gl.intrinsics, poses, gl.points, obs_used, gl.inliers, gl.lens),
         rms_per_view=np.asarray(gl.rms_per_view, dtype=np.float64),
+        lens=gl.lens,
     )
 
 
-def reprojection_errors(K: Intrinsics, poses, points, observations, inliers) -> np.ndarray:
-    """``|x - pi(K (R X + t))|`` (pixels) of every inlier observation with a triangulated point in front."""
+def square_pixels(aspect):
+    """``square_pixels`` of the bundle adjustment: tested (``"auto"``) unless a known aspect says."""
+    if aspect is None:
+        return "auto"
+    return bool(np.isclose(aspect, 1.0))
+
+
+def reprojection_errors(K: Intrinsics, poses, points, observations, inliers, lens=None) -> np.ndarray:
+    """``|x - pi(K d(R X + t))|`` (pixels, ``d`` the radial ``lens`` on normalised coordinates, none when None)
+    of every inlier observation with a triangulated point in front."""
     X = np.asarray(points, dtype=np.float64)
     out = []
     for v, (R, t) in enumerate(poses):
         keep = np.asarray(inliers[v], bool) & np.all(np.isfinite(observations[v]), axis=1)
         keep &= np.all(np.isfinite(X), axis=1)
-        p = (X[keep] @ np.asarray(R).T + np.asarray(t)) @ K.K.T
-        front = p[:, 2] > 0
-        out.append(np.linalg.norm(p[front, :2] / p[front, 2:] - observations[v][keep][front], axis=1))
+        c = X[keep] @ np.asarray(R).T + np.asarray(t)
+        front = c[:, 2] > 0
+        xn = c[front, :2] / c[front, 2:]
+        if lens is not None:
+            xn = distort(xn, lens.params)
+        pix = xn @ K.K[:2, :2].T + K.K[:2, 2]
+        out.append(np.linalg.norm(pix - observations[v][keep][front], axis=1))
     return np.concatenate(out) if out else np.zeros(0)
 
 

@@ -5,7 +5,9 @@
   (``Reason.UNDETERMINED_PARAMETER``), not returned.
 - ``WEAK`` parameters become ``Reason.WEAK_PARAMETER`` notes (unless a stage already said so).
 - ``distortion="auto"`` with the pairs' evidence of lens distortion (a ``Reason.LENS_DISTORTION`` note) and a
-  final residual beyond the pinhole's: refused (``Reason.LENS_DISTORTION``), the focal would be biased.
+  final residual beyond the pinhole's: refused (``Reason.LENS_DISTORTION``), the focal would be biased. Only a
+  path without a lens model gets that note: the moving path's bundle adjustment refines the lens with the
+  intrinsics (``CalibrationResult.lens``), so there the pairs' misfit is no evidence against the answer.
 """
 
 from __future__ import annotations
