@@ -10,6 +10,9 @@ seen by a known camera), each run once per session (``real_*`` fixtures):
   about 4 s.
 - ``real_refused``: a camera that only translates, 4 views: ``calibrate`` raises ``DegenerateError`` (the Kruppa
   equations are tautologies); about 4 s. Its images are kept so that the CLI can be run on them.
+- ``real_lens``: the moving camera through a webcam's lens (OpenCV k1 -0.266, k2 -0.039, k3 0.238), 8 views of
+  800x600, f = 640 (the ``benchmarks/lenses.py`` scene, seed 0), calibrated with ``calibrate``'s defaults: the
+  bundle adjustment chooses a radial lens; about 50 s, shared by every test of the lens in the outputs.
 
 Each scene is drawn from its own stream of one seed, so a run is reproducible and a scene does not depend on which
 other scenes a session renders. The true camera rides along (``Real.sequence``); the result is left as the pipeline
@@ -34,9 +37,15 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import selfcal  # noqa: E402
+from selfcal import Intrinsics  # noqa: E402
 from selfcal.errors import DegenerateError  # noqa: E402
 from selfcal.records import CalibrationResult  # noqa: E402
-from selfcal.simulate import moving_sequence, rotating_sequence, translation_sequence  # noqa: E402
+from selfcal.simulate import (  # noqa: E402
+    PolynomialLens,
+    moving_sequence,
+    rotating_sequence,
+    translation_sequence,
+)
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -57,6 +66,9 @@ def shared_data() -> Path:
 SEED = 0
 #: Features per image: sub-percent focal on these 640x480 views, few enough for a few seconds per scene.
 MAX_FEATURES = 2000
+#: The lens scene's camera and lens (``benchmarks/lenses.py``'s "webcam").
+LENS_K = Intrinsics(640.0, 640.0, 403.0, 296.0)
+WEBCAM = PolynomialLens(-0.266, -0.039, 0.238)
 
 
 @dataclass(frozen=True)
@@ -86,12 +98,12 @@ def _stream(k: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(SEED).spawn(3)[k])
 
 
-def _run(sequence) -> Real:
+def _run(sequence, **options) -> Real:
+    """``selfcal.calibrate`` on the sequence's images with ``options`` (the seeded small runs' when none)."""
+    options = options or {"seed": SEED, "max_features": MAX_FEATURES}
     t0 = time.perf_counter()
     try:
-        result = selfcal.calibrate(
-            list(sequence.images), progress=False, seed=SEED, max_features=MAX_FEATURES
-        )
+        result = selfcal.calibrate(list(sequence.images), progress=False, **options)
     except DegenerateError as exc:
         return Real(sequence, None, exc, time.perf_counter() - t0)
     return Real(sequence, result, None, time.perf_counter() - t0)
@@ -110,6 +122,12 @@ def _rotating() -> Real:
 @functools.cache
 def _refused() -> Real:
     return _run(translation_sequence(_stream(2), n_views=4))
+
+
+@functools.cache
+def _lens() -> Real:
+    seq = moving_sequence(SEED, n_views=8, K=LENS_K, image_size=(800, 600), distortion=WEBCAM)
+    return _run(seq, seed=SEED)
 
 
 @pytest.fixture(scope="session")
@@ -132,6 +150,19 @@ def real_refused() -> Real:
         pytest.fail(
             f"calibrate was expected to refuse a pure translation but returned {real.result.method!r}"
         )
+    return real
+
+
+@pytest.fixture(scope="session")
+def real_lens() -> Real:
+    """The moving camera through the webcam's lens: its real result, checked to have chosen a radial lens (not
+    ``PINHOLE``) and a focal length within 1 % of the truth before any output test reads it."""
+    real = _needs_result(_lens())
+    lens, fx = real.result.lens, real.result.intrinsics.fx
+    if lens is None or lens.model == "PINHOLE":
+        pytest.fail(f"the bundle adjustment chose no lens for the webcam's images: {lens!r}")
+    if abs(fx / LENS_K.fx - 1) > 0.01:
+        pytest.fail(f"the lens scene's focal length is {fx:.2f} px, over 1 % from {LENS_K.fx}")
     return real
 
 

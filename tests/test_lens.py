@@ -13,24 +13,30 @@ from selfcal.lens import (
 )
 
 K = Intrinsics(640.0, 650.0, 401.0, 297.0)
+WEBCAM = (-0.266, -0.039, 0.238)  # OpenCV's calibration of ../shared/data/opencv-chessboard's camera
 
 
-@pytest.mark.parametrize("k", [(), (-0.27,), (-0.27, -0.04), (0.1, 0.02)])
+def _opencv(k) -> np.ndarray:
+    """OpenCV's (k1, k2, p1, p2, k3) of a radial ``k``."""
+    k = [*k, 0.0, 0.0, 0.0][:3]
+    return np.array([k[0], k[1], 0.0, 0.0, k[2]])
+
+
+@pytest.mark.parametrize("k", [(), (-0.27,), (-0.27, -0.04), (0.1, 0.02), WEBCAM])
 def test_distort_is_opencv(k):
     rng = np.random.default_rng(0)
     X = np.column_stack([rng.uniform(-0.6, 0.6, (200, 2)), np.ones(200)])
-    d = np.zeros(5)
-    d[: len(k)] = k
+    d = _opencv(k)
     ref, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K.K, d)
     ours = distort_pixels(X[:, :2] @ K.K[:2, :2].T + K.K[:2, 2], K, k)
     np.testing.assert_allclose(ours, ref[:, 0], atol=1e-9)
 
 
-@pytest.mark.parametrize("k", [(-0.27,), (-0.27, -0.04), (0.1, 0.02)])
+@pytest.mark.parametrize("k", [(-0.27,), (-0.27, -0.04), (0.1, 0.02), WEBCAM])
 def test_undistort_is_opencv(k):
     rng = np.random.default_rng(1)
     pix = rng.uniform([100, 80], [700, 520], (300, 2))  # inside the fold of the strongest lens
-    d = np.array([*k, 0, 0, 0][:4], dtype=float)
+    d = _opencv(k)
     ref = cv2.undistortPoints(
         pix[:, None], K.K, d, P=K.K, criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     )[:, 0]
@@ -42,13 +48,16 @@ def test_undistort_is_opencv(k):
 def test_jacobian_by_differences():
     rng = np.random.default_rng(2)
     x = rng.uniform(-0.7, 0.7, (50, 2))
-    k = np.array([-0.25, 0.07])
+    k = np.array([-0.25, 0.07, 0.1])
     Jx, Jk = distort_jacobian(x, k)
     h = 1e-7
     for i in range(2):
         e = np.zeros(2)
         e[i] = h
         np.testing.assert_allclose(Jx[:, :, i], (distort(x + e, k) - distort(x - e, k)) / (2 * h), atol=1e-7)
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = h
         np.testing.assert_allclose(Jk[:, :, i], (distort(x, k + e) - distort(x, k - e)) / (2 * h), atol=1e-7)
     assert distort_jacobian(x, k[:1])[1].shape == (50, 2, 1)
 
@@ -62,5 +71,10 @@ def test_record():
     lm = LensModel("RADIAL", (-0.2, 0.01), np.diag([1e-4, 4e-4]))
     assert lm.colmap_id == 3 and lm.opencv[:2] == (-0.2, 0.01)
     assert lm.stddev == pytest.approx({"k1": 0.01, "k2": 0.02})
+    assert LensModel("RADIAL3", WEBCAM).colmap_id == 6 and LensModel("RADIAL3", WEBCAM).opencv == tuple(
+        _opencv(WEBCAM)
+    )
     with pytest.raises(ValueError):
         LensModel("RADIAL", (0.1,))
+    with pytest.raises(ValueError, match="at most 3"):
+        distort([[0.1, 0.2]], [0.1, 0.0, 0.0, 0.1])

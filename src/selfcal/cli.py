@@ -1,9 +1,17 @@
 """The ``selfcal`` command line: thin. It parses arguments, calls the library and prints one-line errors;
-each subcommand lives in the library and is registered here."""
+each subcommand lives in the library and is registered here.
+
+Every failure is one line on stderr and a non-zero exit: 2 for a usage error or a ``SelfCalError`` (the
+input or its refusal), 1 for the system (a disk full), 3 for a bug, 130 when interrupted. The messages name the
+flags the user typed (``--focal-guess``), not the library's parameters; with ``--json`` the failure is also
+printed on stdout as ``{"error": {"code", "message", "parameters"}}``
+(:func:`selfcal.pipeline.command.error_document`).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 
@@ -11,6 +19,23 @@ from . import __version__
 from .demo import run_demo
 from .errors import SelfCalError
 from .pipeline.command import add_parser as add_calibrate_parser
+from .pipeline.command import error_document, flag_message
+
+
+class UsageError(Exception):
+    """A command line argparse refuses (an unknown flag, a value of the wrong type); ``prog`` is the command."""
+
+    def __init__(self, prog: str, message: str):
+        super().__init__(message)
+        self.prog = prog
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are exceptions, so that :func:`main` prints them as one line (argparse
+    prints the whole usage first); the subcommands' parsers are of this class too."""
+
+    def error(self, message):
+        raise UsageError(self.prog, f"{message} (see {self.prog} --help)")
 
 
 def _cmd_demo(args) -> int:
@@ -18,7 +43,7 @@ def _cmd_demo(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="selfcal",
         description="Calibrate a camera from ordinary images of an unknown scene (no target).",
     )
@@ -34,32 +59,46 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _fail(exc: BaseException, prefix: str, message: str, as_json: bool, status: int, code=None) -> int:
+    """Print the failure: ``prefix: message`` on stderr and, with ``--json``, its JSON form on stdout."""
+    message = " ".join(message.split())  # one line, whatever the exception's text holds
+    print(f"{prefix}: {message}", file=sys.stderr)
+    if as_json:
+        try:
+            print(json.dumps(error_document(exc, message, code=code)))
+        except OSError:  # stdout closed: the line on stderr has said it
+            pass
+    return status
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    as_json = "--json" in argv
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        return _fail(exc, f"{exc.prog}: error", str(exc), as_json, 2, code="usage-error")
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    as_json = bool(getattr(args, "json", False))
     try:
         return int(args.func(args) or 0)
     except SelfCalError as exc:
-        print(f"selfcal: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(exc, "selfcal: error", flag_message(str(exc)), as_json, 2)
     except BrokenPipeError:  # the reader went away (`selfcal ... | head`): not an error of ours
         try:  # point stdout at devnull so that the flush at exit does not fail a second time
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         except (OSError, ValueError):  # stdout is not a file descriptor (captured, replaced)
             pass
         return 0
-    except KeyboardInterrupt:
-        print("selfcal: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        return _fail(exc, "selfcal", "interrupted", as_json, 130)
     except (OSError, MemoryError) as exc:
-        print(f"selfcal: error: {exc}", file=sys.stderr)
-        return 1
+        return _fail(exc, "selfcal: error", str(exc) or type(exc).__name__, as_json, 1)
     except Exception as exc:  # a bug: still one line for the user, and the type for the bug report
-        print(f"selfcal: internal error ({type(exc).__name__}): {exc}", file=sys.stderr)
-        return 3
+        return _fail(exc, f"selfcal: internal error ({type(exc).__name__})", str(exc), as_json, 3)
 
 
 if __name__ == "__main__":

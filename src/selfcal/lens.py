@@ -3,11 +3,12 @@
 A camera maps a world point ``X`` to the normalised point ``x = (X_c / Z_c, Y_c / Z_c)`` of the camera frame
 ``X_c = R X + t``, distorts it, then applies ``K``::
 
-    x_d = x (1 + k1 r^2 + k2 r^4),   r^2 = x . x,   pixel = K [x_d, 1]^T
+    x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6),   r^2 = x . x,   pixel = K [x_d, 1]^T
 
-This is exactly OpenCV's radial model with ``distCoeffs = (k1, k2, 0, 0)`` (``cv2.projectPoints``,
+This is exactly OpenCV's radial model with ``distCoeffs = (k1, k2, 0, 0, k3)`` (``cv2.projectPoints``,
 ``cv2.undistortPoints``) and COLMAP's ``SIMPLE_RADIAL`` (``k1``) / ``RADIAL`` (``k1, k2``) distortion (COLMAP's
-models also tie ``fx = fy``; with ``fx != fy`` its ``OPENCV`` model holds the same lens with ``p1 = p2 = 0``).
+models also tie ``fx = fy``; with ``fx != fy`` its ``OPENCV`` model holds the same lens with ``p1 = p2 = 0``;
+``k3`` needs its ``FULL_OPENCV`` model, the tangential and rational terms zero).
 
 The ladder of nested models, by their COLMAP names and the flat parameter vector each one carries:
 
@@ -17,9 +18,11 @@ model          params     COLMAP id
 PINHOLE        ()         1
 SIMPLE_RADIAL  (k1,)      2
 RADIAL         (k1, k2)   3
+RADIAL3        (k1,k2,k3) 6 (FULL_OPENCV)
 ============== ========== ==============
 
-``LENS_CHOICES`` maps the short option names used by the refinements (``"none"``, ``"k1"``, ``"k1k2"``) to them.
+``LENS_CHOICES`` maps the short option names used by the refinements (``"none"``, ``"k1"``, ``"k1k2"``,
+``"k1k2k3"``) to them.
 """
 
 from __future__ import annotations
@@ -46,31 +49,37 @@ MODELS: dict[str, tuple[str, ...]] = {
     "PINHOLE": (),
     "SIMPLE_RADIAL": ("k1",),
     "RADIAL": ("k1", "k2"),
+    "RADIAL3": ("k1", "k2", "k3"),
 }
 #: COLMAP's camera model ids.
-COLMAP_IDS = {"PINHOLE": 1, "SIMPLE_RADIAL": 2, "RADIAL": 3}
+COLMAP_IDS = {"PINHOLE": 1, "SIMPLE_RADIAL": 2, "RADIAL": 3, "RADIAL3": 6}
 #: The refinements' option names -> model names, in ladder order.
-LENS_CHOICES: dict[str, str] = {"none": "PINHOLE", "k1": "SIMPLE_RADIAL", "k1k2": "RADIAL"}
+LENS_CHOICES: dict[str, str] = {
+    "none": "PINHOLE",
+    "k1": "SIMPLE_RADIAL",
+    "k1k2": "RADIAL",
+    "k1k2k3": "RADIAL3",
+}
 
 
 def _coeffs(k) -> np.ndarray:
     k = np.asarray(k, dtype=np.float64).ravel()
-    if k.size > 2:
-        raise InputError(f"a radial lens has at most 2 coefficients (k1, k2), got {k.size}")
-    return np.concatenate([k, np.zeros(2 - k.size)])
+    if k.size > 3:
+        raise InputError(f"a radial lens has at most 3 coefficients (k1, k2, k3), got {k.size}")
+    return np.concatenate([k, np.zeros(3 - k.size)])
 
 
 def distort(x, k) -> np.ndarray:
     """Distorted normalised points ``(..., 2)`` of normalised points ``x`` ``(..., 2)``; ``k`` = ``()``,
-    ``(k1,)`` or ``(k1, k2)``.
+    ``(k1,)``, ``(k1, k2)`` or ``(k1, k2, k3)``.
 
     >>> distort([[0.5, 0.0]], [-0.2]).round(6).tolist()
     [[0.475, 0.0]]
     """
     x = np.asarray(x, dtype=np.float64)
-    k1, k2 = _coeffs(k)
+    k1, k2, k3 = _coeffs(k)
     r2 = np.sum(x * x, axis=-1, keepdims=True)
-    return x * (1.0 + r2 * (k1 + r2 * k2))
+    return x * (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)))
 
 
 def distort_jacobian(x, k) -> tuple[np.ndarray, np.ndarray]:
@@ -78,12 +87,13 @@ def distort_jacobian(x, k) -> tuple[np.ndarray, np.ndarray]:
     coefficients given, ``(..., 2, len(k))``."""
     x = np.asarray(x, dtype=np.float64)
     n_k = np.asarray(k).size
-    k1, k2 = _coeffs(k)
+    k1, k2, k3 = _coeffs(k)
     r2 = np.sum(x * x, axis=-1)
-    g = 1.0 + r2 * (k1 + r2 * k2)
-    dg = k1 + 2.0 * k2 * r2  # d g / d r2
+    g = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    dg = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)  # d g / d r2
     Jx = g[..., None, None] * np.eye(2) + 2.0 * dg[..., None, None] * (x[..., :, None] * x[..., None, :])
-    Jk = np.stack([x * r2[..., None], x * (r2 * r2)[..., None]], axis=-1)[..., :n_k]
+    r4 = r2 * r2
+    Jk = np.stack([x * r2[..., None], x * r4[..., None], x * (r4 * r2)[..., None]], axis=-1)[..., :n_k]
     return Jx, Jk
 
 
@@ -172,8 +182,8 @@ class LensModel:
     @property
     def opencv(self) -> tuple[float, ...]:
         """OpenCV's ``distCoeffs`` ``(k1, k2, p1, p2, k3)``."""
-        k1, k2 = _coeffs(self.params)
-        return (float(k1), float(k2), 0.0, 0.0, 0.0)
+        k1, k2, k3 = _coeffs(self.params)
+        return (float(k1), float(k2), 0.0, 0.0, float(k3))
 
     @property
     def stddev(self) -> dict:

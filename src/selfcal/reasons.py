@@ -60,6 +60,8 @@ class Reason(enum.Enum):
     FALLBACK = "fallback"
     #: The evidence disagrees with a forced choice.
     EVIDENCE_DISAGREES = "evidence-disagrees"
+    #: An option was set that this kind of input does not use (e.g. the feature detector for a video).
+    UNUSED_OPTION = "unused-option"
     #: Anything else (every raise should name a more specific code; this one keeps old callers working).
     OTHER = "other"
 

@@ -1,5 +1,6 @@
-"""Results for the writers: the real moving-camera and zooming-camera calibrations (``tests/conftest.py``), a
-minimal one (no optional field) and a lens (a RadialModel the real pinhole runs do not estimate)."""
+"""Results for the writers: the real moving-camera and zooming-camera calibrations (``tests/conftest.py``), the
+real moving camera through a webcam's lens (``result.lens`` RADIAL), a minimal one (no optional field) and a
+distortion (a RadialModel the real pinhole runs do not estimate)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,12 @@ def moving_result(real_moving) -> CalibrationResult:
 @pytest.fixture(scope="session")
 def zoom_result(real_rotating) -> CalibrationResult:
     return real_rotating.result
+
+
+@pytest.fixture(scope="session")
+def webcam_result(real_lens) -> CalibrationResult:
+    """The real result whose bundle adjustment refined a radial lens (``result.lens``), fx = fy."""
+    return real_lens.result
 
 
 @pytest.fixture

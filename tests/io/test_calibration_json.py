@@ -50,6 +50,36 @@ def test_lens_roundtrip(lens_result, tmp_path):
     assert "centre" in doc["native"] and "center" not in doc["native"]
 
 
+def test_radial_lens_roundtrip(webcam_result, tmp_path):
+    r = webcam_result
+    doc = calibration_to_dict(r)["lens"]
+    assert doc["model"] == "RADIAL3" and doc["colmap_id"] == 6  # the webcam's k1, k2, k3
+    k1, k2, k3 = r.lens.params
+    assert doc["params"] == {"k1": k1, "k2": k2, "k3": k3}
+    assert doc["opencv"] == [k1, k2, 0.0, 0.0, k3]
+    assert doc["stddev"] == r.lens.stddev and 0 < doc["stddev"]["k1"] < 0.02
+    assert doc["reasons"] == list(r.lens.reasons) and "BIC" in doc["reasons"][0]
+    back = _roundtrip(r, tmp_path).lens
+    assert (back.model, back.params, back.reasons) == (r.lens.model, r.lens.params, r.lens.reasons)
+    np.testing.assert_array_equal(back.covariance, r.lens.covariance)  # the k1-k2 correlation too
+    assert back.stddev == r.lens.stddev and back.opencv == r.lens.opencv
+
+
+def test_lens_without_covariance_reads_its_stddev(webcam_result, tmp_path):
+    d = calibration_to_dict(webcam_result)
+    d["lens"]["covariance"] = None
+    back = read_calibration(_broken(tmp_path, d)).lens
+    assert back.stddev == pytest.approx(webcam_result.lens.stddev, rel=1e-12)
+
+
+def test_no_lens_reads_back_as_none(moving_result, minimal_result, tmp_path):
+    assert calibration_to_dict(minimal_result)["lens"] is None
+    assert _roundtrip(minimal_result, tmp_path).lens is None
+    d = calibration_to_dict(minimal_result)
+    del d["lens"]  # a /2 file written before the lens was
+    assert read_calibration(_broken(tmp_path, d)).lens is None
+
+
 def test_schema_2_layout(moving_result):
     doc = calibration_to_dict(moving_result)
     assert doc["schema"] == "selfcal.calibration/2"
@@ -195,6 +225,25 @@ def _broken(tmp_path, doc):
         ({"method": "moving: kruppa"}, "method must be one of"),
         ({"configuration": "General"}, "configuration must be one of"),
         ({"determinacy": {"fx": "SURE"}}, "a level must be one of"),
+        ({"lens": {"model": "FISHEYE", "params": {}}}, r"lens\.model must be one of"),
+        ({"lens": {"model": "RADIAL", "params": {"k1": -0.1}}}, r"lens\.params must map \['k1', 'k2'\]"),
+        ({"lens": {"model": "SIMPLE_RADIAL", "params": {"k1": "a"}}}, "to finite numbers"),
+        ({"lens": {"model": "SIMPLE_RADIAL", "params": {"k1": -0.1}, "colmap_id": 3}}, "is COLMAP model 2"),
+        (
+            {"lens": {"model": "SIMPLE_RADIAL", "params": {"k1": -0.1}, "opencv": [-0.2, 0, 0, 0, 0]}},
+            r"lens\.opencv .* does not match",
+        ),
+        (
+            {
+                "lens": {
+                    "model": "SIMPLE_RADIAL",
+                    "params": {"k1": -0.1},
+                    "covariance": {"parameters": ["k2"]},
+                }
+            },
+            r"lens\.covariance must list parameters \['k1'\]",
+        ),
+        ({"lens": {"model": "SIMPLE_RADIAL", "params": {"k1": -0.1}, "stddev": {"k1": -1}}}, "non-negative"),
     ],
 )
 def test_reader_names_the_problem(minimal_result, tmp_path, change, match):

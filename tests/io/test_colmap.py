@@ -1,5 +1,6 @@
-"""COLMAP text models: pycolmap reads what we write (cameras, poses, points, tracks, the 0.5 px shift); our
-reader reads what pycolmap writes; matches come out of a COLMAP database."""
+"""COLMAP text models: pycolmap reads what we write (cameras, poses, points, tracks, the 0.5 px shift, the real
+webcam lens as RADIAL / SIMPLE_RADIAL / OPENCV projecting as selfcal does); our reader reads what pycolmap writes;
+matches come out of a COLMAP database."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from selfcal import Intrinsics
 from selfcal.distortion.sampling import model_from_samples
 from selfcal.errors import InputError
 from selfcal.io import colmap_camera, read_colmap_matches, read_colmap_model, write_colmap
+from selfcal.lens import LensModel, distort_pixels, undistort_pixels
 
 try:  # COLMAP itself is the judge of what we write; it is the "bench" extra (pip install -e ".[test,bench]")
     import pycolmap
@@ -234,3 +236,69 @@ def test_database_errors(tmp_path):
     (tmp_path / "x.db").write_bytes(b"not a database at all, just bytes" * 10)
     with pytest.raises(InputError, match="is not a COLMAP database"):
         read_colmap_matches(tmp_path / "x.db")
+
+
+def _lens_variant(result, variant):
+    """The real lens result as written (``RADIAL3``: k1, k2, k3, fx = fy: ``FULL_OPENCV``), its k1, k2 alone
+    (``RADIAL``), those with a free fy (``OPENCV``), or its k1 alone (``SIMPLE_RADIAL``)."""
+    k = result.lens.params
+    if variant == "OPENCV":
+        i = result.intrinsics
+        return dataclasses.replace(
+            result, intrinsics=Intrinsics(i.fx, i.fy * 1.004, i.cx, i.cy), lens=LensModel("RADIAL", k[:2])
+        )
+    if variant == "RADIAL":
+        return dataclasses.replace(result, lens=LensModel("RADIAL", k[:2]))
+    if variant == "SIMPLE_RADIAL":
+        return dataclasses.replace(result, lens=LensModel("SIMPLE_RADIAL", k[:1]))
+    return result
+
+
+@needs_pycolmap
+@pytest.mark.parametrize("variant", ["FULL_OPENCV", "RADIAL", "OPENCV", "SIMPLE_RADIAL"])
+def test_pycolmap_projects_through_the_lens(webcam_result, variant, tmp_path):
+    r = _lens_variant(webcam_result, variant)
+    i, k = r.intrinsics, r.lens.params
+    write_colmap(r, tmp_path)
+    cam = pycolmap.Reconstruction(str(tmp_path)).cameras[1]
+    assert cam.model_name == variant
+    expected = {
+        "RADIAL": [i.fx, i.cx + 0.5, i.cy + 0.5, *k],
+        "SIMPLE_RADIAL": [i.fx, i.cx + 0.5, i.cy + 0.5, *k],
+        "OPENCV": [i.fx, i.fy, i.cx + 0.5, i.cy + 0.5, *k, 0.0, 0.0],
+        "FULL_OPENCV": [i.fx, i.fy, i.cx + 0.5, i.cy + 0.5, *k[:2], 0.0, 0.0, k[-1], 0.0, 0.0, 0.0],
+    }[variant]
+    np.testing.assert_array_equal(cam.params, expected)
+    # the rays of pixels all over the image (corners included), at random depths
+    w, h = r.image_size
+    grid = np.stack(np.meshgrid(np.linspace(0, w - 1, 21), np.linspace(0, h - 1, 15)), -1).reshape(-1, 2)
+    pinhole = undistort_pixels(grid, i.K, k)
+    # the lens as estimated reaches every corner; its truncations (k1 alone, k1 and k2) fold back before them
+    seen = np.all(np.isfinite(pinhole), axis=1)
+    assert seen.mean() > 0.9 and (seen.all() or variant != "FULL_OPENCV")
+    grid = grid[seen]
+    rays = np.column_stack([pinhole[seen], np.ones(len(grid))]) @ np.linalg.inv(i.K).T
+    Xc = rays * np.random.default_rng(2).uniform(1.0, 9.0, (len(grid), 1))
+    ours = distort_pixels(i.project(Xc), i.K, k)
+    np.testing.assert_allclose(ours, grid, atol=1e-6)
+    np.testing.assert_allclose(cam.img_from_cam(Xc) - 0.5, ours, rtol=0, atol=1e-6)  # pixels
+    back = read_colmap_model(tmp_path).cameras[1]
+    assert back.intrinsics == i and back.lens.params == k
+    assert back.lens.model == {"OPENCV": "RADIAL", "FULL_OPENCV": "RADIAL3"}.get(variant, variant)
+
+
+@needs_pycolmap
+def test_pycolmap_reprojects_the_real_tracks_through_the_lens(webcam_result, tmp_path):
+    r = webcam_result
+    write_colmap(r, tmp_path)
+    rec = pycolmap.Reconstruction(str(tmp_path))
+    assert rec.num_images() == len(r.poses) == 8 and rec.num_points3D() > 100
+    written = np.array([p.error for p in rec.points3D.values()])  # our per-point errors, through the lens
+    rec.update_point_3d_errors()  # COLMAP's own, through its RADIAL camera
+    theirs = np.array([p.error for p in rec.points3D.values()])
+    np.testing.assert_allclose(theirs, written, rtol=1e-9, atol=1e-9)
+    assert 0 < rec.compute_mean_reprojection_error() < 0.5  # pixels: the lens explains the tracks
+    # the same tracks through a pinhole miss by pixels: the lens is needed
+    pinhole = dataclasses.replace(r, lens=LensModel("PINHOLE"))
+    write_colmap(pinhole, tmp_path / "pinhole")
+    assert pycolmap.Reconstruction(str(tmp_path / "pinhole")).compute_mean_reprojection_error() > 5

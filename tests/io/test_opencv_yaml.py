@@ -1,4 +1,5 @@
-"""opencv.yaml: what cv2.FileStorage reads back, and that OpenCV's undistortion with it matches the model."""
+"""opencv.yaml: what cv2.FileStorage reads back, and that OpenCV's undistortion with it matches the model (the
+real webcam lens of ``result.lens``: exactly; a general distortion: to its fit)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ import pytest
 
 from selfcal.errors import InputError
 from selfcal.io import read_opencv_yaml, write_opencv_yaml
+from selfcal.io.opencv_yaml import UNDISTORT_CRITERIA
+from selfcal.lens import undistort_pixels
 
 
 def _fs(path):
@@ -20,7 +23,7 @@ def test_filestorage_reads_camera_matrix_and_size(minimal_result, tmp_path):
     np.testing.assert_array_equal(fs.getNode("camera_matrix").mat(), minimal_result.intrinsics.K)
     assert int(fs.getNode("image_width").real()) == 640 and int(fs.getNode("image_height").real()) == 480
     np.testing.assert_array_equal(fs.getNode("distortion_coefficients").mat(), np.zeros((1, 5)))
-    assert fs.getNode("distortion_model").string() == "none"
+    assert fs.getNode("distortion_model").string() == "none" and fs.getNode("lens_model").empty()
     fs.release()
     assert [q.name for q in tmp_path.iterdir()] == ["opencv.yaml"]
 
@@ -65,3 +68,35 @@ def test_reader_errors(tmp_path):
     (tmp_path / "empty.yaml").write_text("%YAML:1.0\n---\nimage_width: 3\n")
     with pytest.raises(InputError, match="missing camera_matrix"):
         read_opencv_yaml(tmp_path / "empty.yaml")
+
+
+def _grid(size, n=(41, 31)):
+    """Pixels over the whole image, corners included, ``(N, 2)``."""
+    w, h = size
+    x, y = np.meshgrid(np.linspace(0, w - 1, n[0]), np.linspace(0, h - 1, n[1]))
+    return np.column_stack([x.ravel(), y.ravel()])
+
+
+def test_lens_coefficients_rectify_as_selfcal(webcam_result, tmp_path):
+    r, lens = webcam_result, webcam_result.lens
+    p = write_opencv_yaml(r, tmp_path / "opencv.yaml")
+    fs = _fs(p)
+    K, d = fs.getNode("camera_matrix").mat(), fs.getNode("distortion_coefficients").mat().ravel()
+    assert fs.getNode("distortion_model").string() == "plumb_bob"
+    assert fs.getNode("lens_model").string() == lens.model == "RADIAL3"
+    assert fs.getNode("distortion_fit_rms_px").empty()  # the lens is exact, not a fit
+    fs.release()
+    k1, k2, k3 = lens.params
+    assert d.tolist() == [k1, k2, 0.0, 0.0, k3] and d[0] < -0.2  # the webcam's barrel
+    x = _grid(r.image_size)
+    ours = undistort_pixels(x, r.intrinsics.K, lens.params)
+    assert np.all(np.isfinite(ours))
+    src = x.reshape(-1, 1, 2)
+    cv = cv2.undistortPoints(src, K, d, P=K, criteria=UNDISTORT_CRITERIA).reshape(-1, 2)
+    assert np.abs(cv - ours).max() < 1e-6  # pixels
+    assert np.abs(ours - x).max() > 50  # and the lens moves the corners far
+    # OpenCV's default (5 iterations, no convergence test) stops short in the corners of this lens.
+    short = cv2.undistortPoints(src, K, d, P=K).reshape(-1, 2)
+    assert np.abs(short - ours).max() > 1e-3
+    back = read_opencv_yaml(p)
+    assert back["lens_model"] == "RADIAL3" and back["intrinsics"] == r.intrinsics

@@ -79,16 +79,33 @@ def test_bad_input(scene):
         bundle_adjust(scene.observations, K0, scene.rotations, scene.translations, scene.points, free=("f",))
 
 
-@pytest.mark.slow
-def test_stated_95_interval_covers_the_truth(scene):
-    # The covariance is honest: over repeated noise draws the true focal lies in the 95% interval ~95% of the time.
-    hits = []
-    for seed in range(60):
+def _z_scores(scene, seeds):
+    """(err / stated sd) of fx, fy, cx, cy over noise draws of 1 px."""
+    z = []
+    for seed in seeds:
         rng = np.random.default_rng(100 + seed)
         obs = scene.observations_true + rng.normal(scale=1.0, size=scene.observations.shape)
         ba = bundle_adjust(obs, _start(scene), scene.rotations, scene.translations, scene.points)
-        hits.append(abs(ba.intrinsics.fx - scene.K.fx) <= 1.96 * ba.stddev["fx"])
-    assert 0.85 <= np.mean(hits) <= 1.0
+        z.append(
+            [(getattr(ba.intrinsics, n) - getattr(scene.K, n)) / ba.stddev[n] for n in ba.parameter_names]
+        )
+    return np.array(z)
+
+
+def test_stated_sigma_is_neither_inflated_nor_too_small(scene):
+    # Two-sided: an inflated sigma drives the z-scores' RMS far below 1, an optimistic one far above.
+    z = _z_scores(scene, range(20))
+    rms = np.sqrt(np.mean(z**2, axis=0))
+    assert np.all((0.6 < rms) & (rms < 1.5)), rms
+
+
+@pytest.mark.slow
+def test_stated_95_interval_covers_the_truth(scene):
+    # The covariance is honest: over 200 noise draws the true parameters lie in the stated 95 % interval 90-99 %
+    # of the time (binomial sd 1.5 % at 95 %), for each of fx, fy, cx, cy.
+    hits = np.abs(_z_scores(scene, range(200))) <= 1.96
+    coverage = hits.mean(axis=0)
+    assert np.all((0.90 <= coverage) & (coverage <= 0.99)), coverage
 
 
 # ------------------------------------------------------------------------------------------------ the lens
@@ -127,7 +144,7 @@ def test_auto_chooses_pinhole_without_distortion(wide):
     )
     assert ba.lens.model == "PINHOLE" and ba.lens.params == ()
     assert not ba.square_pixels  # multi_view's fx != fy
-    assert len(ba.choice) == 4 and ba.lens.reasons
+    assert len(ba.choice) == 8 and ba.lens.reasons  # four lenses, each with and without fx = fy
 
 
 def test_auto_chooses_the_lens_and_square_pixels(wide):

@@ -66,7 +66,7 @@ def test_default_start_uses_kruppa_where_available(general_poses, observe):
     Rs, ts = general_poses
     obs, _ = observe(Rs[:4], ts[:4], n=80, noise=0.5, seed=3)
     r = calibrate_global(obs, image_size=(512, 512))
-    assert r.init_method in ("kruppa", "guess")
+    assert r.init_method == "kruppa" and r.init_note == ""
     assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03
 
 

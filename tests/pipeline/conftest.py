@@ -38,3 +38,10 @@ def moving_small_result(moving_small):
 @pytest.fixture(scope="session")
 def rotating_small():
     return rotating_sequence(4, n_views=5, n_points=200, image_size=(400, 300), zoom=(1.0, 1.5))
+
+
+@pytest.fixture(scope="session")
+def rotating_small_result(rotating_small):
+    from selfcal import calibrate
+
+    return calibrate(list(rotating_small.images), progress=False)

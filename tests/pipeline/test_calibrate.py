@@ -24,15 +24,19 @@ def test_moving_camera_recovers_k(moving_small, moving_small_result):
     assert abs(r.intrinsics.fx / K.fx - 1) < 0.01 and abs(r.intrinsics.fy / K.fy - 1) < 0.01
     assert abs(r.intrinsics.cx - K.cx) < 4 and abs(r.intrinsics.cy - K.cy) < 4
     assert r.intrinsics.skew == 0.0 and "skew" not in r.stddev
-    # the stated uncertainty covers the error (4 sigma) and is not absurdly small
-    for name in ("fx", "fy", "cx", "cy"):
-        err = abs(getattr(r.intrinsics, name) - getattr(K, name))
-        assert 0 < r.stddev[name] and err < 4 * r.stddev[name] + 0.5
+    # the stated uncertainty covers the error (|z| < 3; measured 0.5, 0.5, 0.5, 0.2) and is not inflated
+    # (measured 2.6 px on a focal of 360, 1.8 and 6.9 px on the principal point of a 400x300 image: the
+    # four-view jackknife widens cy)
+    for name, bound in (("fx", 0.01 * K.fx), ("fy", 0.01 * K.fy), ("cx", 12.0), ("cy", 12.0)):
+        err = getattr(r.intrinsics, name) - getattr(K, name)
+        assert 0 < r.stddev[name] < bound and abs(err) < 3 * r.stddev[name]
     assert r.covariance.shape == (5, 5) and np.allclose(r.covariance, r.covariance.T)
     assert np.isclose(np.sqrt(r.covariance[0, 0]), r.stddev["fx"])
     assert len(r.poses) == 4 and r.rms < 1.0
     assert r.input["kind"] == "images" and len(r.input["used"]) == 4
-    assert any("started from the Kruppa equations" in why for why in r.reasons) and r.warnings == ()
+    assert any("started from the Kruppa equations" in why for why in r.reasons)
+    # the only note: the four-view jackknife leaves cy weak in this nearly coplanar layout (stated, not hidden)
+    assert all(w.code is Reason.WEAK_PARAMETER and set(w.parameters) <= {"cy"} for w in r.warnings)
     assert all(r.determinacy[n] is Determinacy.DETERMINED for n in ("fx", "fy", "cx", "cy"))
     # a pinhole render: the lens ladder stays at none, and says why
     assert r.lens is not None and r.lens.model == "PINHOLE" and r.lens.params == ()
@@ -62,8 +66,8 @@ def test_moving_camera_poses_match_truth(moving_small, moving_small_result):
         assert angle < 0.5
 
 
-def test_rotating_zooming_camera(rotating_small):
-    r = calibrate(list(rotating_small.images), progress=False)
+def test_rotating_zooming_camera(rotating_small, rotating_small_result):
+    r = rotating_small_result
     assert r.method == "rotating" and r.configuration in (Configuration.PANORAMIC, Configuration.PLANAR)
     assert len(r.frames) == 5 and r.intrinsics == r.frames[0]
     d = r.diagnostics
@@ -75,7 +79,10 @@ def test_rotating_zooming_camera(rotating_small):
     assert any(x.startswith("maximum-likelihood refinement on") for x in r.reasons)
     f_true = np.array([k.fx for k in rotating_small.intrinsics])
     f = np.array([k.fx for k in r.frames])
-    assert np.max(np.abs(f / f_true - 1)) < 0.06
+    # measured: 0.01 to 0.15 % (frame 0 to 4); stated 0.6-0.9 px on ~360 px
+    assert np.max(np.abs(f / f_true - 1)) < 0.005
+    z = (f - f_true) / np.array([sd["fx"] for sd in d.frame_stddev])
+    assert np.all(np.abs(z) < 3), z
     assert abs((f[-1] / f[0]) / (f_true[-1] / f_true[0]) - 1) < 0.03  # the zoom ratio
     assert all(np.allclose(R @ R.T, np.eye(3), atol=1e-9) for R, _ in r.poses)
 
@@ -212,3 +219,9 @@ def test_implausible_kruppa_start_is_refused_naming_the_focal():
     ) as exc:
         moving.check_plausible_start(Intrinsics(74.1, 10.5, 315, 226), (640, 480))
     assert exc.value.code is Reason.IMPLAUSIBLE and exc.value.parameters == ("fy",)
+
+
+def test_two_views_say_what_to_do(moving_small):
+    with pytest.raises(DegenerateError, match="at least three overlapping views") as exc:
+        calibrate(list(moving_small.images[:2]), progress=False)
+    assert exc.value.code is Reason.TOO_FEW and "Kruppa" not in str(exc.value)

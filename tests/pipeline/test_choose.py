@@ -1,20 +1,23 @@
-"""The mode decision: which path the pairs' configurations support, and every refusal with its reason."""
+"""The mode decision: which path the pairs' configurations support, every refusal with its reason, and the
+fallback of ``mode="auto"`` from one path to the other."""
 
 from __future__ import annotations
 
+import importlib
 from types import SimpleNamespace as NS
 
 import numpy as np
 import pytest
 
-from selfcal import DegenerateError, InputError
+from selfcal import DegenerateError, InputError, calibrate
 from selfcal.linalg import rotation_from_rotvec
 from selfcal.pipeline import choose_mode
-from selfcal.pipeline.choose import is_pure_translation
+from selfcal.pipeline.choose import Decision, is_pure_translation
 from selfcal.pipeline.geometry import translation_rms
+from selfcal.pipeline.stages import rotating
 from selfcal.reasons import Reason
 from selfcal.records import Configuration as C
-from selfcal.simulate import two_view
+from selfcal.simulate import plane_sequence, two_view
 
 
 def pair(config, F=None, H=None, T_rms=50.0):
@@ -84,3 +87,105 @@ def test_forced_modes_warn_when_evidence_disagrees():
     assert choose_mode([pair(C.GENERAL, F_GENERAL)], mode="distortion").mode == "distortion"
     with pytest.raises(InputError, match="mode must be one of"):
         choose_mode([], mode="zoom")
+
+
+pipeline = importlib.import_module("selfcal.pipeline.calibrate")
+
+
+def test_fallback_rules():
+    planar = Decision("rotating", C.PLANAR, ())
+    plane = DegenerateError("planar scene", code=Reason.PLANAR_SCENE)
+    two_general = [pair(C.GENERAL, F_GENERAL)] * 2 + [pair(C.PLANAR, F_GENERAL, np.eye(3))] * 6
+    assert pipeline.fallback(planar, plane, two_general, "auto")[:2] == ("moving", C.GENERAL)
+    assert (
+        pipeline.fallback(planar, plane, two_general[1:], "auto") is None
+    )  # one general pair: no moving camera
+    assert pipeline.fallback(planar, plane, two_general, "rotating") is None  # a forced mode is obeyed
+    # conjugate rotations are the evidence of a rotating camera: its refusal stands
+    assert pipeline.fallback(Decision("rotating", C.PANORAMIC, ()), plane, two_general, "auto") is None
+    moving = Decision("moving", C.GENERAL, ())
+    critical = DegenerateError("critical", code=Reason.CRITICAL_MOTION)
+    assert pipeline.fallback(moving, critical, two_general, "auto")[:2] == ("rotating", C.PLANAR)
+    assert (
+        pipeline.fallback(moving, DegenerateError("x", code=Reason.NO_OVERLAP), two_general, "auto") is None
+    )
+
+
+def test_both_refusals_are_named_the_more_specific_leading():
+    plane = DegenerateError("planar scene: no rotating camera", code=Reason.PLANAR_SCENE)
+    few = DegenerateError("too few tracks", code=Reason.TOO_FEW, parameters=("fx",))
+    for first, second in ((plane, few), (few, plane)):
+        e = pipeline.both_refused("a", first, "b", second)
+        assert e.code is Reason.PLANAR_SCENE and e.parameters == ()
+        assert str(e).startswith(
+            "planar scene: no rotating camera (the "
+        ) and "refused too: too few tracks" in str(e)
+    tie = pipeline.both_refused(
+        "moving", few, "rotating", DegenerateError("no overlap", code=Reason.NO_OVERLAP)
+    )
+    assert tie.code is Reason.TOO_FEW and tie.parameters == ("fx",)  # a tie: the first path's
+
+
+def forced(decision_mode, configuration):
+    """A ``choose_mode`` that decides ``decision_mode`` whatever the pairs say (the evidence stays counted)."""
+
+    def choose(pairs, **kwargs):
+        d = choose_mode(pairs, **kwargs)
+        return Decision(decision_mode, configuration, ("forced by the test",), d.warnings, d.counts)
+
+    return choose
+
+
+def refuse(code):
+    def run(*args, **kwargs):
+        raise DegenerateError(f"stub refusal ({code.name})", code=code)
+
+    return run
+
+
+def test_a_rotating_fit_of_a_moving_camera_falls_back_to_the_moving_path(monkeypatch, moving_small):
+    """The homographies of a moving camera (a dominant plane, or a wide view of a distant scene) taken for a zoom:
+    the rotating fit is not one camera, so the moving path answers, and says why."""
+    monkeypatch.setattr(pipeline, "choose_mode", forced("rotating", C.PLANAR))
+    r = calibrate(list(moving_small.images), progress=False)
+    assert r.method == "moving" and r.configuration is C.GENERAL
+    assert abs(r.intrinsics.fx / moving_small.K.fx - 1) < 0.01
+    (note,) = [w for w in r.warnings if w.code is Reason.FALLBACK]
+    assert note.startswith("the rotating path refused (planar scene: ")
+    assert "the moving path answered: 4 pairs have a general epipolar geometry" in note
+    assert any(x.startswith("fell back to the moving path") for x in r.reasons)
+    assert any(x.startswith("final check: residual RMS") for x in r.reasons)  # the fallback was judged too
+
+
+def test_each_rotating_check_alone_refuses_that_fit(monkeypatch, moving_small):
+    """The rotating camera fitted to the moving one: its transfer residual, then (without that check) its
+    per-frame aspect each reject it; the moving path is stubbed, so both refusals are named."""
+    monkeypatch.setattr(pipeline, "choose_mode", forced("rotating", C.PLANAR))
+    monkeypatch.setattr(pipeline.moving, "run", refuse(Reason.TOO_FEW))
+    monkeypatch.setattr(rotating, "PLANAR_RMS", np.inf)
+    with pytest.raises(DegenerateError, match=r"transfer RMS .* px is [4-9].* times the pair's own") as exc:
+        calibrate(list(moving_small.images), progress=False)
+    assert exc.value.code is Reason.PLANAR_SCENE and "the moving path refused too: stub refusal" in str(
+        exc.value
+    )
+    monkeypatch.setattr(rotating, "TRANSFER_FACTOR", np.inf)
+    with pytest.raises(DegenerateError, match=r"not one lens: the aspect fx/fy of frame \d") as exc:
+        calibrate(list(moving_small.images), progress=False)
+    assert exc.value.code is Reason.INCONSISTENT
+
+
+def test_a_refused_moving_path_falls_back_to_a_zooming_camera(monkeypatch, rotating_small):
+    monkeypatch.setattr(pipeline, "choose_mode", forced("moving", C.GENERAL))
+    monkeypatch.setattr(pipeline.moving, "run", refuse(Reason.CRITICAL_MOTION))
+    r = calibrate(list(rotating_small.images), progress=False)
+    assert r.method == "rotating" and abs(r.intrinsics.fx / rotating_small.intrinsics[0].fx - 1) < 0.06
+    (note,) = [w for w in r.warnings if w.code is Reason.FALLBACK]
+    assert "the moving path refused (stub refusal (CRITICAL_MOTION))" in note and "10 pairs" in note
+    assert any(x.startswith("one rotating camera explains the homographies of 10 pairs") for x in r.reasons)
+
+
+def test_a_plane_seen_by_a_moving_camera_is_refused():
+    seq = plane_sequence(0, n_views=3, n_points=0, image_size=(320, 240))
+    with pytest.raises(DegenerateError, match="planar scene") as exc:
+        calibrate(list(seq.images), progress=False)
+    assert exc.value.code is Reason.PLANAR_SCENE

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
 
 from selfcal import InputError
 from selfcal.pipeline import build_tracks, read_correspondences
-from selfcal.pipeline.correspondences import from_tracks
+from selfcal.pipeline.correspondences import from_pair_coordinates, from_tracks
 
 
 def pair_dict(obs, i, j):
@@ -78,7 +79,7 @@ def test_json_tracks_and_csv_agree(tmp_path, moving_seq):
         ('{"image_size": [640, 480], "matches": [{"i": 0}]}', "must have keys i, j, x1, x2"),
         (
             '{"image_size": [640, 480], "matches": [{"i": 0, "j": 1, "x1": [[1, 2]], "x2": [[1]]}]}',
-            r"\(N, 2\)",
+            r"bad\.json: matches\[0\]\.x2\[0\]: a point must be \[x, y\]",
         ),
         (
             '{"image_size": [640, 480], "matches": [{"i": 0, "j": 0, "x1": [[1, 2]], "x2": [[1, 2]]}]}',
@@ -104,10 +105,179 @@ def test_bad_csv(tmp_path):
     with pytest.raises(InputError, match="header i,j,x1,y1,x2,y2"):
         read_correspondences(p, image_size=(64, 48))
     p.write_text("i,j,x1,y1,x2,y2\n0,1,a,2,3,4\n")
-    with pytest.raises(InputError, match="six numbers"):
+    with pytest.raises(
+        InputError, match=r"bad\.csv: line 2: i, j must be view indices \(integers\) and x1, y1"
+    ):
         read_correspondences(p, image_size=(64, 48))
 
 
 def test_from_tracks_shape_check():
     with pytest.raises(InputError, match=r"\(V, N, 2\)"):
         from_tracks(np.zeros((3, 4)), (64, 48))
+
+
+def _json(tmp_path, doc, name="m.json"):
+    p = tmp_path / name
+    p.write_text(doc if isinstance(doc, str) else json.dumps(doc))
+    return p
+
+
+def _match(i=0, j=1, x1=((1, 2), (3, 4)), x2=((2, 2), (4, 4))):
+    return {"i": i, "j": j, "x1": [list(p) for p in x1], "x2": [list(p) for p in x2]}
+
+
+@pytest.mark.parametrize(
+    "doc, message",
+    [
+        # a point beyond its image (a principal point of 331.8 px in a 64 px wide image)
+        (
+            {"image_size": [64, 48], "matches": [_match(x1=((1, 2), (331.8, 20)))]},
+            r"m\.json: matches\[0\]\.x1\[1\]: point \(331\.8, 20\) is not inside the 64x48 image",
+        ),
+        (
+            {"image_size": [64, 48], "matches": [_match(), _match(x2=((1, 2), (3, 1e300)))]},
+            r"m\.json: matches\[1\]\.x2\[1\]: point \(3, 1e\+300\) is not inside",
+        ),
+        (
+            {"image_size": [64, 48], "tracks": [[[1, 2], None], [[3, 4], [-2, 5]]]},
+            r"m\.json: tracks\[1\]\[1\]: point \(-2, 5\) is not inside",
+        ),
+        (
+            '{"image_size": [64, 48], "tracks": [[[1, 2], [NaN, 3]]]}',
+            r"tracks\[0\]\[1\] must be \[x, y\] \(finite",
+        ),
+        (
+            '{"image_size": [64, 48], "matches": [{"i": 0, "j": 1, "x1": [[Infinity, 2]], "x2": [[1, 2]]}]}',
+            r"matches\[0\]\.x1\[0\]: a point must be \[x, y\] \(two finite numbers\)",
+        ),
+        (
+            {"image_size": [64, 48], "tracks": [[[1, 2], None], [[3, 4]]]},
+            r"tracks\[1\] has 1 entries, tracks\[0\] has 2",
+        ),
+        # view indices
+        ({"image_size": [64, 48], "matches": [_match(j=5)]}, r"numbered up to 5 but no match names view 1"),
+        ({"image_size": [64, 48], "matches": [_match(j=10**15)]}, r"numbered up to 1000000000000000"),
+        (
+            {"image_size": [64, 48], "views": ["a"], "matches": [_match()]},
+            r"matches\[0\]: view 1 is out of range: 'views' names 1 views",
+        ),
+        (
+            {"image_size": [64, 48], "views": ["a", "b", "c"], "tracks": [[[1, 2], [3, 4]]]},
+            r"tracks\[0\] has 2 entries, 'views' names 3 views",
+        ),
+        (
+            {"image_size": [64, 48], "views": ["a", 3], "matches": [_match()]},
+            r"'views' must be a list of view names",
+        ),
+        ({"image_size": [64, 48], "matches": [_match(i=-1)]}, r"matches\[0\]: i and j must be view indices"),
+        ({"image_size": [64, 48], "matches": [_match(i=0.5)]}, r"matches\[0\]: i and j must be view indices"),
+        (
+            {"image_size": [64, 48], "matches": [_match(i=True)]},
+            r"matches\[0\]: i and j must be view indices",
+        ),
+        (
+            {"image_size": [64, 48], "matches": [_match(x2=((1, 2),))]},
+            r"matches\[0\]: x1 and x2 have 2 and 1 points",
+        ),
+        # the size itself
+        ({"image_size": [64.5, 48], "matches": []}, r"image_size must be two integers"),
+        ({"image_size": [10**7, 48], "matches": []}, r"image_size must be 8 to 1048576 pixels a side"),
+        ('{"image_size": [Infinity, 48], "matches": []}', r"image_size must be two integers"),
+        # not JSON a reader survives
+        ("[" * 100000 + "]" * 100000, r"m\.json: not a readable JSON file"),
+        (
+            '{"image_size": [64, 48], "matches": [{"i": ' + "9" * 5000 + "}]}",
+            r"m\.json: not a readable JSON file",
+        ),
+    ],
+)
+def test_malformed_json_is_one_input_error_naming_the_entry(tmp_path, doc, message):
+    p = _json(tmp_path, doc)
+    with pytest.raises(InputError, match=message) as exc:
+        read_correspondences(p)
+    assert "\n" not in str(exc.value) and str(p) in str(exc.value)
+
+
+def test_points_on_the_edges_are_inside(tmp_path):
+    doc = {"image_size": [64, 48], "matches": [_match(x1=((-0.9, -0.9), (63.9, 47.9)))]}
+    assert read_correspondences(_json(tmp_path, doc)).keypoints[0].shape == (2, 2)
+
+
+def test_same_pair_twice_keeps_both(tmp_path):
+    doc = {"image_size": [64, 48], "matches": [_match(), _match(x1=((5, 6),), x2=((7, 8),))]}
+    assert len(read_correspondences(_json(tmp_path, doc)).matches[(0, 1)]) == 3
+
+
+CSV_HEAD = "# image_size: 64 48\ni,j,x1,y1,x2,y2\n"
+
+
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        (
+            "0,1,1,2,3,4\n0,1,331.8,2,3,4\n",
+            r"m\.csv: line 4: point \(331\.8, 2\) is not inside the 64x48 image",
+        ),
+        ("0,1,1,2,3,4\n0,1,1,2,3,1e300\n", r"m\.csv: line 4: point \(3, 1e\+300\)"),
+        ("0,1,1,2,3,4\n0,1,1,2,3,4,5\n", r"m\.csv: line 4: 7 fields, expected 6"),
+        ("0,1,1,2,3\n", r"m\.csv: line 3: 5 fields, expected 6"),
+        ("0,1,1,2,3,nan\n", r"m\.csv: line 3: point \(3, nan\)"),
+        ("0,1.5,1,2,3,4\n", r"m\.csv: line 3: i, j must be view indices \(integers\)"),
+        ("0,0,1,2,3,4\n", r"m\.csv: line 3: i and j must be two distinct view indices"),
+        ("0,-1,1,2,3,4\n", r"m\.csv: line 3: i and j must be two distinct view indices"),
+        ("0,3,1,2,3,4\n", r"m\.csv: i, j: the views are numbered up to 3 but no match names view 1"),
+        ("0,99999999999999999999999,1,2,3,4\n", r"m\.csv: line 3: i, j must be view indices"),
+    ],
+)
+def test_malformed_csv_is_one_input_error_naming_the_line(tmp_path, body, message):
+    p = tmp_path / "m.csv"
+    p.write_text(CSV_HEAD + body)
+    with pytest.raises(InputError, match=message) as exc:
+        read_correspondences(p)
+    assert "\n" not in str(exc.value)
+
+
+def test_csv_header_with_another_column_is_refused(tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("# image_size: 64 48\ni,j,x1,y1,x2,y2,score\n0,1,1,2,3,4,0.9\n")
+    with pytest.raises(
+        InputError, match=r"m\.csv: line 2: expected a header i,j,x1,y1,x2,y2.*unexpected: 'score'"
+    ):
+        read_correspondences(p)
+    p.write_text("# image_size: 64\ni,j,x1,y1,x2,y2\n0,1,1,2,3,4\n")
+    with pytest.raises(InputError, match=r"m\.csv: line 1: write the image size as '# image_size: W H'"):
+        read_correspondences(p)
+    p.write_text("x2,y2,x1,y1,j,i\n3,4,1,2,1,0\n")  # any order of the six columns
+    assert np.allclose(read_correspondences(p, image_size=(64, 48)).keypoints[0], [[1, 2]])
+
+
+def test_image_size_argument_must_agree_with_the_file(tmp_path):
+    pj = _json(tmp_path, {"image_size": [64, 48], "matches": [_match()]})
+    pc = tmp_path / "m.csv"
+    pc.write_text(CSV_HEAD + "0,1,1,2,3,4\n")
+    for p in (pj, pc):
+        assert read_correspondences(p, image_size=(64, 48)).image_size == (64, 48)
+        with pytest.raises(
+            InputError, match=r"the file gives the image size 64x48, image_size=\(640, 480\) says 640x480"
+        ):
+            read_correspondences(p, image_size=(640, 480))
+
+
+def test_from_tracks_and_pairs_check_points_and_names():
+    with pytest.raises(InputError, match=r"tracks\[1\]\[0\]: point \(100, 1\) is not inside the 64x48 image"):
+        from_tracks(np.array([[[1.0, 1.0], [100.0, 1.0]], [[1.0, 1.0], [np.nan, np.nan]]]), (64, 48))
+    with pytest.raises(InputError, match=r"tracks\[0\]\[1\]: an infinite coordinate"):
+        from_tracks(np.array([[[1.0, 1.0]], [[np.inf, 1.0]]]), (64, 48))
+    with pytest.raises(InputError, match="3 view names for 2 views"):
+        from_tracks(np.ones((2, 1, 2)), (64, 48), names=["a", "b", "c"])
+    with pytest.raises(InputError, match=r"match \(0, 1\) x2\[0\]: point \(99, 1\)"):
+        from_pair_coordinates({(0, 1): (np.ones((1, 2)), np.array([[99.0, 1.0]]))}, 2, (64, 48))
+
+
+def test_correspondence_file_that_is_not_a_regular_file(tmp_path):
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs here")
+    fifo = tmp_path / "m.json"
+    os.mkfifo(fifo)
+    with pytest.raises(InputError, match=r"m\.json: not a regular file \(a FIFO"):
+        read_correspondences(fifo)

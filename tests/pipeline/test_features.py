@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import json
+
 import cv2
 import numpy as np
 import pytest
 
-from selfcal import InputError
-from selfcal.pipeline import detect, klt_tracks, match
+from selfcal import DegenerateError, InputError
+from selfcal.pipeline import CalibrateOptions, detect, klt_tracks, match, resolve_inputs, stages
+from selfcal.pipeline.progress import Progress
+from selfcal.pipeline.stages.features import mention_skipped, unused_options
+from selfcal.reasons import Note, Reason
 
 
 def epipolar_distance(F, x1, x2):
@@ -111,3 +116,58 @@ def test_klt_rejects_changing_frame_size():
         klt_tracks(iter([("a", a), ("b", np.zeros((40, 60), np.uint8))]))
     with pytest.raises(InputError, match="no frames"):
         klt_tracks(iter([]))
+
+
+def _stage(inputs, **options):
+    """The feature stage alone, on ``inputs``, with ``options`` (flat names)."""
+    opts = CalibrateOptions.from_flat(**options).check()
+    return stages.features.run(resolve_inputs(inputs), opts, np.random.default_rng(0), Progress(False))
+
+
+def test_image_size_must_agree_with_the_images(tmp_path, moving_small):
+    paths = []
+    for k in range(2):
+        paths.append(tmp_path / f"v{k}.png")
+        cv2.imwrite(str(paths[-1]), moving_small.images[k])
+    with pytest.raises(
+        InputError, match=r"v0\.png: the first read\) are 400x300, image_size=\(640, 480\) says 640x480"
+    ):
+        _stage(paths, image_size=(640, 480))
+    fs = _stage(paths, image_size=(400, 300))
+    assert fs.correspondences.image_size == (400, 300) and fs.warnings == ()
+
+
+def test_options_the_input_does_not_use_are_noted(tmp_path, moving_small):
+    obs = moving_small.observations_true[:2]
+    ok = np.all(np.isfinite(obs), axis=(0, 2))
+    p = tmp_path / "m.json"
+    p.write_text(json.dumps({"image_size": [400, 300], "tracks": obs[:, ok].transpose(1, 0, 2).tolist()}))
+    assert _stage(p).warnings == ()
+    (note,) = _stage(p, features="orb", every=2).warnings
+    assert note.code is Reason.UNUSED_OPTION and note.parameters == ("features", "every")
+    assert note == "the correspondences are given (no image is read): features, every not used"
+    video = unused_options("video", CalibrateOptions.from_flat(features="orb", max_features=100))
+    assert video.parameters == ("features", "max_features") and "tracked with KLT" in video
+    assert unused_options("video", CalibrateOptions.from_flat(every=3)) is None  # every is used by a video
+    assert unused_options("images", CalibrateOptions.from_flat(features="orb")) is None
+
+
+def test_skipped_files_are_named_in_a_later_refusal(tmp_path, moving_small):
+    good, cut = tmp_path / "a.png", tmp_path / "b.png"
+    cv2.imwrite(str(good), moving_small.images[0])
+    cv2.imwrite(str(cut), moving_small.images[1])
+    cut.write_bytes(cut.read_bytes()[:500])
+    with pytest.raises(
+        InputError, match=r"a single usable image \(a\.png\).*\(skipped b\.png: truncated PNG"
+    ):
+        _stage([good, cut])
+    exc = DegenerateError("fx is undetermined", code=Reason.UNDETERMINED_PARAMETER, parameters=("fx",))
+    skipped = (Note(Reason.SKIPPED_INPUT, "skipped b.png: truncated PNG (no IEND chunk)"),)
+    out = mention_skipped(exc, skipped)
+    assert (
+        type(out) is DegenerateError
+        and out.code is Reason.UNDETERMINED_PARAMETER
+        and out.parameters == ("fx",)
+    )
+    assert str(out) == "fx is undetermined (skipped b.png: truncated PNG (no IEND chunk))"
+    assert mention_skipped(exc, ()) is exc

@@ -1,4 +1,5 @@
-"""Property tests: random bytes as images and random matches never crash with anything but ``SelfCalError``."""
+"""Property tests: random bytes as images, random matches, random correspondence files and random option values
+on the command line never crash with anything but a one-line ``SelfCalError`` (exit 2, one line on stderr)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from selfcal import SelfCalError, calibrate
-from selfcal.pipeline import read_image
+from selfcal import InputError, SelfCalError, calibrate, cli
+from selfcal.pipeline import read_correspondences, read_image
+from selfcal.pipeline.options import leaves
 
 PNG = b"\x89PNG\r\n\x1a\n"
 JPEG = b"\xff\xd8\xff\xe0"
@@ -49,3 +51,116 @@ def test_random_matches_through_calibrate(tmp_path, seed, n_views, n, structured
     except SelfCalError:
         return
     assert np.isfinite(r.intrinsics.params).all()
+
+
+_numbers = st.one_of(
+    st.integers(-3, 70),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([1e300, -1e300, 10**30, 331.8, 0.5]),
+)
+_anything = st.recursive(
+    st.one_of(st.none(), st.booleans(), _numbers, st.text(max_size=4)),
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=3), inner, max_size=3)
+    ),
+    max_leaves=12,
+)
+_point = st.one_of(
+    st.lists(_numbers, min_size=2, max_size=2), st.lists(st.floats(0, 63), min_size=2, max_size=2), _anything
+)
+_match = st.fixed_dictionaries(
+    {"i": st.one_of(st.integers(-1, 3), _anything), "j": st.one_of(st.integers(-1, 3), _anything)},
+    optional={"x1": st.lists(_point, max_size=4), "x2": st.lists(_point, max_size=4), "extra": _anything},
+)
+_document = st.fixed_dictionaries(
+    {},
+    optional={
+        "image_size": st.one_of(st.just([64, 48]), st.lists(_numbers, max_size=3), _anything),
+        "views": st.one_of(st.lists(st.text(max_size=3), max_size=4), _anything),
+        "matches": st.one_of(st.lists(_match, max_size=4), _anything),
+        "tracks": st.one_of(
+            st.lists(st.lists(st.one_of(st.none(), _point), max_size=3), max_size=4), _anything
+        ),
+    },
+)
+_cell = st.one_of(_numbers.map(str), st.text(alphabet='0123456789.-e,"x ', max_size=6))
+_csv = st.lists(st.lists(_cell, min_size=0, max_size=8).map(",".join), max_size=6).map(
+    lambda rows: "\n".join(["# image_size: 64 48", "i,j,x1,y1,x2,y2", *rows])
+)
+
+
+def _only_one_line_input_errors(path):
+    try:
+        c = read_correspondences(path, image_size=(64, 48))
+    except InputError as exc:
+        assert "\n" not in str(exc) and str(path) in str(exc)
+        return
+    W, H = c.image_size
+    for k in c.keypoints:  # what is accepted lies inside its image
+        assert np.all((k >= -1) & (k <= np.array([W, H])))
+    assert len(c.names) == c.n_views and all(0 <= i < j < c.n_views for i, j in c.matches)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(doc=_document)
+def test_random_json_correspondences_give_one_line_input_errors(tmp_path, doc):
+    p = tmp_path / "m.json"
+    p.write_text(json.dumps(doc))
+    _only_one_line_input_errors(p)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=_csv)
+def test_random_csv_correspondences_give_one_line_input_errors(tmp_path, text):
+    p = tmp_path / "m.csv"
+    p.write_text(text)
+    _only_one_line_input_errors(p)
+
+
+_VALUES = st.one_of(
+    st.sampled_from(
+        ["-1", "0", "1", "2", "8", "0.5", "1e308", "1e-300", "nan", "inf", "-inf", "abc", "", "10" * 12]
+    ),
+    st.text(alphabet="0123456789.-e", max_size=5),
+)
+
+
+@st.composite
+def _flags(draw):
+    """Random values for random options of ``selfcal calibrate`` (each flag at most once)."""
+    argv = []
+    for leaf in draw(st.lists(st.sampled_from(leaves()), max_size=4, unique_by=lambda leaf: leaf.name)):
+        flag = "--" + leaf.name.replace("_", "-")
+        if isinstance(leaf.default, bool):
+            argv.append(draw(st.sampled_from([flag, "--no-" + flag[2:]] if leaf.default else [flag])))
+            continue
+        values = st.sampled_from(leaf.choices) | _VALUES if leaf.choices else _VALUES
+        argv += [flag] + [draw(values) for _ in range(leaf.nargs or 1)]
+    return argv
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(flags=_flags(), as_json=st.booleans())
+def test_random_option_values_give_one_line_errors(tmp_path, capsys, flags, as_json):
+    rng = np.random.default_rng(len(flags))
+    x1 = rng.uniform(0, 47, (30, 2))
+    p = tmp_path / "m.json"
+    p.write_text(
+        json.dumps(
+            {
+                "image_size": [64, 48],
+                "matches": [{"i": 0, "j": 1, "x1": x1.tolist(), "x2": (x1 * 0.9).tolist()}],
+            }
+        )
+    )
+    out = tmp_path / "out"
+    argv = ["calibrate", str(p), "--out", str(out), "--force", "--quiet", *flags] + (
+        ["--json"] if as_json else []
+    )
+    code = cli.main(argv)
+    stdout, err = capsys.readouterr()
+    assert code in (0, 2), err
+    if code == 2:
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+        if as_json:
+            assert json.loads(stdout)["error"]["code"] not in ("internal-error", "os-error")

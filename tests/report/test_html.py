@@ -23,10 +23,11 @@ from selfcal.determinacy import Determinacy
 from selfcal.distortion import RadialModel
 from selfcal.errors import InputError
 from selfcal.io import write_report
+from selfcal.lens import LensModel, undistort_pixels
 from selfcal.reasons import Note, Reason
 from selfcal.records import CalibrationResult, Configuration, Diagnostics
 from selfcal.report import render_html
-from selfcal.report.html import HISTOGRAM_BINS, _rectified_preview
+from selfcal.report.html import HISTOGRAM_BINS, _lens_rectified, _rectified_preview
 from selfcal.report.svg import histogram_bins
 
 
@@ -38,6 +39,11 @@ def moving(real_moving):
 @pytest.fixture(scope="module")
 def zoom(real_rotating):
     return real_rotating.with_truth()
+
+
+@pytest.fixture(scope="module")
+def webcam(real_lens):
+    return real_lens.with_truth()
 
 
 @pytest.fixture
@@ -276,9 +282,9 @@ def test_browser_detects_a_broken_page(tmp_path):
 
 @pytest.mark.browser
 @needs_chromium
-@pytest.mark.parametrize("kind", ["moving", "zoom"])
-def test_browser_loads_and_draws_every_figure(kind, moving, zoom, tmp_path):
-    page = render_html(moving if kind == "moving" else zoom)
+@pytest.mark.parametrize("kind", ["moving", "zoom", "webcam"])
+def test_browser_loads_and_draws_every_figure(kind, request, tmp_path):
+    page = render_html(request.getfixturevalue(kind))
     probe, console = _probe(page, tmp_path)
     assert console == []  # no error or message of any kind
     assert probe["decoded"] == probe["images"] == _tags(page).count.get("img", 0)
@@ -327,3 +333,59 @@ def test_rectified_preview_from_a_thumbnail(moving):
     expected = (m.rectify_points([[540.5, 400.5]])[0] + 0.5) / 2 - 0.5  # the model at full size, scaled down
     assert np.linalg.norm(found - expected) < 0.3
     assert np.linalg.norm(expected - [270, 200]) > 4  # and the dot did move
+
+
+def _polyline(svg, cls="s0 line"):
+    """The points of the first polyline of class ``cls`` in pixels of the SVG, ``(N, 2)``."""
+    m = re.search(r'<polyline class="' + re.escape(cls) + r'" points="([^"]+)"', svg)
+    return np.array([[float(v) for v in p.split(",")] for p in m.group(1).split()])
+
+
+def test_lens_section_draws_the_real_lens(webcam):
+    r, lens = webcam, webcam.lens
+    page = render_html(r)
+    assert "lens" in _sections(page) and "distortion" not in _sections(page)
+    lens_html = re.search(r'<section id="lens">.*?</section>', page, re.S).group(0)
+    assert "<b>RADIAL3</b>" in lens_html
+    for reason in lens.reasons:  # why this model, in the evidence's words
+        assert html.escape(reason) in lens_html
+    # the curve: the displacement of the farthest corner, computed here with OpenCV from the written vector
+    i, (w, h) = r.intrinsics, r.image_size
+    corner = np.array([[w - 1.0, h - 1.0]]) if i.cx < w / 2 else np.array([[0.0, h - 1.0]])
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
+    rect = cv2.undistortPoints(corner.reshape(-1, 1, 2), i.K, np.array(lens.opencv), P=i.K, criteria=crit)
+    c = np.array([i.cx, i.cy])
+    r_end = np.hypot(*(corner[0] - c))
+    disp_end = np.hypot(*(rect.reshape(2) - c)) - r_end
+    assert 60 < disp_end < 120  # pixels: the webcam's barrel, rectified outward
+    m = re.search(
+        r"moves an observed pixel along its radius \(outward positive\): ([-+0-9.]+) px at r = (\d+) px", page
+    )
+    assert abs(float(m.group(1)) - disp_end) < 0.05 and abs(int(m.group(2)) - r_end) < 0.5
+    pts = _polyline(_svg(page, "lens displacement"))
+    assert len(pts) == 129 and np.all(np.diff(pts[:, 0]) > 0)
+    assert pts[-1, 1] < pts[0, 1] - 100  # rising: the displacement grows to the corner (SVG y points down)
+    assert page.count('alt="lens: rectified image"') == 1
+
+
+def test_lens_rectified_thumbnail_moves_a_dot_as_the_lens(webcam):
+    r = webcam
+    s = 0.6
+    thumb = np.zeros((360, 480), np.uint8)
+    cv2.circle(thumb, (440, 330), 3, 255, -1)  # near the bottom-right corner: full-res (733.9, 550.6)
+    r = dataclasses.replace(r, diagnostics=dataclasses.replace(r.diagnostics, thumbnails=(thumb,)))
+    orig, rect = _lens_rectified(r, r.lens)
+    assert orig.shape == rect.shape == thumb.shape
+    ys, xs = np.nonzero(rect > 128)
+    found = np.array([xs.mean(), ys.mean()])
+    full = undistort_pixels(
+        np.array([[(440 + 0.5) / s - 0.5, (330 + 0.5) / s - 0.5]]), r.intrinsics.K, r.lens.params
+    )
+    expected = (full[0] + 0.5) * s - 0.5  # the lens at full size, scaled down
+    assert np.linalg.norm(found - expected) < 0.5
+    assert np.linalg.norm(expected - [440, 330]) > 20  # and the dot did move
+
+
+def test_no_lens_section_for_a_pinhole(moving):
+    page = render_html(dataclasses.replace(moving, lens=LensModel("PINHOLE", reasons=("pinhole by BIC",))))
+    assert "lens" not in _sections(page)

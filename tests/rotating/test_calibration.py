@@ -244,12 +244,11 @@ def test_oxford_boat_zoom_ratio_and_degeneracy(shared_data):
     affine_scale = np.array([np.sqrt(abs(np.linalg.det(H[:2, :2] / H[2, 2]))) for H in Hs])
     assert np.allclose(ratio, affine_scale, rtol=0.05)
     assert res.verdict is not Verdict.GOOD and res.warnings and res.warnings[0].code is not Reason.OTHER
-    try:
-        varying = calibrate(Hs, model="varying", image_size=(850, 680))
-    except DegenerateError as exc:
-        assert "optical axis" in str(exc) and exc.code is Reason.OPTICAL_AXIS_ROTATION
-    else:
-        assert varying.verdict is not Verdict.GOOD
+    # the per-frame principal points go outside the image: not a camera, and the focal undetermined, both said
+    varying = calibrate(Hs, model="varying", image_size=(850, 680))
+    assert varying.verdict is Verdict.IMPLAUSIBLE
+    codes = {n.code for n in varying.warnings}
+    assert {Reason.IMPLAUSIBLE, Reason.UNDETERMINED_PARAMETER} <= codes
 
 
 def test_result_helpers(rng):

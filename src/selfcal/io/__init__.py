@@ -29,7 +29,7 @@ from .colmap import (
     read_colmap_model,
     write_colmap,
 )
-from .opencv_yaml import opencv_distortion, read_opencv_yaml, write_opencv_yaml
+from .opencv_yaml import UNDISTORT_CRITERIA, opencv_distortion, read_opencv_yaml, write_opencv_yaml
 from .outputs import OUTPUT_FILES, write_outputs, write_report
 
 __all__ = [
@@ -43,6 +43,7 @@ __all__ = [
     "calibration_to_json",
     "write_calibration",
     "read_calibration",
+    "UNDISTORT_CRITERIA",
     "opencv_distortion",
     "write_opencv_yaml",
     "read_opencv_yaml",

@@ -16,6 +16,10 @@ Layout (every number finite; ``null`` or absent where a field is unknown)::
      "distortion": {"model", "centre": [x, y], "radii": [...], "f": [...], "coefficients": [...],
                     "native": {...},            # the RadialModel's own form (kind, centre, coeffs | values)
                     "opencv": {"model", "coefficients", "rms_px", "max_px"}} | null,
+     "lens": {"model": "PINHOLE" | "SIMPLE_RADIAL" | "RADIAL", "colmap_id": int,   # the moving camera's
+              "params": {"k1": float, ...}, "stddev": {name: float},                # radial lens
+              "covariance": {"parameters": [name], "matrix": n x n} | null,
+              "opencv": [k1, k2, 0, 0, 0], "reasons": [str]} | null,
      "poses": [{"image": str, "R": 3x3, "t": [3]}, ...] | null,
      "method": "moving" | "rotating" | "distortion",
      "configuration": "GENERAL" | "PLANAR" | "PANORAMIC" | "DEGENERATE",
@@ -26,7 +30,8 @@ Layout (every number finite; ``null`` or absent where a field is unknown)::
 
 Changes from ``selfcal.calibration/1`` (which :func:`read_calibration` still reads): warnings were strings
 (read back with code ``"other"``), ``rms`` a bare number, ``method`` a long label (``"moving: kruppa + ..."``,
-read back as its first word), ``distortion.center`` is now ``centre``; ``determinacy`` is new.
+read back as its first word), ``distortion.center`` is now ``centre``; ``determinacy`` and ``lens`` are new
+(a ``/2`` file without ``lens`` reads back with ``lens`` None).
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ from ..determinacy import Determinacy
 from ..distortion import RadialModel
 from ..distortion.sampling import OPENCV_NAMES, best_opencv, model_from_samples, radial_model, sample_radial
 from ..errors import InputError, SelfCalError
+from ..lens import MODELS, LensModel
 from ..reasons import Note, Reason
 from ..records import PARAMETER_NAMES, CalibrationResult, Configuration
 from ..report.views import posed_views
@@ -143,6 +149,16 @@ def _distortion_dict(result: CalibrationResult) -> dict | None:
     return out
 
 
+def _lens_dict(lens: LensModel | None) -> dict | None:
+    """``LensModel.to_dict`` with its covariance (so that the stddev and correlations read back exactly)."""
+    if lens is None:
+        return None
+    cov = None
+    if lens.covariance is not None:
+        cov = {"parameters": list(lens.names), "matrix": np.asarray(lens.covariance, dtype=np.float64)}
+    return {**lens.to_dict(), "covariance": cov}
+
+
 def _warning_dict(w) -> dict:
     """A warning as ``{code, message, parameters}``; a bare string (not a ``Note``) has code ``"other"``."""
     return w.to_dict() if isinstance(w, Note) else Note(Reason.OTHER, str(w)).to_dict()
@@ -195,6 +211,7 @@ def calibration_to_dict(result: CalibrationResult) -> dict:
         "determinacy": {name: Determinacy(level).name for name, level in result.determinacy.items()},
         "frames": None if result.frames is None else [f.to_dict() for f in result.frames],
         "distortion": _distortion_dict(result),
+        "lens": _lens_dict(result.lens),
         "poses": poses,
         "method": result.method,
         "configuration": result.configuration.name,
@@ -311,6 +328,51 @@ def _distortion(obj, where: str, centre_key: str):
         raise InputError(f"{where}: {exc}") from None
 
 
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _lens(obj, where: str) -> LensModel:
+    """A ``LensModel`` from the ``lens`` object; its ``colmap_id`` and ``opencv`` vector must agree with it."""
+    if not isinstance(obj, dict):
+        raise InputError(f"{where} must be an object")
+    model = _need(obj, "model", str, where)
+    if model not in MODELS:
+        raise InputError(f"{where}.model must be one of {list(MODELS)}, got {model!r}")
+    names = MODELS[model]
+    params = _need(obj, "params", dict, where)
+    if sorted(params) != sorted(names) or not all(_number(params[n]) for n in names):
+        raise InputError(f"{where}.params must map {list(names)} to finite numbers, got {params}")
+    cov = obj.get("covariance")
+    if cov is not None:
+        if not isinstance(cov, dict) or cov.get("parameters") != list(names):
+            raise InputError(f"{where}.covariance must list parameters {list(names)}")
+        n = len(names)
+        cov = _array(cov.get("matrix"), (n, n), f"{where}.covariance.matrix")
+        if not np.allclose(cov, cov.T, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(cov).max(initial=0.0))):
+            raise InputError(f"{where}.covariance.matrix is not symmetric")
+    else:  # the standard deviations alone: a diagonal covariance
+        sd = obj.get("stddev") or {}
+        if not isinstance(sd, dict) or any(k not in names or not _number(v) or v < 0 for k, v in sd.items()):
+            raise InputError(f"{where}.stddev must map {list(names)} to non-negative numbers")
+        cov = np.diag([float(sd[n]) ** 2 for n in names]) if sd and len(sd) == len(names) else None
+    lens = LensModel(
+        model,
+        tuple(float(params[n]) for n in names),
+        cov,
+        _strings(obj.get("reasons", []), f"{where}.reasons"),
+    )
+    if "colmap_id" in obj and obj["colmap_id"] != lens.colmap_id:
+        raise InputError(
+            f"{where}.colmap_id is {obj['colmap_id']!r}, but {model} is COLMAP model {lens.colmap_id}"
+        )
+    if "opencv" in obj:
+        cv = _array(obj["opencv"], (5,), f"{where}.opencv")
+        if not np.allclose(cv, lens.opencv, rtol=1e-12, atol=0.0):
+            raise InputError(f"{where}.opencv {cv.tolist()} does not match params {params}")
+    return lens
+
+
 def _strings(v, where: str) -> tuple[str, ...]:
     if not isinstance(v, list) or not all(isinstance(s, str) for s in v):
         raise InputError(f"{where} must be a list of strings")
@@ -375,8 +437,8 @@ def read_calibration(path) -> CalibrationResult:
     problem raises ``InputError`` naming the field.
 
     The distortion comes back as the ``selfcal.distortion.RadialModel`` it was written from (its ``native``
-    form), else as the discrete model through the samples ``radii`` / ``f``; ``diagnostics`` and ``points`` are
-    not stored in the file.
+    form), else as the discrete model through the samples ``radii`` / ``f``; the lens as the
+    ``selfcal.lens.LensModel`` it was written from; ``diagnostics`` and ``points`` are not stored in the file.
 
     Examples
     --------
@@ -445,6 +507,9 @@ def read_calibration(path) -> CalibrationResult:
     distortion = doc.get("distortion")
     if distortion is not None:
         distortion = _distortion(distortion, f"{where}: distortion", "centre" if version == 2 else "center")
+    lens = doc.get("lens")
+    if lens is not None:
+        lens = _lens(lens, f"{where}: lens")
     inp = doc.get("input") or {}
     if not isinstance(inp, dict):
         raise InputError(f"{where}: input must be an object")
@@ -461,6 +526,7 @@ def read_calibration(path) -> CalibrationResult:
         frames=frames,
         poses=poses,
         distortion=distortion,
+        lens=lens,
         reasons=_strings(doc.get("reasons", []), f"{where}: reasons"),
         warnings=_warnings(doc.get("warnings", []), f"{where}: warnings", version),
         input=inp,

@@ -3,7 +3,8 @@
 COLMAP database, so that users with their own matcher can feed correspondences.
 
 Conventions: COLMAP puts the centre of the top-left pixel at ``(0.5, 0.5)``, selfcal (like OpenCV) at ``(0, 0)``, so
-principal points and keypoints are shifted by +0.5 px on writing and -0.5 px on reading. COLMAP's pose of an image,
+principal points and keypoints are shifted by +0.5 px on writing and -0.5 px on reading (COLMAP's radial models
+distort the normalised coordinates ``(x - cx) / f``, which the shift leaves unchanged). COLMAP's pose of an image,
 ``(qw, qx, qy, qz, tx, ty, tz)``, maps world to camera, ``x ~ K (R X + t)``, as selfcal's does. COLMAP has no skew:
 a non-zero skew is dropped, and said so in a comment of ``cameras.txt``.
 """
@@ -20,8 +21,9 @@ from scipy.spatial.transform import Rotation
 from ..camera import Intrinsics
 from ..distortion.sampling import best_opencv
 from ..errors import InputError
+from ..lens import LensModel, distort
 from ..records import CalibrationResult
-from ..report.views import posed_views
+from ..report.views import posed_views, radial_lens
 from .atomic import write_atomically
 from .calibration_json import checked_poses, pose_names
 
@@ -61,19 +63,37 @@ _FOCAL_LAYOUT = {
 }
 
 
-def colmap_camera(intr: Intrinsics, distortion=None) -> tuple[str, list[float]]:
-    """COLMAP model name and parameters (COLMAP pixel convention) for ``intr`` and a ``RadialModel``.
+def colmap_camera(
+    intr: Intrinsics, distortion=None, lens: LensModel | None = None
+) -> tuple[str, list[float]]:
+    """COLMAP model name and parameters (COLMAP pixel convention) for ``intr`` with a radial ``lens``
+    (:class:`selfcal.lens.LensModel`) or a general ``distortion`` (``RadialModel``); the lens wins when both are
+    given.
 
-    ``PINHOLE`` without distortion; with it, the best OpenCV fit (:func:`selfcal.distortion.sampling.best_opencv`)
-    as ``OPENCV`` (k1, k2, p1, p2 when k3 = 0), ``FULL_OPENCV`` (k3 and zero rational terms) or
-    ``OPENCV_FISHEYE`` (k1..k4).
+    - a lens that distorts: ``SIMPLE_RADIAL`` (f, cx, cy, k1) or ``RADIAL`` (f, cx, cy, k1, k2) when ``fx == fy``
+      (COLMAP ties them), else ``OPENCV`` (fx, fy, cx, cy, k1, k2, p1 = p2 = 0), and ``FULL_OPENCV`` (the
+      tangential and rational terms zero) for a ``k3``: the same function, exactly;
+    - a ``distortion``: the best OpenCV fit (:func:`selfcal.distortion.sampling.best_opencv`) as ``OPENCV``
+      (k1, k2, p1, p2 when k3 = 0), ``FULL_OPENCV`` (k3 and zero rational terms) or ``OPENCV_FISHEYE`` (k1..k4);
+    - neither (or a ``PINHOLE`` lens): ``PINHOLE``.
 
     Examples
     --------
     >>> colmap_camera(Intrinsics(500, 510, 319.5, 239.5))
     ('PINHOLE', [500.0, 510.0, 320.0, 240.0])
+    >>> colmap_camera(Intrinsics(500, 500, 319.5, 239.5), lens=LensModel("SIMPLE_RADIAL", (-0.1,)))
+    ('SIMPLE_RADIAL', [500.0, 320.0, 240.0, -0.1])
+    >>> colmap_camera(Intrinsics(500, 510, 319.5, 239.5), lens=LensModel("SIMPLE_RADIAL", (-0.1,)))
+    ('OPENCV', [500.0, 510.0, 320.0, 240.0, -0.1, 0.0, 0.0, 0.0])
     """
     fx, fy, cx, cy = intr.fx, intr.fy, intr.cx + _SHIFT, intr.cy + _SHIFT
+    if lens is not None and lens.model != "PINHOLE":
+        k1, k2, _, _, k3 = lens.opencv
+        if k3 != 0.0:
+            return "FULL_OPENCV", [fx, fy, cx, cy, k1, k2, 0.0, 0.0, k3, 0.0, 0.0, 0.0]
+        if fx != fy:
+            return "OPENCV", [fx, fy, cx, cy, k1, k2, 0.0, 0.0]
+        return lens.model, [fx, cx, cy, *lens.params]
     if distortion is None:
         return "PINHOLE", [fx, fy, cx, cy]
     best = best_opencv(distortion, fx)
@@ -106,14 +126,25 @@ def _posed_observations(result: CalibrationResult, n_poses: int, pts) -> np.ndar
     return obs
 
 
+def _reprojection_error(K: np.ndarray, lens: LensModel | None, Xc: np.ndarray, x: np.ndarray) -> float:
+    """Pixel distance from ``x`` to the camera-frame point ``Xc`` seen through ``K`` and ``lens`` (0 behind)."""
+    if Xc[2] <= 0:
+        return 0.0
+    xn = Xc[:2] / Xc[2]
+    if lens is not None:
+        xn = distort(xn, lens.params)
+    p = K @ np.r_[xn, 1.0]
+    return float(np.hypot(*(p[:2] - x)))
+
+
 def colmap_text(result: CalibrationResult) -> dict[str, str]:
     """The three COLMAP text files of ``result`` as ``{file name: text}``.
 
     Cameras: one, or one per frame of a zooming camera (``result.frames``). Images: one per pose, named by
     :func:`selfcal.io.calibration_json.pose_names`. Points: ``result.points`` (grey: selfcal keeps no colours)
     with their tracks from ``result.diagnostics.observations`` (``(V, N, 2)``, NaN where unseen; its rows are
-    the views of ``diagnostics.names`` or the posed views); each point's error is its mean pinhole reprojection
-    error over the track.
+    the views of ``diagnostics.names`` or the posed views); each point's error is its mean reprojection error
+    over the track, through the lens (:func:`selfcal.report.views.radial_lens`) where there is one.
     """
     w, h = (int(v) for v in result.image_size)
     intr = list(result.frames) if result.frames is not None else [result.intrinsics]
@@ -124,8 +155,9 @@ def colmap_text(result: CalibrationResult) -> dict[str, str]:
     if any(abs(i.skew) > 1e-9 * abs(i.fx) for i in intr):
         cams.append(f"# note: COLMAP has no skew; selfcal's skew {intr[0].skew:.6g} px is dropped")
     cams.append(f"# Number of cameras: {len(intr)}")
+    lens = radial_lens(result)
     for cid, i in enumerate(intr, start=1):
-        model, params = colmap_camera(i, result.distortion)
+        model, params = colmap_camera(i, result.distortion, lens)
         cams.append(f"{cid} {model} {w} {h} {_fmt(params)}")
 
     poses = checked_poses(result)
@@ -153,8 +185,7 @@ def colmap_text(result: CalibrationResult) -> dict[str, str]:
                 row.append(f"{_fmt(x + _SHIFT)} {pid}")
                 if good[j]:
                     tracks[j].append((v + 1, idx))
-                    p = K @ (R @ pts[j] + t)
-                    errors[j].append(float(np.hypot(*(p[:2] / p[2] - x))) if p[2] > 0 else 0.0)
+                    errors[j].append(_reprojection_error(K, lens, R @ pts[j] + t, x))
         image_lines.append(" ".join(row))
     n_obs = sum(len(tr) for tr in tracks.values())
     imgs = [
@@ -206,6 +237,22 @@ class ColmapCamera:
     params: np.ndarray
     intrinsics: Intrinsics
     extra: np.ndarray
+
+    @property
+    def lens(self) -> LensModel | None:
+        """The radial lens of ``SIMPLE_PINHOLE`` / ``PINHOLE`` (``PINHOLE``), ``SIMPLE_RADIAL``, ``RADIAL`` and of
+        ``OPENCV`` with ``p1 = p2 = 0`` (``RADIAL``) as a :class:`selfcal.lens.LensModel`; ``None`` for the
+        other models (not on selfcal's ladder)."""
+        if self.model in ("SIMPLE_PINHOLE", "PINHOLE"):
+            return LensModel("PINHOLE")
+        if self.model in ("SIMPLE_RADIAL", "RADIAL"):
+            return LensModel(self.model, tuple(self.extra))
+        if self.model == "OPENCV" and len(self.extra) == 4 and not np.any(self.extra[2:]):
+            return LensModel("RADIAL", tuple(self.extra[:2]))
+        e = self.extra
+        if self.model == "FULL_OPENCV" and len(e) == 8 and not np.any(e[2:4]) and not np.any(e[5:]):
+            return LensModel("RADIAL3", (e[0], e[1], e[4]))
+        return None
 
 
 @dataclass(frozen=True)

@@ -229,9 +229,9 @@ def bundle_adjust(
         Starting points, NaN for points left out.
     free : tuple of str
         Refined intrinsic names from ``("fx", "fy", "cx", "cy", "skew")``.
-    lens : {"none", "k1", "k1k2", "auto"}, default "none"
-        The radial lens (:mod:`selfcal.lens`, started at 0): a pinhole, ``k1``, ``k1, k2``, or the ladder's
-        choice (below).
+    lens : {"none", "k1", "k1k2", "k1k2k3", "auto"}, default "none"
+        The radial lens (:mod:`selfcal.lens`, started at 0): a pinhole, ``k1``, ``k1, k2``, ``k1, k2, k3``, or
+        the ladder's choice (below).
     square_pixels : bool or "auto", default False
         ``True`` imposes ``fx = fy`` (one focal parameter), ``"auto"`` tests it (below); only with ``fx`` and
         ``fy`` both free.
@@ -257,9 +257,11 @@ def bundle_adjust(
     are those of a model that can fit the lens; every candidate is then refined on the same inliers from that
     solution and scored by BIC on the refined residuals, ``RSS_m / s^2 + p_m ln(n)``, with ``n`` the number of
     residuals, ``p_m`` the candidate's intrinsic + lens parameter count (poses and points are common to all) and
-    ``s^2`` the richest candidate's residual variance (as GRIC does). The lens ladder is climbed first (with
-    the aspect free), then ``fx = fy`` is tested with the chosen lens; the lowest score wins, and ``choice``
-    lists every candidate's RMS, score and focal. A chosen lens whose focal's relative standard deviation
+    ``s^2`` the richest candidate's residual variance (as GRIC does). Every lens of the ladder is scored with
+    the aspect free and with ``fx = fy``; the simplest candidate (fewest parameters, then the lower rung, then
+    square pixels) whose score is within :data:`BIC_MARGIN` of the lowest wins (a richer model must earn its
+    parameters: "positive evidence", Kass & Raftery 1995), and ``choice`` lists every candidate's RMS, score
+    and focal. A chosen lens whose focal's relative standard deviation
     exceeds :data:`MAX_LENS_FOCAL_REL_STD` while the pinhole's does not is refused: the lens and the focal
     cannot be told apart.
 
@@ -361,7 +363,7 @@ def bundle_adjust(
         q0 = q0.copy()
         if square:
             q0[:2] = np.sqrt(q0[0] * q0[1])
-        kl0 = np.concatenate([kl0, np.zeros(2)])[: n_lens(rung)]
+        kl0 = np.concatenate([kl0, np.zeros(3)])[: n_lens(rung)]
         names, A = _intrinsic_map(free, square)
         out = _solve(obs, inl, q0, A, kl0, cams0, cam_free, X0_, "linear", loss_scale, max_nfev)
         fits[(rung, square)] = (names, A, *out)
@@ -385,10 +387,15 @@ def bundle_adjust(
     def bic(key):
         return rss(key) / s2_ref + n_par(key) * np.log(n_res)
 
-    best_lens = min(rungs, key=lambda r: (bic((r, rich[1])), rungs.index(r)))
-    for sq in squares[1:]:
-        fit(best_lens, sq, fits[(best_lens, rich[1])][2:6])
-    best = min(((best_lens, sq) for sq in squares), key=lambda key: (bic(key), not key[1]))
+    for rung in rungs:
+        for sq in squares[1:]:
+            fit(rung, sq, fits[(rung, rich[1])][2:6])
+    # the simplest candidate within BIC_MARGIN of the lowest score: a richer model must earn its parameters
+    lowest = min(bic(key) for key in fits)
+    best = min(
+        (key for key in fits if bic(key) <= lowest + BIC_MARGIN),
+        key=lambda key: (n_par(key), rungs.index(key[0]), not key[1]),
+    )
     choice = tuple(
         f"{LENS_CHOICES[r]}{', fx = fy' if sq else ''}: RMS {np.sqrt(rss((r, sq)) / n_res * 2):.3f} px, "
         f"BIC {bic((r, sq)) - bic(best):+.1f} against the chosen one, fx {fits[(r, sq)][2][0]:.2f} px, "
@@ -506,6 +513,10 @@ def _lens_vs_focal(fits, best, cov, all_names, rungs, free, obs, inl, n_pts, why
             parameters=(*MODELS[LENS_CHOICES[best[0]]], *(("f",) if best[1] else ("fx", "fy"))),
         )
 
+
+#: A richer lens or a free aspect is chosen only when it lowers BIC by more than this (Kass & Raftery's "positive
+#: evidence"; measured: a pinhole render at 0.14 px picked k1 = -0.004 at a BIC gain of 0.8 without it).
+BIC_MARGIN = 2.0
 
 #: Evaluation budget of each jackknife re-solve (warm-started at the full solution, Gauss-Newton needs a few).
 _JACKKNIFE_NFEV = 12

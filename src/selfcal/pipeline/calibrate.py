@@ -3,7 +3,10 @@
 Owns the order of the stages only (each in :mod:`selfcal.pipeline.stages`): the features and the pairs' two-view
 geometry (:mod:`.stages.features`), the choice of path (:mod:`.choose`), the radial distortion first when asked
 (:mod:`.stages.lens`), the path — a moving camera (:mod:`.stages.moving`), a rotating/zooming one
-(:mod:`.stages.rotating`) or the distortion alone — and the final checks (:mod:`.stages.verdict`).
+(:mod:`.stages.rotating`) or the distortion alone — and the final checks (:mod:`.stages.verdict`). With
+``mode="auto"``, a path refused (by its stage or by the final checks) falls back to the other one where the pairs
+support it (:func:`fallback`): the answer then goes through the same final checks, a ``Reason.FALLBACK`` note
+gives both reasons, and when both paths refuse, the refusal names both (:func:`both_refused`).
 """
 
 from __future__ import annotations
@@ -13,8 +16,8 @@ import time
 from threadpoolctl import threadpool_limits
 
 from .._validate import as_rng
-from ..errors import DegenerateError
-from ..reasons import Reason
+from ..errors import DegenerateError, SelfCalError
+from ..reasons import Note, Reason
 from ..records import CalibrationResult, Configuration, Diagnostics
 from .choose import Decision, choose_mode
 from .inputs import resolve_inputs
@@ -22,11 +25,26 @@ from .options import CalibrateOptions
 from .progress import Progress
 from .stages import features, lens, moving, rotating, verdict
 
-__all__ = ["calibrate", "ZOOM_MAY_EXPLAIN"]
+__all__ = ["calibrate", "fallback", "both_refused", "ZOOM_MAY_EXPLAIN", "SPECIFICITY"]
 
 #: The moving path's refusals that a rotating camera which zooms may explain (``mode="auto"`` then tries the
 #: rotating path when at least two pairs are homographies); a lack of overlap or random matches dooms both.
 ZOOM_MAY_EXPLAIN = frozenset(Reason) - {Reason.NO_OVERLAP, Reason.RANDOM_MATCHES, Reason.LENS_DISTORTION}
+#: When both paths refuse, the refusal of the more specific code leads (earlier here; the first path's on a tie):
+#: a named degeneracy says more than "the answer is implausible", which says more than "too few matches".
+SPECIFICITY = {
+    code: rank
+    for rank, codes in enumerate(
+        (
+            (Reason.PURE_TRANSLATION, Reason.CRITICAL_MOTION, Reason.OPTICAL_AXIS_ROTATION),
+            (Reason.REPEATED_DISPLACEMENT, Reason.LENS_DISTORTION),
+            (Reason.UNDETERMINED_PARAMETER, Reason.PLANAR_SCENE),
+            (Reason.NO_ADMISSIBLE_ROOT, Reason.IMPLAUSIBLE, Reason.INCONSISTENT),
+            (Reason.DEGENERATE_GEOMETRY, Reason.RANDOM_MATCHES, Reason.NO_OVERLAP, Reason.TOO_FEW),
+        )
+    )
+    for code in codes
+}
 
 
 def calibrate(
@@ -47,7 +65,7 @@ def calibrate(
     **kwargs
         Options by their flat names (``mode``, ``distortion``, ``seed``, ``features``, ``max_features``,
         ``threshold``, ``focal_guess``, ``fix_principal_point``, ``zero_skew``, ``aspect``, ``every``,
-        ``max_frames``, ``max_pixels``, ``image_size``), replacing those of ``options``.
+        ``max_frames``, ``max_pixels``, ``image_size``, ``recursive``), replacing those of ``options``.
 
     Returns
     -------
@@ -60,8 +78,10 @@ def calibrate(
         Nothing readable, a single image, a video that will not open, a malformed correspondence file, a bad
         option (named).
     DegenerateError
-        No overlap / too few matches, a pure translation, a planar scene, or a parameter the motion does not
-        determine (named); ``exc.code`` says which (:class:`selfcal.reasons.Reason`).
+        No overlap / too few matches, a pure translation, a planar scene, a parameter the motion does not
+        determine (named), or an answer the final checks reject (not a physical camera, residuals beyond the
+        two-view noise); ``exc.code`` says which (:class:`selfcal.reasons.Reason`). After a fallback, both
+        paths' reasons.
 
     Examples
     --------
@@ -85,54 +105,71 @@ def calibrate(
     opts = CalibrateOptions.from_flat(options, **kwargs).check()
     rng = as_rng(opts.seed)
     t0 = time.perf_counter()
-    source = resolve_inputs(images)
+    source = resolve_inputs(images, recursive=opts.input.recursive)
     # many small dense solves: threaded BLAS only oversubscribes the cores (2.5x slower here, ~200x on the
     # rotating ML refinement on a loaded machine)
     with threadpool_limits(limits=1, user_api="blas"), Progress(progress) as bar:
         fs = features.run(source, opts, rng, bar)
-        corr, pairs, matches = fs.correspondences, fs.pairs, fs.matches
-        threshold = opts.two_view.threshold
-        decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
-        warnings = [*fs.warnings, *decision.warnings]
-        reasons = list(decision.reasons)
-        # a moving camera's bundle adjustment holds the lens; elsewhere the pairs' misfit is only a warning
-        hint = lens.evidence(pairs, opts) if decision.mode != "moving" else None
-        if hint is not None:
-            warnings.append(hint)
-        ls = None
-        if decision.mode == "distortion" or opts.distortion in ("polynomial", "discrete"):
-            if opts.distortion in ("polynomial", "discrete"):
-                reasons.append(f"radial distortion ({opts.distortion}) estimated first, as asked")
-            ls = lens.run(corr, matches, pairs, opts, rng)
-            corr, pairs, matches = ls.correspondences, ls.pairs, ls.matches
-            reasons.extend(ls.reasons)
-            if decision.mode != "distortion":
-                decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
-        # KLT tracks drift along a video, so their (x0, xk) errors are not the independent pixel noise the ML
-        # refinement of a rotating camera assumes (measured: it moved a test clip's focal from -5.6% to -8.7%)
-        ml = source.kind != "video"
-        if decision.mode == "distortion":
-            answer = lens.distortion_only(ls)
-        elif decision.mode == "rotating":
-            answer = rotating.run(corr, pairs, decision.configuration, opts, rng, bar, ml_refine=ml)
-        else:
+        try:
+            corr, pairs, matches = fs.correspondences, fs.pairs, fs.matches
+            threshold = opts.two_view.threshold
+            decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
+            warnings = [*fs.warnings, *decision.warnings]
+            reasons = list(decision.reasons)
+            # a moving camera's bundle adjustment holds the lens; elsewhere the pairs' misfit is only a warning
+            hint = lens.evidence(pairs, opts)
+            ls = None
+            if decision.mode == "distortion" or opts.distortion in ("polynomial", "discrete"):
+                if opts.distortion in ("polynomial", "discrete"):
+                    reasons.append(f"radial distortion ({opts.distortion}) estimated first, as asked")
+                ls = lens.run(corr, matches, pairs, opts, rng)
+                corr, pairs, matches = ls.correspondences, ls.pairs, ls.matches
+                reasons.extend(ls.reasons)
+                if decision.mode != "distortion":
+                    decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
+            # KLT tracks drift along a video, so their (x0, xk) errors are not the independent pixel noise the ML
+            # refinement of a rotating camera assumes (measured: it moved a test clip's focal from -5.6% to -8.7%)
+            ml = source.kind != "video"
+            size = tuple(int(v) for v in corr.image_size)
+
+            def lens_note(mode: str) -> list:
+                return [hint] if hint is not None and mode != "moving" else []
+
+            def attempt(mode: str, configuration: Configuration):
+                """The path's answer and the final checks' verdict on it (both refuse with DegenerateError)."""
+                if mode == "distortion":
+                    answer = lens.distortion_only(ls)
+                elif mode == "rotating":
+                    answer = rotating.run(corr, pairs, configuration, opts, rng, bar, ml_refine=ml)
+                else:
+                    answer = moving.run(corr, matches, pairs, opts, rng, bar)
+                seen = [*warnings, *lens_note(mode), *answer.warnings]
+                return answer, verdict.run(
+                    answer, size, opts, seen, distortion_estimated=ls is not None, pairs=pairs
+                )
+
             try:
-                answer = moving.run(corr, matches, pairs, opts, rng, bar)
+                answer, judged = attempt(decision.mode, decision.configuration)
             except DegenerateError as exc:
-                homographies = sum(
-                    p.configuration in (Configuration.PANORAMIC, Configuration.PLANAR) for p in pairs
-                )
-                if opts.mode != "auto" or homographies < 2 or exc.code not in ZOOM_MAY_EXPLAIN:
+                other = fallback(decision, exc, pairs, opts.mode)
+                if other is None:
                     raise
-                reasons.append(f"the moving-camera path refused ({exc}); tried a rotating camera instead")
-                decision = Decision(
-                    "rotating", Configuration.PLANAR, decision.reasons, decision.warnings, decision.counts
-                )
-                answer = rotating.run(corr, pairs, decision.configuration, opts, rng, bar, ml_refine=ml)
+                mode, configuration, why = other
+                try:
+                    answer, judged = attempt(mode, configuration)
+                except DegenerateError as exc2:
+                    raise both_refused(decision.mode, exc, mode, exc2) from None
+                note = f"the {decision.mode} path refused ({exc}); the {mode} path answered: {why}"
+                warnings.append(Note(Reason.FALLBACK, note, parameters=exc.parameters))
+                reasons.append(f"fell back to the {mode} path: {why}")
+                decision = Decision(mode, configuration, decision.reasons, decision.warnings, decision.counts)
+        except SelfCalError as exc:
+            # a refusal of the remaining views says which files were left out (a truncated file, say)
+            raise features.mention_skipped(exc, fs.skipped) from None
+    warnings.extend(lens_note(decision.mode))
     warnings.extend(answer.warnings)
-    size = tuple(int(v) for v in corr.image_size)
-    judged = verdict.run(answer, size, opts, warnings, distortion_estimated=ls is not None)
     warnings.extend(judged.warnings)
+    reasons.extend(judged.reasons)
     diagnostics = Diagnostics(
         names=tuple(corr.names),
         views=tuple(int(v) for v in answer.views) if answer.views else tuple(range(corr.n_views)),
@@ -166,4 +203,62 @@ def calibrate(
         input={**source.describe(), "used": used},
         rms=answer.rms,
         diagnostics=diagnostics,
+    )
+
+
+def fallback(decision: Decision, exc: DegenerateError, pairs, mode: str):
+    """The other path ``mode="auto"`` tries after ``exc`` refused ``decision``'s, as ``(mode, configuration, why)``,
+    or None.
+
+    PLANAR homographies may be a plane seen by a moving camera: a refused rotating fit tries the moving path when
+    at least two pairs have a general epipolar geometry. A moving camera's refusal that a zoom may explain
+    (:data:`ZOOM_MAY_EXPLAIN`) tries a rotating camera when at least two pairs are homographies.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> d = Decision("rotating", Configuration.PLANAR, ())
+    >>> pairs = [NS(configuration=Configuration.GENERAL, F=1)] * 2 + [NS(configuration=Configuration.PLANAR, F=1)]
+    >>> fallback(d, DegenerateError("planar scene", code=Reason.PLANAR_SCENE), pairs, "auto")[:2]
+    ('moving', <Configuration.GENERAL: 'general'>)
+    >>> fallback(d, DegenerateError("planar scene", code=Reason.PLANAR_SCENE), pairs, "rotating") is None
+    True
+    """
+    if mode != "auto":
+        return None
+    C = Configuration
+    if decision.mode == "rotating" and decision.configuration is C.PLANAR:
+        general = sum(p.configuration is C.GENERAL and p.F is not None for p in pairs)
+        if general >= 2:
+            return "moving", C.GENERAL, f"{general} pairs have a general epipolar geometry (a moving camera)"
+    if decision.mode == "moving" and exc.code in ZOOM_MAY_EXPLAIN:
+        homographies = sum(p.configuration in (C.PANORAMIC, C.PLANAR) for p in pairs)
+        if homographies >= 2:
+            return (
+                "rotating",
+                C.PLANAR,
+                f"{homographies} pairs are explained by a homography (a rotating camera that zooms)",
+            )
+    return None
+
+
+def both_refused(first: str, exc: DegenerateError, second: str, exc2: DegenerateError) -> DegenerateError:
+    """The refusal when the ``first`` path refused with ``exc`` and the ``second`` with ``exc2``: both reasons,
+    led by the more specific code (:data:`SPECIFICITY`), whose code and parameters it keeps.
+
+    Examples
+    --------
+    >>> a = DegenerateError("planar scene: ...", code=Reason.PLANAR_SCENE)
+    >>> b = DegenerateError("too few displacements", code=Reason.TOO_FEW)
+    >>> e = both_refused("rotating", a, "moving", b)
+    >>> e.code.name, str(e)
+    ('PLANAR_SCENE', 'planar scene: ... (the rotating path; the moving path refused too: too few displacements)')
+    """
+    last = len(SPECIFICITY)
+    if SPECIFICITY.get(exc2.code, last) < SPECIFICITY.get(exc.code, last):
+        first, exc, second, exc2 = second, exc2, first, exc
+    return DegenerateError(
+        f"{exc} (the {first} path; the {second} path refused too: {exc2})",
+        code=exc.code,
+        parameters=exc.parameters,
     )

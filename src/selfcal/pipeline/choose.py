@@ -1,8 +1,10 @@
 """The ``mode="auto"`` decision: which calibration path the evidence of the pairs supports, and why
 (:func:`choose_mode`). Mostly PANORAMIC pairs -> a rotating/zooming camera (Seo–Hong); GENERAL pairs -> a moving
 camera (Kruppa, then global refinement); mostly PLANAR pairs (homographies that are not conjugate rotations) -> a
-rotating camera that zooms, or a planar scene, which the rotating fit tells apart; a pure translation or no usable
-pair -> ``DegenerateError`` naming the cause. A forced mode is obeyed, with a warning when the evidence disagrees.
+rotating camera that zooms, or a planar scene (a facade, a floor seen by a moving camera), which the rotating fit
+tells apart (``selfcal.calibrate`` then falls back to the moving path: :func:`selfcal.pipeline.calibrate.fallback`);
+a pure translation or no usable pair -> ``DegenerateError`` naming the cause. A forced mode is obeyed, with a
+warning when the evidence disagrees.
 """
 
 from __future__ import annotations

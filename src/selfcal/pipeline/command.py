@@ -1,24 +1,34 @@
 """The ``selfcal calibrate`` subcommand: its arguments (:func:`add_parser`) and what it does (:func:`run`) —
-calibrate, write every output atomically (``selfcal.io.write_outputs``), print a summary (rich table, or one
-JSON object with ``--json``). Errors propagate as ``SelfCalError`` for the CLI to print as one line.
+check that ``--out`` can be written (before any work), calibrate, write every output atomically
+(``selfcal.io.write_outputs``), print a summary (rich table, or one JSON object with ``--json``). Errors propagate
+as ``SelfCalError`` for the CLI to print as one line; :func:`flag_message` words them with the flags the user
+typed (``--focal-guess``, not ``focal_guess``) and :func:`error_document` is their JSON form for ``--json``::
+
+    {"error": {"code": "too-few" | "input-error" | ..., "message": "...", "parameters": ["fx", ...]}}
+
+``code`` is the ``selfcal.reasons.Reason`` value of a ``DegenerateError``, ``"input-error"`` for bad input,
+``"usage-error"`` (a flag argparse refuses), ``"os-error"``, ``"interrupted"`` or ``"internal-error"`` (a bug)
+otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
+import tempfile
 from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
 
-from ..errors import InputError
+from ..errors import DegenerateError, InputError, SelfCalError
 from ..io import OUTPUT_FILES, write_outputs
 from .calibrate import calibrate
 from .options import CalibrateOptions, leaves
 
-__all__ = ["add_parser", "run", "COMMAND_FLAGS"]
+__all__ = ["add_parser", "run", "check_output", "flag_message", "error_document", "COMMAND_FLAGS"]
 
 #: The flags of the command itself (not options of ``calibrate``): where to write, what to print.
 COMMAND_FLAGS = ("inputs", "out", "force", "no_report", "quiet", "json")
@@ -26,6 +36,65 @@ COMMAND_FLAGS = ("inputs", "out", "force", "no_report", "quiet", "json")
 
 def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
+
+
+def _as_flag(leaf, value: str) -> str:
+    """``name=value`` as the user would type it: ``--focal-guess 800``, ``--fix-principal-point``."""
+    flag = _flag(leaf.name)
+    if isinstance(leaf.default, bool):
+        if value == str(not leaf.default):
+            return flag if not leaf.default else "--no-" + flag[2:]
+        return f"without {flag}" if not leaf.default else flag
+    return f"{flag} {' '.join(value.strip('()[]').replace(',', ' ').split())}".strip()
+
+
+def flag_message(message: str) -> str:
+    """``message`` with the option names of Python (``focal_guess``, ``fix_principal_point=True``,
+    ``image_size=(W, H)``) as the command line's flags: a ``name=value`` anywhere, a name opening the message.
+
+    Examples
+    --------
+    >>> flag_message("give a focal guess (focal_guess=800) or fix_principal_point=True")
+    'give a focal guess (--focal-guess 800) or --fix-principal-point'
+    >>> flag_message("seed must be a non-negative integer, got -1")
+    '--seed must be a non-negative integer, got -1'
+    >>> flag_message("m.csv: image size unknown: pass image_size=(W, H)")
+    'm.csv: image size unknown: pass --image-size W H'
+    """
+    by_name = {leaf.name: leaf for leaf in leaves()}
+    names = "|".join(sorted(by_name, key=len, reverse=True))
+    message = re.sub(
+        rf"(?<![\w-])({names})=(\([^()]*\)|[^\s,;)]+)",
+        lambda m: _as_flag(by_name[m.group(1)], m.group(2)),
+        message,
+    )
+    return re.sub(rf"^({names})(?= )", lambda m: _flag(m.group(1)), message)
+
+
+def _code_of(exc: BaseException) -> str:
+    if isinstance(exc, DegenerateError):
+        return exc.code.value
+    if isinstance(exc, SelfCalError):
+        return "input-error" if isinstance(exc, InputError) else "error"
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted"
+    return "os-error" if isinstance(exc, (OSError, MemoryError)) else "internal-error"
+
+
+def error_document(exc: BaseException, message: str | None = None, *, code: str | None = None) -> dict:
+    """The JSON form of a failure (module docstring); ``message`` defaults to ``str(exc)``, ``code`` to the
+    exception's.
+
+    Examples
+    --------
+    >>> from selfcal import DegenerateError
+    >>> from selfcal.reasons import Reason
+    >>> error_document(DegenerateError("fx undetermined", code=Reason.UNDETERMINED_PARAMETER, parameters=("fx",)))
+    {'error': {'code': 'undetermined-parameter', 'message': 'fx undetermined', 'parameters': ['fx']}}
+    """
+    code = code or _code_of(exc)
+    words = str(exc) if message is None else message
+    return {"error": {"code": code, "message": words, "parameters": list(getattr(exc, "parameters", ()))}}
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -40,7 +109,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     c.add_argument(
         "inputs", nargs="+", metavar="INPUT", help="image files, a folder, a glob, a video or matches"
     )
-    c.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    c.add_argument(
+        "--out", required=True, type=Path, metavar="DIR", help="output folder (checked before any work)"
+    )
     c.add_argument("--force", action="store_true", help="replace existing outputs")
     c.add_argument("--no-report", action="store_true", help="do not write report.html")
     c.add_argument("--quiet", action="store_true", help="no progress bars, only the summary")
@@ -82,15 +153,41 @@ def _existing_outputs(out: Path) -> list[Path]:
     return [out / name for name in OUTPUT_FILES if (out / name).exists()]
 
 
-def run(args) -> int:
-    """Run ``selfcal calibrate`` for parsed ``args``; returns the exit code (0)."""
-    out = Path(args.out)
+def check_output(out: Path, *, force: bool = False) -> None:
+    """Refuse, before any work, an output folder that cannot be written: a file in its place, an existing
+    output without ``force``, a folder (or the nearest existing parent of a new one) where no file can be
+    created. Nothing is created: the probe is an anonymous temporary file.
+
+    Raises
+    ------
+    InputError
+        Naming ``--out`` and what is in the way.
+    """
+    out = Path(out)
+    if out.is_symlink() and not out.exists():
+        raise InputError(f"--out {out}: a broken symbolic link")
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
-    if not args.force:
+    if not force:
         clash = _existing_outputs(out)
         if clash:
             raise InputError(f"{clash[0]} already exists: use --force to replace the outputs in {out}")
+    home = out
+    while not home.exists():  # the folder that would hold the new one
+        home = home.parent
+    if not home.is_dir():
+        raise InputError(f"--out {out}: {home} is not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=home):
+            pass
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot create files in {home} ({exc.strerror or exc})") from None
+
+
+def run(args) -> int:
+    """Run ``selfcal calibrate`` for parsed ``args``; returns the exit code (0)."""
+    out = Path(args.out)
+    check_output(out, force=args.force)
     result = calibrate(args.inputs, options_from_args(args), progress=not (args.quiet or args.json))
     written = write_outputs(result, out, force=args.force, report=not args.no_report)
     if args.json:
@@ -121,5 +218,5 @@ def _print_summary(result, written, out: Path) -> None:
     for r in result.reasons:
         con.print(f"[bold]why:[/bold] {r}")
     for w in result.warnings:
-        con.print(f"[yellow]warning:[/yellow] {w}")
+        con.print(f"[yellow]warning:[/yellow] {flag_message(w)}")
     con.print(f"wrote {', '.join(sorted(written))} to {out}")

@@ -67,6 +67,11 @@ def _integer(name: str, v, minimum: int, what: str) -> None:
         raise InputError(f"{name} must be {what}, got {v!r}")
 
 
+def _boolean(name: str, v) -> None:
+    if not isinstance(v, (bool, np.bool_)):
+        raise InputError(f"{name} must be True or False, got {v!r}")
+
+
 @dataclass(frozen=True)
 class InputOptions:
     """Which frames are read, and what the input does not say."""
@@ -77,8 +82,13 @@ class InputOptions:
         DEFAULT_MAX_PIXELS, "refuse larger images (a file is skipped while the others suffice)", metavar="P"
     )
     image_size: tuple[int, int] | None = _opt(
-        None, "image size W H, for correspondence files that do not state it", metavar=("W", "H"), nargs=2
+        None,
+        "image size W H, for correspondence files that do not state it; where the input states its size "
+        "(images, video, a file with a size) the two must agree",
+        metavar=("W", "H"),
+        nargs=2,
     )
+    recursive: bool = _opt(False, "read the images in the subfolders of a folder too (sorted by path)")
 
     def check(self) -> None:
         _integer("every", self.every, 1, "a positive integer")
@@ -90,6 +100,7 @@ class InputOptions:
                 raise InputError(f"image_size must be (width, height), got {self.image_size!r}")
             for v in size:
                 _integer("image_size", v, 8, "two integers of at least 8")
+        _boolean("recursive", self.recursive)
 
 
 @dataclass(frozen=True)
@@ -130,9 +141,8 @@ class PriorOptions:
     def check(self) -> None:
         _positive("focal_guess", self.focal_guess)
         _positive("aspect", self.aspect)
-        for name in ("fix_principal_point", "zero_skew"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise InputError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        _boolean("fix_principal_point", self.fix_principal_point)
+        _boolean("zero_skew", self.zero_skew)
 
 
 @dataclass(frozen=True)

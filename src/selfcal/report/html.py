@@ -1,7 +1,8 @@
 """``report.html``: one self-contained page (inline CSS, SVG and base64 images; no script, no external resource)
 that shows a calibration so a person can judge it at a glance — the estimate with its uncertainty and
 determinacy, each warning in words with its code, why the method was chosen, the matches and epipolar lines, the
-Kruppa candidates, the residual histogram, the distortion function and a rectified image, a zoom's per-frame focal
+Kruppa candidates, the residual histogram, the distortion function and a rectified image, the moving camera's
+radial lens (its displacement curve, the model chosen and why, a rectified thumbnail), a zoom's per-frame focal
 length with error bars, a mosaic and the scene.
 
 It reads the typed records of :mod:`selfcal.records` only: the fields of a ``CalibrationResult`` and of its
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import time
 
+import cv2
 import numpy as np
 
 from .._version import VERSION
@@ -22,12 +24,13 @@ from ..camera import Intrinsics
 from ..determinacy import Determinacy
 from ..distortion.sampling import OPENCV_NAMES, best_opencv, radial_model, sample_radial
 from ..errors import SelfCalError
+from ..lens import LensModel, undistort_pixels
 from ..reasons import Note, Reason
 from ..records import PARAMETER_NAMES, CalibrationResult, Configuration
 from ..rotating.mosaic import mosaic
 from .images import img_tag, pair_figure
 from .svg import esc, histogram, interval_rows, line_chart
-from .views import posed_views
+from .views import posed_views, radial_lens
 
 __all__ = ["render_html", "HISTOGRAM_BINS"]
 
@@ -491,6 +494,96 @@ def _distortion(result: CalibrationResult) -> str:
     )
 
 
+def _scaled(i: Intrinsics, s: float) -> Intrinsics:
+    """The camera ``i`` on its images resized by ``s`` (pixel centres at integers: ``x -> (x + 0.5) s - 0.5``)."""
+    return Intrinsics(i.fx * s, i.fy * s, (i.cx + 0.5) * s - 0.5, (i.cy + 0.5) * s - 0.5, i.skew * s)
+
+
+def _lens_curve(result: CalibrationResult, lens: LensModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(r, displacement)``: the radius of an observed pixel from the principal point (px, from 0 to the
+    farthest image corner, along the diagonal to it) and how far rectification moves it radially (px; positive
+    outward; NaN beyond the radius where the lens folds back)."""
+    i, (w, h) = result.intrinsics, result.image_size
+    c = np.array([i.cx, i.cy])
+    corners = np.array([[0.0, 0.0], [w - 1.0, 0.0], [0.0, h - 1.0], [w - 1.0, h - 1.0]])
+    far = corners[np.argmax(np.hypot(*(corners - c).T))]
+    observed = c + np.linspace(0.0, 1.0, 129)[:, None] * (far - c)
+    rectified = undistort_pixels(observed, i.K, lens.params)
+    r = np.hypot(*(observed - c).T)
+    return r, np.hypot(*(rectified - c).T) - r
+
+
+def _lens_rectified(result: CalibrationResult, lens: LensModel):
+    """``(image as taken, rectified)``: the first thumbnail through ``cv2.undistort`` with the lens's OpenCV
+    vector at the thumbnail's scale, or ``(None, None)`` without thumbnails."""
+    thumbs = result.diagnostics.thumbnails
+    if not thumbs:
+        return None, None
+    img = np.asarray(thumbs[0])
+    s = img.shape[1] / result.image_size[0]
+    K = _scaled(result.intrinsics, s).K  # the normalised coordinates, which the lens distorts, stay
+    return img, cv2.undistort(img, K, np.asarray(lens.opencv), newCameraMatrix=K)
+
+
+def _lens(result: CalibrationResult) -> str:
+    lens = radial_lens(result)
+    if lens is None:
+        return ""
+    r, disp = _lens_curve(result, lens)
+    chart = line_chart(
+        [{"x": r, "y": disp, "label": f"{lens.model} lens"}],
+        xlabel="distance of the observed pixel from the principal point r (px)",
+        ylabel="radial displacement (px)",
+        hlines=((0.0, "pinhole"),),
+        title="lens displacement",
+        legend="tl" if np.nanmean(disp) > 0 else "bl",
+    )
+    ok = np.isfinite(disp)
+    end = int(np.flatnonzero(ok)[-1]) if ok.any() else 0
+    folds = "" if ok.all() else f" The lens folds back beyond r = {r[end]:.0f} px: no ray lands there."
+    cap = (
+        f"How far rectification moves an observed pixel along its radius (outward positive): {disp[end]:+.1f} px "
+        f"at r = {r[end]:.0f} px, the farthest image corner.{folds}"
+    )
+    sd = lens.stddev
+    params = "".join(
+        f"<tr><td>{esc(n)}</td><td>{v:.5g}</td><td>{f'± {2 * sd[n]:.2g}' if n in sd else ''}</td></tr>"
+        for n, v in zip(lens.names, lens.params, strict=True)
+    )
+    table = f"<table><tr><th>parameter</th><th>value</th><th>2σ</th></tr>{params}</table>"
+    why = "".join(f"<li>{esc(x)}</li>" for x in lens.reasons) or "<li>no reason was recorded</li>"
+    coeffs = ", ".join(f"{v:.5g}" for v in lens.opencv)
+    body = (
+        '<div class="row">'
+        + _figure(chart, cap)
+        + f"<div><p>Chosen: <b>{esc(lens.model)}</b> (COLMAP model {lens.colmap_id}), on the coordinates "
+        "normalised about the principal point.</p>"
+        f"{table}<p class='note'>opencv.yaml: distortion_coefficients ({esc(coeffs)}), exact; "
+        "cameras.txt: the same lens (SIMPLE_RADIAL / RADIAL, OPENCV when fx ≠ fy, FULL_OPENCV with k3).</p></div></div>"
+        f'<h3 style="font-size:15px;margin:14px 0 6px">Why this model</h3><ul class="reasons">{why}</ul>'
+    )
+    orig, rect = _lens_rectified(result, lens)
+    if rect is not None:
+        pics = "".join(
+            _figure(img_tag(im, alt, max_width=900), c)
+            for im, alt, c in (
+                (orig, "lens: original image", "As taken."),
+                (
+                    rect,
+                    "lens: rectified image",
+                    "Rectified through the lens: straight lines are straight again.",
+                ),
+            )
+        )
+        body += f'<div class="row" style="margin-top:14px">{pics}</div>'
+    return _section(
+        "lens",
+        "Lens",
+        "The radial lens the bundle adjustment refined with the intrinsics, chosen by the evidence.",
+        body,
+    )
+
+
 def _frame_stddev_fx(result: CalibrationResult) -> np.ndarray | None:
     """Each frame's ``fx`` standard deviation (``Diagnostics.frame_stddev``), ``None`` when not recorded."""
     sd = result.diagnostics.frame_stddev
@@ -557,11 +650,7 @@ def _mosaic(result: CalibrationResult) -> str:
     if images is None:
         return ""
     s = np.asarray(images[0]).shape[1] / result.image_size[0]
-    # pixel centres at integers: a resize by s maps x to (x + 0.5) s - 0.5
-    Ks = [
-        Intrinsics(f.fx * s, f.fy * s, (f.cx + 0.5) * s - 0.5, (f.cy + 0.5) * s - 0.5, f.skew * s)
-        for f in result.frames
-    ]
+    Ks = [_scaled(f, s) for f in result.frames]
     pano, _ = mosaic(images, Ks, [np.asarray(R, dtype=np.float64) for R, _ in result.poses], max_size=1600)
     tag = img_tag(pano, "mosaic", max_width=1100)
     if not tag:
@@ -688,6 +777,7 @@ _SECTIONS = (
     _kruppa,
     _residuals,
     _distortion,
+    _lens,
     _zoom,
     _mosaic,
     _scene,

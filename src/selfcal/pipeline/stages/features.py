@@ -1,18 +1,22 @@
 """The feature stage: from the resolved input to correspondences and every candidate pair's two-view geometry.
 
 Owns the thumbnails kept for the report (the images themselves are dropped after detection), the skipping of
-images of another size, and the matching + fitting of the candidate pairs (:func:`pair_geometries`, which the
-lens stage reuses on rectified points).
+images of another size, the checks of the options against the input (``image_size`` must agree with the size
+the input states; options the input does not use get a ``Reason.UNUSED_OPTION`` note: a video is tracked with
+KLT, so the feature options apply to images only), the matching + fitting of the candidate pairs
+(:func:`pair_geometries`, which the lens stage reuses on rectified points) and the mention of the skipped files
+in a later refusal (:func:`mention_skipped`).
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from ...errors import InputError
+from ...errors import InputError, SelfCalError
 from ...reasons import Note, Reason
 from ...records import Configuration, PairGeometry
 from ..correspondences import Correspondences, from_tracks, read_correspondences
@@ -22,10 +26,29 @@ from ..inputs import Source, iter_frames
 from ..options import CalibrateOptions
 from ..progress import Progress
 
-__all__ = ["FeatureStage", "run", "pair_geometries", "THUMBNAIL_SIDE"]
+__all__ = [
+    "FeatureStage",
+    "run",
+    "pair_geometries",
+    "mention_skipped",
+    "unused_options",
+    "THUMBNAIL_SIDE",
+    "UNUSED",
+]
 
 #: Longest side of the small copies kept for the report (the images themselves are not kept).
 THUMBNAIL_SIDE = 480
+#: The options (public names) each kind of input does not use, and why.
+UNUSED = {
+    "video": (
+        ("features", "max_features", "recursive"),
+        "the frames of a video are tracked with KLT (the feature options apply to images)",
+    ),
+    "matches": (
+        ("features", "max_features", "every", "max_frames", "max_pixels", "recursive"),
+        "the correspondences are given (no image is read)",
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -45,7 +68,10 @@ class FeatureStage:
     thumbnail_scale : float
         Thumbnail pixels per image pixel.
     warnings : tuple of Note
-        Skipped files and frames (``Reason.SKIPPED_INPUT``).
+        Skipped files and frames (``Reason.SKIPPED_INPUT``), options the input does not use
+        (``Reason.UNUSED_OPTION``).
+    skipped : tuple of Note
+        One note per skipped file (among ``warnings``), for :func:`mention_skipped`.
     """
 
     correspondences: Correspondences
@@ -54,47 +80,104 @@ class FeatureStage:
     thumbnails: tuple[np.ndarray, ...] = ()
     thumbnail_scale: float = 1.0
     warnings: tuple[Note, ...] = ()
+    skipped: tuple[Note, ...] = ()
+
+
+def mention_skipped(exc: SelfCalError, skipped) -> SelfCalError:
+    """``exc`` (same type, code and parameters) with the skipped files appended to its message: a refusal of
+    the remaining views then says which files were left out (a truncated file, say). ``exc`` itself when
+    nothing was skipped.
+
+    Examples
+    --------
+    >>> from selfcal import DegenerateError
+    >>> from selfcal.reasons import Note, Reason
+    >>> e = mention_skipped(DegenerateError("too few views", code=Reason.TOO_FEW),
+    ...                     [Note(Reason.SKIPPED_INPUT, "skipped c.jpg: truncated JPEG")])
+    >>> str(e), e.code.name
+    ('too few views (skipped c.jpg: truncated JPEG)', 'TOO_FEW')
+    """
+    if not skipped:
+        return exc
+    out = copy.copy(exc)
+    out.args = (f"{exc} ({'; '.join(skipped)})",)
+    return out
+
+
+def unused_options(kind: str, options: CalibrateOptions) -> Note | None:
+    """A ``Reason.UNUSED_OPTION`` note naming the options set (to other than their defaults) that an input of
+    ``kind`` does not use (:data:`UNUSED`), or None.
+
+    Examples
+    --------
+    >>> print(unused_options("video", CalibrateOptions.from_flat(features="orb")))
+    the frames of a video are tracked with KLT (the feature options apply to images): features not used
+    """
+    names, why = UNUSED.get(kind, ((), ""))
+    given, defaults = options.flat(), CalibrateOptions().flat()
+    changed = tuple(n for n in names if given[n] != defaults[n])
+    if not changed:
+        return None
+    return Note(Reason.UNUSED_OPTION, f"{why}: {', '.join(changed)} not used", parameters=changed)
+
+
+def _check_size(size, options: CalibrateOptions, what: str) -> None:
+    """``image_size``, where given, must agree with the size the images themselves have."""
+    given = options.input.image_size
+    if given is not None and tuple(int(v) for v in given) != tuple(size):
+        raise InputError(
+            f"{what} are {size[0]}x{size[1]}, image_size=({given[0]}, {given[1]}) says {given[0]}x{given[1]}: "
+            "correct it or leave it out (the images state their size)"
+        )
 
 
 def run(source: Source, options: CalibrateOptions, rng, bar: Progress) -> FeatureStage:
     """Read the input (images: features, one image at a time; video: KLT tracks; a correspondence file), then
     match and fit every candidate pair.
 
+    ``options.input.image_size`` is the size of a correspondence file that states none; where the input
+    states its size (images, a video, a file) the two must agree. Options the input does not use (the
+    feature detector for a video, say) are named in a ``Reason.UNUSED_OPTION`` note.
+
     Raises
     ------
     InputError
-        Nothing readable, or a single usable view.
+        Nothing readable, a single usable view, or ``image_size`` against the input's own size (both named).
     """
     inp = options.input
-    warnings: list[Note] = []
+    skipped: list[Note] = []  # one note per skipped file or image of another size
     feats, thumbs, scale = None, (), 1.0
     if source.kind == "matches":
         corr = read_correspondences(source.items[0], image_size=inp.image_size)
     elif source.kind == "video":
         frames = iter_frames(source, every=inp.every, max_frames=inp.max_frames, max_pixels=inp.max_pixels)
         obs, names, size = klt_tracks(bar.track(frames, "tracking (KLT)", total=inp.max_frames))
+        _check_size(size, options, f"the frames of {source.names[0]}")
         corr = from_tracks(obs, size, names)
     else:
-        corr, feats, thumbs, scale = _image_features(source, options, bar, warnings)
+        corr, feats, thumbs, scale = _image_features(source, options, bar, skipped)
     if corr.n_views < 2:
         what = corr.names[0] if corr.names else "nothing"
-        skipped = "; ".join(warnings)  # one note per skipped file
-        raise InputError(
-            f"a single usable image ({what}): calibration needs at least two overlapping views"
-            + (f" ({skipped})" if skipped else "")
+        raise mention_skipped(
+            InputError(f"a single usable image ({what}): calibration needs at least two overlapping views"),
+            skipped,
         )
-    if warnings:
+    warnings = list(skipped)
+    if skipped:
         n_in = len(source.items[:: inp.every])
         warnings.append(
             Note(
                 Reason.SKIPPED_INPUT,
-                f"{len(warnings)} of {n_in} images were skipped; calibrated from the other {corr.n_views}",
+                f"{len(skipped)} of {n_in} images were skipped; calibrated from the other {corr.n_views}",
             )
         )
+    unused = unused_options(source.kind, options)
+    if unused is not None:
+        warnings.append(unused)
     pairs, matches = pair_geometries(
         corr, feats, bar, options.two_view.threshold, rng, sequential=source.kind == "video"
     )
-    return FeatureStage(corr, pairs, matches, thumbs, scale, tuple(warnings))
+    return FeatureStage(corr, pairs, matches, thumbs, scale, tuple(warnings), tuple(skipped))
 
 
 def _thumbnail(img: np.ndarray) -> np.ndarray:
@@ -119,6 +202,7 @@ def _image_features(source: Source, options: CalibrateOptions, bar: Progress, wa
     for name, img in bar.track(frames, "features", total=total):
         s = (img.shape[1], img.shape[0])
         if size is None:
+            _check_size(s, options, f"the images ({name}: the first read)")
             size = s
         elif s != size:
             warnings.append(
@@ -132,7 +216,8 @@ def _image_features(source: Source, options: CalibrateOptions, bar: Progress, wa
         names.append(name)
         thumbs.append(_thumbnail(img))
     if not feats:
-        detail = f" ({warnings[-1]})" if warnings else ""
+        more = f"; {len(warnings) - 1} more skipped" if len(warnings) > 1 else ""
+        detail = f" ({warnings[0]}{more})" if warnings else ""
         raise InputError(f"no readable image among {len(source.items)} input(s){detail}")
     corr = Correspondences([f.xy for f in feats], {}, tuple(names), size)
     return corr, feats, tuple(thumbs), THUMBNAIL_SIDE / max(size)

@@ -126,6 +126,15 @@ def run(
         )
     use = [general[k] for k in distinct][:MAX_KRUPPA_PAIRS]
     init = focal_guess_intrinsics(options, size)
+    if len(use) < (1 if fix_pp else 2) and init is None:
+        # say what to do, not the Kruppa equations' count of displacements (one displacement determines the two
+        # focal lengths only: with the principal point held)
+        raise DegenerateError(
+            f"a moving camera needs at least three overlapping views (this input gives {len(use)} usable "
+            "displacement(s)): add views, give --focal-guess, or hold the principal point with "
+            "--fix-principal-point",
+            code=Reason.TOO_FEW,
+        )
     covs = [p.F_covariance for p in use]
     start_how, candidates, kr_residuals = "kruppa", (), None
     try:

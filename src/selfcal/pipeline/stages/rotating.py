@@ -2,6 +2,15 @@
 it reaches, the model the number of homographies and the priors allow, the weighted fit, then the
 maximum-likelihood refinement on the matches, and the refusal of a planar scene that a moving camera saw.
 
+Homographies that are not conjugate rotations (``Configuration.PLANAR``) come from a zooming camera or from a
+plane (a facade, a floor) seen by a moving camera; only one rotating camera explaining them tells the two apart.
+So on PLANAR evidence the fit is accepted only when (:func:`check_rotating_camera`) it is a real camera (its
+``selfcal.rotating`` verdict is neither ``IMPLAUSIBLE`` nor ``INCONSISTENT``, and it has a positive focal) and
+its homographies ``K_j R_j R_i^T K_i^-1`` transfer the inliers of every pair (i, j) within
+:data:`TRANSFER_FACTOR` times that pair's own homography fit's RMS (measured: 1.0-1.2x on rendered zooming
+cameras, 5.7x for a rotating camera fitted to a rendered moving one); otherwise ``Reason.PLANAR_SCENE``, and ``selfcal.calibrate`` tries the moving
+path.
+
 ``x_k ~ H_k x_0`` with ``H_k = K_k R_k K_0^-1``; pixels as OpenCV.
 """
 
@@ -15,17 +24,33 @@ import numpy as np
 from ... import rotating
 from ...errors import DegenerateError, SelfCalError
 from ...reasons import Note, Reason
-from ...records import Configuration, PairGeometry
+from ...records import Configuration, PairGeometry, Verdict
+from ...twoview.transfer import transfer_errors
 from ..correspondences import Correspondences
 from ..geometry import MIN_MATCHES, add_homography
 from ..options import CalibrateOptions
 from ..progress import Progress
 from .answer import Answer
 
-__all__ = ["RotatingStage", "run", "choose_model", "frame_stddev", "PLANAR_RMS", "MAX_ML_MATCHES"]
+__all__ = [
+    "RotatingStage",
+    "run",
+    "choose_model",
+    "frame_stddev",
+    "check_rotating_camera",
+    "pair_transfer_rms",
+    "PLANAR_RMS",
+    "TRANSFER_FACTOR",
+    "TRANSFER_FLOOR",
+    "MAX_ML_MATCHES",
+]
 
 #: A weighted rotating fit of PLANAR-looking homographies whose whitened residual RMS exceeds this is a plane.
 PLANAR_RMS = 3.0
+#: On PLANAR evidence, the rotating camera's homography of a pair may transfer its inliers with an RMS of at most
+#: this many times the pair's own homography fit (``PairGeometry.H_rms``, never below :data:`TRANSFER_FLOOR` px).
+TRANSFER_FACTOR = 2.0
+TRANSFER_FLOOR = 0.1
 #: Inlier matches per homography given to the maximum-likelihood refinement of a rotating camera (a random,
 #: seeded subset: its cost grows with the number of scene points, and a few hundred per frame pin the intrinsics).
 MAX_ML_MATCHES = 400
@@ -136,6 +161,61 @@ def _transfer_errors(pairs, views, Hs_model) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros(0)
 
 
+def pair_transfer_rms(pairs, views, intrinsics, rotations) -> list[tuple[PairGeometry, float]]:
+    """``[(pair, rms), ...]``: for every pair (i, j) of two modelled views with homography inliers, the RMS of the
+    forward and backward transfer distances (pixels, as ``PairGeometry.H_rms``) of its inliers under the rotating
+    camera's homography ``K_j R_j R_i^T K_i^-1`` (``intrinsics``, ``rotations`` follow ``views``)."""
+    frame = {v: k for k, v in enumerate(views)}
+    out = []
+    for p in pairs:
+        if p.i not in frame or p.j not in frame or p.H_inliers is None or p.H_inliers.sum() < MIN_MATCHES:
+            continue
+        a, b = frame[p.i], frame[p.j]
+        H = intrinsics[b].K @ rotations[b] @ rotations[a].T @ intrinsics[a].K_inv
+        d = transfer_errors(H, p.x1[p.H_inliers], p.x2[p.H_inliers])
+        out.append((p, float(np.sqrt(np.mean(d**2)))))
+    return out
+
+
+def check_rotating_camera(result, transfer, names) -> None:
+    """Refuse (``Reason.PLANAR_SCENE``) a rotating fit of PLANAR evidence that no rotating camera explains.
+
+    ``result`` is the ``selfcal.rotating.RotatingResult``; ``transfer`` is :func:`pair_transfer_rms`'s list;
+    ``names`` the view names. The verdict ``IMPLAUSIBLE`` or ``INCONSISTENT`` refuses with its words; a pair whose
+    transfer RMS exceeds :data:`TRANSFER_FACTOR` times its own homography's (at least :data:`TRANSFER_FLOOR`)
+    refuses naming the worst pair and both figures.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> from selfcal.records import Verdict
+    >>> pair = SimpleNamespace(i=0, j=1, H_rms=0.25)
+    >>> check_rotating_camera(SimpleNamespace(verdict=Verdict.GOOD, warnings=()), [(pair, 0.3)], ["a", "b"])
+    >>> check_rotating_camera(SimpleNamespace(verdict=Verdict.GOOD, warnings=()), [(pair, 2.3)], ["a", "b"])
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: planar scene: no rotating camera explains the homographies (a-b: its transfer RMS 2.30 px is 9.2 times the pair's own homography fit, 0.25 px; at most 2 allowed): a plane seen by a moving camera
+    """
+    why = ""
+    if result.verdict in (Verdict.IMPLAUSIBLE, Verdict.INCONSISTENT):
+        code = Reason.IMPLAUSIBLE if result.verdict is Verdict.IMPLAUSIBLE else Reason.INCONSISTENT
+        said = [str(w) for w in result.warnings if w.code is code]
+        why = f"the fit is {result.verdict.name}: {said[0] if said else result.verdict.value}"
+    elif transfer:
+        p, rms = max(transfer, key=lambda e: e[1] / max(e[0].H_rms, TRANSFER_FLOOR))
+        own = max(p.H_rms, TRANSFER_FLOOR)
+        if not rms <= TRANSFER_FACTOR * own:
+            why = (
+                f"{names[p.i]}-{names[p.j]}: its transfer RMS {rms:.2f} px is {rms / own:.2g} times the pair's own "
+                f"homography fit, {own:.2f} px; at most {TRANSFER_FACTOR:g} allowed"
+            )
+    if why:
+        raise DegenerateError(
+            f"planar scene: no rotating camera explains the homographies ({why}): a plane seen by a moving camera",
+            code=Reason.PLANAR_SCENE,
+        )
+
+
 def run(
     corr: Correspondences,
     pairs: tuple[PairGeometry, ...],
@@ -148,14 +228,15 @@ def run(
 ) -> RotatingStage:
     """Calibrate a rotating (and zooming) camera from the pairs' homographies.
 
-    ``configuration`` is the dominant one of the decision: a PLANAR fit that no rotating camera explains is a
-    planar scene. ``ml_refine=False`` keeps the weighted fit (a video's KLT tracks drift, so their errors are
+    ``configuration`` is the dominant one of the decision: a PLANAR fit that no rotating camera explains
+    (:func:`check_rotating_camera`) is a planar scene. ``ml_refine=False`` keeps the weighted fit (a video's KLT tracks drift, so their errors are
     not the independent pixel noise the maximum-likelihood refinement assumes).
 
     Raises
     ------
     DegenerateError
-        No homography chain from view 0, degenerate rotations (from ``selfcal.rotating``) or a planar scene.
+        No homography chain from view 0, degenerate rotations (from ``selfcal.rotating``) or, on PLANAR evidence,
+        a planar scene (``Reason.PLANAR_SCENE``: no real camera, or a transfer residual beyond the pairs' own).
     """
     size, threshold = corr.image_size, options.two_view.threshold
     reasons: list[str] = []
@@ -181,10 +262,21 @@ def run(
     covs = [direct[v] for v in views[1:] if v in direct]
     weighted = len(covs) == len(Hs) and all(c is not None for c in covs)
     ml = _ml_matches(pairs, views[1:], rng) if weighted and ml_refine else None
+    planar = configuration is Configuration.PLANAR
     with bar.stage("rotating camera"):
-        rr = rotating.calibrate(
-            Hs, model=model, image_size=size, aspect=aspect, covariances=covs if weighted else None
-        )
+        try:
+            rr = rotating.calibrate(
+                Hs, model=model, image_size=size, aspect=aspect, covariances=covs if weighted else None
+            )
+        except DegenerateError as exc:
+            if not planar or exc.code is not Reason.IMPLAUSIBLE:
+                raise
+            raise DegenerateError(
+                f"planar scene: no rotating camera explains the homographies ({exc}): a plane seen by a moving "
+                "camera",
+                code=Reason.PLANAR_SCENE,
+            ) from None
+        whitened = float(rr.rms) if weighted else None
         if ml is not None:
             try:  # the maximum-likelihood estimate (issue 5) from the weighted one: the same H, plus the matches
                 rr = rotating.calibrate(
@@ -200,14 +292,22 @@ def run(
                         f"the maximum-likelihood refinement failed ({exc}); kept the weighted fit",
                     )
                 )
-    if configuration is Configuration.PLANAR and weighted and rr.rms > PLANAR_RMS:
+    if planar and whitened is not None and whitened > PLANAR_RMS:
         raise DegenerateError(
             f"planar scene: the homographies between views do not come from one rotating camera (whitened "
-            f"residual RMS {rr.rms:.2f}); a moving camera looking at a plane leaves the Kruppa equations undetermined",
+            f"residual RMS {whitened:.2f}); a moving camera looking at a plane leaves the Kruppa equations undetermined",
             code=Reason.PLANAR_SCENE,
         )
-    warnings.extend(rr.warnings)
     frames = tuple(rr.intrinsics)
+    if planar:
+        transfer = pair_transfer_rms(pairs, views, frames, rr.rotations)
+        check_rotating_camera(rr, transfer, corr.names)
+        worst = max((rms / max(p.H_rms, TRANSFER_FLOOR) for p, rms in transfer), default=float("nan"))
+        reasons.append(
+            f"one rotating camera explains the homographies of {len(transfer)} pairs (transfer RMS at most "
+            f"{worst:.2g} times each pair's own homography fit)"
+        )
+    warnings.extend(rr.warnings)
     return RotatingStage(
         intrinsics=frames[0],
         stddev=frame_stddev(rr.stddev, 0),
