@@ -72,7 +72,7 @@ def figure5(quick: bool, progress: Progress) -> dict:
         s = random_lines(cam, nl, pts, noise=nz, quantize=nz > 0, rng=int(rng.integers(1 << 31)))
         for _ in range(inits):
             rad, ang = 60 * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
-            c0 = np.array(cam.center) + rad * np.array([np.cos(ang), np.sin(ang)])
+            c0 = np.array(cam.centre) + rad * np.array([np.cos(ang), np.sin(ang)])
             row = {"camera": cam.name, "noise": nz, "lines": nl, "init": float(rad)}
             # the paper's discrete model everywhere; the refined polynomial on the 1 px, 11 lines cell
             for key, kind in (("error", "discrete"), ("error_poly", "polynomial")):
@@ -80,7 +80,7 @@ def figure5(quick: bool, progress: Progress) -> dict:
                     continue
                 try:
                     m = plumbline(s.lines, centre=c0, model=kind)
-                    row[key] = float(np.hypot(*(m.centre - cam.center)))
+                    row[key] = float(np.hypot(*(m.centre - cam.centre)))
                 except SelfCalError:
                     row[key] = float("nan")  # reported as a failure
             rows.append(row)
@@ -142,7 +142,7 @@ def f_errors(cam, m: RadialModel, points: np.ndarray) -> dict:
     scale (least squares over those radii; f is only known up to scale): the largest error relative to max |f|
     (the figure checked against the 1% goal), the largest angle error of the back-projected rays (degrees, what
     a user sees), and the strict pointwise relative error (ill-posed near f = 0, so only where |f| > 5% max)."""
-    rr = np.hypot(*(points - cam.center).T)
+    rr = np.hypot(*(points - cam.centre).T)
     r = np.linspace(rr.min(), rr.max(), 300)
     ft, fm = cam.f(r), m.f(r)
     fm = fm * (ft @ fm) / (fm @ fm)
@@ -168,7 +168,7 @@ def table1(quick: bool, progress: Progress) -> dict:
             cal = random_lines(cam, n_cal, pts, noise=1.0, rng=100 + rep)
             test = random_lines(cam, 20, 100, rng=200 + rep)
             # evaluation on the forward cone below 75 degrees, common to all models
-            keep = [p[cam.theta(np.hypot(*(p - cam.center).T)) < np.deg2rad(75)] for p in test.clean]
+            keep = [p[cam.theta(np.hypot(*(p - cam.centre).T)) < np.deg2rad(75)] for p in test.clean]
             keep = [p for p in keep if len(p) >= 10]
             for key, kind, refine in (
                 ("discrete", "discrete", True),
@@ -181,7 +181,7 @@ def table1(quick: bool, progress: Progress) -> dict:
                 res[key].append((d.mean(), d.max()))
                 ferr[key].append(f_errors(cam, m, np.concatenate(cal.clean)))
             # classical models: only points on forward cones (they fail otherwise, as in the paper)
-            fwd = [p[cam.theta(np.hypot(*(p - cam.center).T)) < np.deg2rad(85)] for p in cal.lines]
+            fwd = [p[cam.theta(np.hypot(*(p - cam.centre).T)) < np.deg2rad(85)] for p in cal.lines]
             fwd = [p for p in fwd if len(p) >= 5]
             c0 = (np.asarray(cam.image_size, dtype=float) - 1) / 2
             for kind in ("polynomial", "division", "fov"):

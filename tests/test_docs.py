@@ -20,7 +20,13 @@ MUST_HAVE_EXAMPLES = {
 }
 
 
-@pytest.mark.parametrize("name", MODULES)
+# Examples that take a minute (a dense plane-based self-calibration): run with -m slow.
+SLOW = {"selfcal.distortion.from_motion"}
+
+
+@pytest.mark.parametrize(
+    "name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in MODULES]
+)
 def test_docstring_examples(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS)

@@ -20,7 +20,7 @@ from selfcal.simulate import radial_camera
 
 def _exact(name):
     cam = radial_camera(name)
-    return cam, RadialModel.discrete(cam.center, cam.f(np.arange(0.0, np.floor(cam.max_radius) + 1)))
+    return cam, RadialModel.discrete(cam.centre, cam.f(np.arange(0.0, np.floor(cam.max_radius) + 1)))
 
 
 def test_opencv_from_radial_recovers_simulated_coefficients():

@@ -10,7 +10,7 @@ from selfcal.simulate import RadialCamera, plane_two_views, radial_camera, rando
 
 
 def _f_error(cam, m, pts):
-    r = np.hypot(*(pts - cam.center).T)
+    r = np.hypot(*(pts - cam.centre).T)
     r = np.linspace(r.min(), r.max(), 200)
     ft, fm = cam.f(r), m.f(r)
     k = (ft @ fm) / (fm @ fm)
@@ -23,7 +23,7 @@ def test_tracks_noise_free_recovery():
     m = from_tracks(T, model="polynomial", image_size=(1000, 1000))
     # 25 short tracks sharing one vanishing point, and a degree-6 polynomial that only approximates the
     # equidistant f: the noise-free centre is determined to a few tenths of a pixel (0.36 px here)
-    assert np.hypot(*(m.centre - cam.center)) < 0.5
+    assert np.hypot(*(m.centre - cam.centre)) < 0.5
     assert _f_error(cam, m, T[np.isfinite(T)].reshape(-1, 2)) < 2e-3
 
 
@@ -33,7 +33,7 @@ def test_tracks_noisy_rectification_straightens_lines():
     T = translation_tracks(cam, 60, 30, step=0.2, noise=0.5, rng=1)
     m = from_tracks(T, image_size=(1000, 1000))
     held = random_lines(cam, 8, 60, rng=9).clean
-    held = [p[np.hypot(*(p - cam.center).T) < 400] for p in held]
+    held = [p[np.hypot(*(p - cam.centre).T) < 400] for p in held]
     held = [p for p in held if len(p) > 10]
 
     def rms(lines):
@@ -43,7 +43,7 @@ def test_tracks_noisy_rectification_straightens_lines():
             d.append(q @ np.linalg.svd(q, full_matrices=False)[2][-1])
         return np.sqrt(np.mean(np.concatenate(d) ** 2))
 
-    assert np.hypot(*(m.centre - cam.center)) < 10
+    assert np.hypot(*(m.centre - cam.centre)) < 10
     rect = [m.rectify_points(p) for p in held]
     assert rms(rect) < 0.05 * rms(held)
 
@@ -52,7 +52,7 @@ def test_tracks_noisy_rectification_straightens_lines():
 def test_plane_matches_sparse_hough_variant():
     s = plane_two_views("3.5mm-fisheye", rotation_deg=15, translation=0.5, grid_step=8, rng=1)
     m = from_plane(matches=(s.x1, s.x2), image_size=(1000, 1000), model="polynomial", grid_step=30.0)
-    assert np.hypot(*(m.centre - s.camera.center)) < 15
+    assert np.hypot(*(m.centre - s.camera.centre)) < 15
     assert _f_error(s.camera, m, s.x2) < 0.1
     assert m.source.startswith("plane (sparse)")
 
@@ -61,7 +61,7 @@ def test_plane_matches_sparse_hough_variant():
 def test_plane_images_dense_flow():
     s = plane_two_views("3.5mm-fisheye", rotation_deg=10, translation=0.3, render=True, rng=1)
     m = from_plane(*s.images, model="polynomial")
-    assert np.hypot(*(m.centre - s.camera.center)) < 5
+    assert np.hypot(*(m.centre - s.camera.centre)) < 5
 
 
 def test_bad_input():

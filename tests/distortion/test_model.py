@@ -14,16 +14,16 @@ def _true_model(name, kind="discrete"):
     cam = radial_camera(name)
     if kind == "discrete":
         r = np.arange(0.0, np.floor(cam.max_radius) + 1)
-        return cam, RadialModel.discrete(cam.center, cam.f(r), step=1.0)
+        return cam, RadialModel.discrete(cam.centre, cam.f(r), step=1.0)
     return cam, RadialModel.polynomial(
-        cam.center, [cam.focal, 0.0, -1 / (4 * cam.focal)], max_radius=cam.max_radius
+        cam.centre, [cam.focal, 0.0, -1 / (4 * cam.focal)], max_radius=cam.max_radius
     )
 
 
 def test_backprojection_beyond_180_degrees():
     cam, m = _true_model("para-catadioptric", "polynomial")
     assert abs(m.principal_circle_radius - 330.0) < 1e-9
-    x = cam.center + np.array([[0.0, 0.0], [100.0, 0.0], [0.0, 329.0], [331.0, 0.0], [0.0, -480.0]])
+    x = cam.centre + np.array([[0.0, 0.0], [100.0, 0.0], [0.0, 329.0], [331.0, 0.0], [0.0, -480.0]])
     rays = m.backproject(x)
     assert np.allclose(rays, cam.backproject(x), atol=1e-12)
     assert rays[3, 2] < 0 and rays[4, 2] < 0 and rays[2, 2] > 0  # backward cones beyond the principal circle
@@ -35,8 +35,8 @@ def test_backprojection_beyond_180_degrees():
 def test_discrete_model_matches_camera(name):
     cam, m = _true_model(name)
     rng = np.random.default_rng(0)
-    x = cam.center + rng.uniform(-0.6, 0.6, (300, 2)) * cam.max_radius
-    x = x[np.hypot(*(x - cam.center).T) < m.max_radius]
+    x = cam.centre + rng.uniform(-0.6, 0.6, (300, 2)) * cam.max_radius
+    x = x[np.hypot(*(x - cam.centre).T) < m.max_radius]
     # linear interpolation of 1 px samples: rays agree to ~1e-5 rad
     assert np.abs(m.backproject(x) - cam.backproject(x)).max() < 2e-5
     assert np.allclose(m.project(cam.backproject(x)), x, atol=0.02)
@@ -58,7 +58,7 @@ def test_rectify_points_straightens_lines_and_rotated_view():
         yy = y[ok] - y[ok].mean(axis=0)
         assert np.linalg.svd(yy, compute_uv=False)[-1] / np.sqrt(ok.sum()) < 1e-6
     # without rotation, points behind the virtual camera are NaN (unseen)
-    y = m.rectify_points(cam.center + np.array([[400.0, 0.0], [10.0, 0.0]]))
+    y = m.rectify_points(cam.centre + np.array([[400.0, 0.0], [10.0, 0.0]]))
     assert np.isnan(y[0]).all() and np.isfinite(y[1]).all()
 
 
@@ -71,7 +71,7 @@ def test_rectification_maps_agree_with_rectify_points_and_remap():
     src = np.array([[mx[100, 250], my[100, 250]]], dtype=np.float64)
     assert np.allclose(m.rectify_points(src, 200.0, principal_point=(200, 150)), [[250, 100]], atol=1e-2)
     img = np.zeros((1000, 1000), np.uint8)
-    cv2.circle(img, (int(cam.center[0]), int(cam.center[1])), 5, 255, -1)
+    cv2.circle(img, (int(cam.centre[0]), int(cam.centre[1])), 5, 255, -1)
     out = m.rectify_image(img, size, 200.0, principal_point=(200, 150))
     assert out.shape == (300, 400) and out[150, 200] == 255 and out[0, 0] == 0
     # beyond 180 degrees: a rotated virtual pinhole with a limited field of view
@@ -116,7 +116,7 @@ def test_rectification_round_trip_beyond_180_degrees():
     # pixels beyond the principal circle (backward cone, 90-115 degrees from the axis), around one direction
     a = np.linspace(-0.3, 0.3, 7)
     r = np.linspace(345.0, 470.0, 6)
-    x = cam.center + (r[:, None, None] * np.stack([np.cos(a), np.sin(a)], axis=-1)[None]).reshape(-1, 2)
+    x = cam.centre + (r[:, None, None] * np.stack([np.cos(a), np.sin(a)], axis=-1)[None]).reshape(-1, 2)
     assert np.all(m.backproject(x)[:, 2] < 0)
     # a virtual pinhole turned 100 degrees towards them, 100 degrees field of view
     z = np.array([np.sin(np.deg2rad(100)), 0.0, np.cos(np.deg2rad(100))])

@@ -14,7 +14,7 @@ from selfcal.simulate import RadialCamera, radial_camera, random_lines
 
 def _f_error(cam, m, lines):
     """Largest error of f (best scale) over the radii covered by the lines, relative to max |f|."""
-    r = np.hypot(*(np.concatenate(lines) - cam.center).T)
+    r = np.hypot(*(np.concatenate(lines) - cam.centre).T)
     r = np.linspace(r.min(), r.max(), 200)
     ft, fm = cam.f(r), m.f(r)
     k = (ft @ fm) / (fm @ fm)
@@ -27,20 +27,20 @@ def _f_error(cam, m, lines):
 def test_noise_free_recovery_each_family(name):
     cam = radial_camera(name)
     s = random_lines(cam, 11, 30, rng=11)
-    m = plumbline(s.lines, model="polynomial", centre=np.array(cam.center) + [20.0, -15.0])
-    assert np.hypot(*(m.centre - cam.center)) < 0.05
+    m = plumbline(s.lines, model="polynomial", centre=np.array(cam.centre) + [20.0, -15.0])
+    assert np.hypot(*(m.centre - cam.centre)) < 0.05
     assert _f_error(cam, m, s.clean) < 1e-3
     assert m.cost < 1e-6 and len(m.line_residuals) == 11
-    assert m.centre_path.shape[1] == 2 and np.allclose(m.centre_path[0], np.array(cam.center) + [20, -15])
+    assert m.centre_path.shape[1] == 2 and np.allclose(m.centre_path[0], np.array(cam.centre) + [20, -15])
     assert m.cost_history[-1] <= m.cost_history[0]
 
 
 def test_noise_free_discrete_model_and_principal_circle():
     cam = radial_camera("para-catadioptric")
     s = random_lines(cam, 11, 60, rng=3)
-    m = plumbline(s.lines, centre=np.array(cam.center) + [10.0, 10.0])
+    m = plumbline(s.lines, centre=np.array(cam.centre) + [10.0, 10.0])
     assert m.kind == "discrete"
-    assert np.hypot(*(m.centre - cam.center)) < 1.5
+    assert np.hypot(*(m.centre - cam.centre)) < 1.5
     assert _f_error(cam, m, s.clean) < 0.01
     assert abs(m.principal_circle_radius - cam.principal_circle_radius) < 3.0
 
@@ -48,8 +48,8 @@ def test_noise_free_discrete_model_and_principal_circle():
 def test_fixed_centre_is_exact_and_returned():
     cam = radial_camera("3.5mm-fisheye")
     s = random_lines(cam, 4, 40, rng=2)
-    m = plumbline(s.lines, model="polynomial", centre=cam.center, centre_search="none")
-    assert np.allclose(m.centre, cam.center) and m.source == "fixed centre"
+    m = plumbline(s.lines, model="polynomial", centre=cam.centre, centre_search="none")
+    assert np.allclose(m.centre, cam.centre) and m.source == "fixed centre"
     assert _f_error(cam, m, s.clean) < 1e-3
 
 
@@ -57,7 +57,7 @@ def test_noisy_quantised_accuracy():
     cam = radial_camera("3.5mm-fisheye")
     s = random_lines(cam, 11, 100, noise=1.0, quantize=True, rng=4)
     m = plumbline(s.lines, image_size=(1000, 1000))
-    assert np.hypot(*(m.centre - cam.center)) < 15.0
+    assert np.hypot(*(m.centre - cam.centre)) < 15.0
     assert _f_error(cam, m, s.clean) < 0.05
     # mean angle residual of the order of the noise over the focal length
     assert np.sqrt(m.cost / 1100) < 3 * 1.0 / cam.focal
@@ -70,7 +70,7 @@ def test_noisy_quantised_accuracy():
 def test_fixed_centre_has_no_covariance_and_noise_free_rms_is_zero():
     cam = radial_camera("3.5mm-fisheye")
     s = random_lines(cam, 4, 40, rng=2)
-    m = plumbline(s.lines, model="polynomial", centre=cam.center, centre_search="none")
+    m = plumbline(s.lines, model="polynomial", centre=cam.centre, centre_search="none")
     assert m.covariance is None and m.stddev == {} and m.determinacy == {} and m.parameter_names == ()
     assert m.rms < 1e-3 and m.verdict is Verdict.GOOD
 
@@ -90,11 +90,11 @@ def test_grid_search_from_far():
     cam = radial_camera("equisolid-fisheye")
     s = random_lines(cam, 11, 40, rng=5)
     m = plumbline(
-        s.lines, model="polynomial", centre=np.array(cam.center) + [50.0, 40.0], centre_search="grid"
+        s.lines, model="polynomial", centre=np.array(cam.centre) + [50.0, 40.0], centre_search="grid"
     )
     # the degree-6 polynomial cannot represent the equisolid f exactly: noise-free, the centre is as good as
     # the model (0.04 px linear, 0.07 px after the refinement on the image distance)
-    assert np.hypot(*(m.centre - cam.center)) < 0.1
+    assert np.hypot(*(m.centre - cam.centre)) < 0.1
     assert m.source.startswith("grid")
 
 
@@ -159,5 +159,5 @@ def test_refinement_improves_the_linear_solution():
     assert _image_cost(ref, s.lines) < _image_cost(lin, s.lines)
     # about the noise: 1 px per point
     assert _image_cost(ref, s.lines) / 1100 < 1.2
-    assert np.hypot(*(ref.centre - cam.center)) < 1.5  # linear: 5 px
+    assert np.hypot(*(ref.centre - cam.centre)) < 1.5  # linear: 5 px
     assert _f_error(cam, ref, s.clean) < 0.008  # linear: 1.3%

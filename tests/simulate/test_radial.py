@@ -31,12 +31,12 @@ def test_projection_round_trip_and_f(cam):
     th = np.linspace(0, cam.theta_max, 301)
     assert np.allclose(cam.theta(cam.radius(th)), th, atol=1e-12)
     rng = np.random.default_rng(3)
-    x = cam.center + rng.uniform(-1, 1, (200, 2)) * cam.max_radius / 1.5
-    x = x[np.hypot(*(x - cam.center).T) < cam.max_radius]
+    x = cam.centre + rng.uniform(-1, 1, (200, 2)) * cam.max_radius / 1.5
+    x = x[np.hypot(*(x - cam.centre).T) < cam.max_radius]
     assert np.allclose(cam.project(cam.backproject(x) * 3.0), x, atol=1e-9)
     # the paper's ray [x - c, f(r)] is parallel to the back-projected ray
-    r = np.hypot(*(x - cam.center).T)
-    q = np.column_stack([x - cam.center, cam.f(r)])
+    r = np.hypot(*(x - cam.centre).T)
+    q = np.column_stack([x - cam.centre, cam.f(r)])
     q /= np.linalg.norm(q, axis=1)[:, None]
     assert np.allclose(q, cam.backproject(x), atol=1e-9)
 
@@ -51,7 +51,7 @@ def test_random_lines_are_line_images_with_noise_and_quantisation():
     err = np.concatenate([a - b for a, b in zip(s.lines, s.clean, strict=True)])
     assert 1.5 < err.std() < 2.5
     # beyond 180 degrees: some line points lie outside the principal distortion circle
-    r = np.hypot(*(np.concatenate(s.clean) - s.camera.center).T)
+    r = np.hypot(*(np.concatenate(s.clean) - s.camera.centre).T)
     assert (r > s.camera.principal_circle_radius).any()
     again = random_lines("para-catadioptric", 6, 40, noise=2.0, quantize=True, rng=5)
     assert np.array_equal(again.lines[3], s.lines[3])

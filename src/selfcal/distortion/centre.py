@@ -17,7 +17,7 @@ Examples
 >>> m = search_centre(prepare_lines(s.lines), np.array([500.0, 500.0]), model="polynomial", degree=6,
 ...                   search="alternate", grid_radius=60, grid_step=10, smoothness=1e2, max_iter=50, tol=1e-3,
 ...                   image_size=(1000, 1000))
->>> bool(np.hypot(*(m.centre - s.camera.center)) < 0.1), m.verdict
+>>> bool(np.hypot(*(m.centre - s.camera.centre)) < 0.1), m.verdict
 (True, <Verdict.GOOD: 'good'>)
 """
 

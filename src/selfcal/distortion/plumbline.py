@@ -107,7 +107,7 @@ def plumbline(
     >>> from selfcal.simulate import random_lines
     >>> s = random_lines("3.5mm-fisheye", 11, 60, rng=0)
     >>> m = plumbline(s.lines, model="polynomial", image_size=(1000, 1000))
-    >>> bool(np.hypot(*(m.centre - s.camera.center)) < 0.1), m.verdict, bool(m.rms < 1e-3)
+    >>> bool(np.hypot(*(m.centre - s.camera.centre)) < 0.1), m.verdict, bool(m.rms < 1e-3)
     (True, <Verdict.GOOD: 'good'>, True)
 
     Straight line images (a pinhole camera) cannot locate the distortion centre:

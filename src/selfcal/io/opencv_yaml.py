@@ -13,7 +13,7 @@ Which lens the coefficients hold:
   P=camera_matrix, criteria=UNDISTORT_CRITERIA)`` is :func:`selfcal.lens.undistort_pixels` (OpenCV's default of 5
   iterations stops short: 7e-3 px in the corners of a webcam's lens).
 - else ``result.distortion`` (a general ``RadialModel``): the best-fitting OpenCV model, with
-  ``distortion_fit_rms_px`` the fit's residual and ``distortion_center`` selfcal's distortion centre (OpenCV's
+  ``distortion_fit_rms_px`` the fit's residual and ``distortion_centre`` selfcal's distortion centre (OpenCV's
   models distort about the principal point of ``camera_matrix``; they are exact only where the two coincide).
 """
 
@@ -93,7 +93,7 @@ def opencv_writer(result: CalibrationResult):
             elif fit_rms is not None:
                 fs.write("distortion_fit_rms_px", float(fit_rms))
                 # OpenCV distorts about the principal point; where selfcal's centre differs, say by how much.
-                fs.write("distortion_center", centre.reshape(1, 2))
+                fs.write("distortion_centre", centre.reshape(1, 2))
             if result.rms is not None:
                 fs.write("avg_reprojection_error", float(result.rms))
             if result.frames is not None:

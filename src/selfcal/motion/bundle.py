@@ -30,8 +30,12 @@ from ..lens import LENS_CHOICES, MODELS, LensModel, distort, distort_jacobian
 from ..reasons import Reason
 from ..records import Verdict, stddev_from
 from ._covariance import parameter_covariance
-from .refine import INTRINSIC_NAMES
-from .refine import LSMR_OPTIONS as _LSMR
+from .refine import INTRINSIC_NAMES, LSMR_OPTIONS
+
+#: The trust-region steps are solved inexactly (LSMR stopped after this many iterations, as truncated-Newton
+#: bundle adjusters do): on an ill-conditioned problem (a fisheye through a polynomial lens) an exact step took
+#: ~1000 iterations and the eight candidate fits of the lens ladder 110 s; the outer iterations make up for it.
+_LSMR = {**LSMR_OPTIONS, "maxiter": 100}
 
 __all__ = ["BundleResult", "bundle_adjust"]
 

@@ -84,9 +84,9 @@ def axis_row_weights(R: np.ndarray, tol_deg: float = AXIS_TOL_DEG) -> np.ndarray
     return w
 
 
-def _area(problem: _Problem, center: np.ndarray, half: np.ndarray, steps: int = 41, levels: int = 3):
-    """Grid over ``center +- half`` of one shared principal point, shrunk around the best cell ``levels`` times."""
-    best = np.asarray(center, dtype=np.float64)
+def _area(problem: _Problem, centre: np.ndarray, half: np.ndarray, steps: int = 41, levels: int = 3):
+    """Grid over ``centre +- half`` of one shared principal point, shrunk around the best cell ``levels`` times."""
+    best = np.asarray(centre, dtype=np.float64)
     for _ in range(levels):
         gx = best[0] + np.linspace(-half[0], half[0], steps)
         gy = best[1] + np.linspace(-half[1], half[1], steps)

@@ -39,7 +39,7 @@ RADIAL_IMAGE_SIZE = (1000, 1000)
 
 @dataclass(frozen=True)
 class RadialCamera:
-    """A radially symmetric central camera: ``r = radius(theta)`` around ``center``.
+    """A radially symmetric central camera: ``r = radius(theta)`` around ``centre``.
 
     ``family`` is one of ``"pinhole"`` (``F tan theta``), ``"opencv"`` (``F tan theta (1 + k1 t^2 + k2 t^4)``,
     ``t = tan theta``), ``"equidistant"`` (``F theta``), ``"equisolid"`` (``2 F sin(theta/2)``),
@@ -60,7 +60,7 @@ class RadialCamera:
     family: str
     focal: float
     params: tuple = ()
-    center: tuple = (500.0, 500.0)
+    centre: tuple = (500.0, 500.0)
     theta_max: float = np.pi / 2
     image_size: tuple = RADIAL_IMAGE_SIZE
 
@@ -124,13 +124,13 @@ class RadialCamera:
         r = self.radius(np.minimum(th, self.theta_max))
         with np.errstate(invalid="ignore", divide="ignore"):
             u = np.where(rho[:, None] > 0, Xc[:, :2] / rho[:, None], 0.0)
-        x = np.asarray(self.center) + r[:, None] * u
+        x = np.asarray(self.centre) + r[:, None] * u
         x[th > self.theta_max] = np.nan
         return x
 
     def backproject(self, x: np.ndarray) -> np.ndarray:
         """Pixels ``(N, 2)`` -> unit rays ``(N, 3)`` in the camera frame (NaN beyond ``max_radius``)."""
-        d = np.asarray(x, dtype=np.float64) - np.asarray(self.center)
+        d = np.asarray(x, dtype=np.float64) - np.asarray(self.centre)
         r = np.hypot(d[:, 0], d[:, 1])
         th = self.theta(np.minimum(r, self.max_radius))
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -145,7 +145,7 @@ class RadialCamera:
         w, h = self.image_size
         with np.errstate(invalid="ignore"):
             inside = (x[:, 0] >= 0) & (x[:, 0] <= w - 1) & (x[:, 1] >= 0) & (x[:, 1] <= h - 1)
-            r = np.hypot(x[:, 0] - self.center[0], x[:, 1] - self.center[1])
+            r = np.hypot(x[:, 0] - self.centre[0], x[:, 1] - self.centre[1])
             return inside & (r <= self.max_radius)
 
 
