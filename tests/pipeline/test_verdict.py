@@ -102,3 +102,10 @@ def test_rendered_cameras_pass_the_final_checks(which, request):
     rms = np.sqrt(np.mean(answer.residuals**2))
     # measured: 0.51 (moving: the bundle adjustment fits better than one pair's F), 1.1 (rotating)
     assert rms < 1.5 * verdict.noise_level(pairs) and out.determinacy == r.determinacy
+
+
+def test_exact_correspondences_are_not_inconsistent():
+    """Noise-free matches: a two-view RMS of 1e-14 px and a refinement at 1e-9 px are both exact."""
+    pairs = [NS(configuration=C.GENERAL, F_rms=2e-14, H_rms=np.inf)] * 3
+    answer = Answer(Intrinsics(500, 500, 320, 240), residuals=np.full(50, 6e-10))
+    assert "times the two-view noise level" in verdict.check_residual(answer, pairs)

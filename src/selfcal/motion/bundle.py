@@ -32,9 +32,10 @@ from ..records import Verdict, stddev_from
 from ._covariance import parameter_covariance
 from .refine import INTRINSIC_NAMES, LSMR_OPTIONS
 
-#: The trust-region steps are solved inexactly (LSMR stopped after this many iterations, as truncated-Newton
-#: bundle adjusters do): on an ill-conditioned problem (a fisheye through a polynomial lens) an exact step took
-#: ~1000 iterations and the eight candidate fits of the lens ladder 110 s; the outer iterations make up for it.
+#: The trust-region steps of the fits are solved inexactly (LSMR stopped after this many iterations, as
+#: truncated-Newton bundle adjusters do): on an ill-conditioned problem (a fisheye through a polynomial lens) an
+#: exact step took ~1000 iterations and the eight candidate fits of the lens ladder 110 s; the outer iterations
+#: make up for it. The jackknife's re-solves (12 evaluations each) keep exact steps.
 _LSMR = {**LSMR_OPTIONS, "maxiter": 100}
 
 __all__ = ["BundleResult", "bundle_adjust"]
@@ -539,7 +540,9 @@ def _jackknife(obs, inl, best, fitted, cam_free, free, loss_scale, max_nfev) -> 
             continue
         Xv = np.where(m.any(axis=0)[:, None], X, np.nan)
         try:
-            qv, klv, *_ = _solve(obs, m, q, A, kl, cams, cam_free, Xv, "linear", loss_scale, _JACKKNIFE_NFEV)
+            qv, klv, *_ = _solve(
+                obs, m, q, A, kl, cams, cam_free, Xv, "linear", loss_scale, _JACKKNIFE_NFEV, exact=True
+            )
         except (ValueError, np.linalg.LinAlgError):
             continue
         p = np.linalg.lstsq(A, qv, rcond=None)[0]
@@ -552,7 +555,7 @@ def _jackknife(obs, inl, best, fitted, cam_free, free, loss_scale, max_nfev) -> 
     return dict(zip(names + MODELS[LENS_CHOICES[best[0]]], sd, strict=True))
 
 
-def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev):
+def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev, *, exact=False):
     """One ``least_squares`` pass over the observations in ``mask``; parameters: the free intrinsics
     ``p`` (``q = q_fixed + A p``), the lens coefficients, the free pose entries, then the points with an
     observation (the point columns last, as the Schur step expects)."""
@@ -608,7 +611,8 @@ def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev
         loss=loss,
         f_scale=loss_scale,
         max_nfev=max_nfev,
-        tr_options=_LSMR,
+        # the jackknife's few warm-started steps must be exact, or its spread understates the uncertainty
+        tr_options=LSMR_OPTIONS if exact else _LSMR,
     )
     qq, kl, cams, X = unpack(res.x)
     return qq, np.asarray(kl).copy(), cams, X, res

@@ -14,7 +14,8 @@ In this order, each refusal a ``DegenerateError`` with its code that names the n
   level, the median over the usable pairs of the inlier RMS of the model that explains each pair
   (``H_rms`` of a homography, ``F_rms`` of a fundamental matrix; :func:`noise_level`). Measured ratios: 0.5 on a
   rendered moving camera (bundle adjustment fits better than one pair's F), 1.1 on a rendered zooming camera, 1.1
-  on ``strecha-entry-P10`` (0.59 px against 0.54 px); a rotating camera fitted to a rendered plane: 9.
+  on ``strecha-entry-P10`` (0.59 px against 0.54 px); a rotating camera fitted to a rendered plane: 9. The
+  noise level is at least :data:`NOISE_FLOOR` (exact correspondences have none to compare with).
 - One lens (:func:`check_shared_aspect`, ``Reason.INCONSISTENT``): a zooming camera's pixels keep their shape, so
   the per-frame aspect ``fx / fy`` of a model that lets it vary may depart from the frames' weighted mean by at
   most :data:`ASPECT_SIGMA` of its standard deviation (first order, the ``fx``, ``fy`` correlation ignored, which
@@ -55,11 +56,15 @@ __all__ = [
     "check_shared_aspect",
     "noise_level",
     "RESIDUAL_FACTOR",
+    "NOISE_FLOOR",
     "ASPECT_SIGMA",
 ]
 
 #: The answer's residual RMS may be at most this many times the two-view noise level (:func:`check_residual`).
 RESIDUAL_FACTOR = 3.0
+#: The noise level is taken as at least this (pixels): exact correspondences give a two-view RMS of 1e-14 px,
+#: against which any refinement's rounding (1e-9 px) would look inconsistent.
+NOISE_FLOOR = 0.01
 #: A per-frame aspect ``fx / fy`` this many standard deviations from the frames' mean is not one lens.
 ASPECT_SIGMA = 3.0
 
@@ -149,8 +154,9 @@ def check_residual(answer: Answer, pairs) -> str:
     """
     noise = noise_level(pairs)
     r = answer.residuals
-    if noise is None or noise <= 0 or r is None or len(r) == 0:
+    if noise is None or r is None or len(r) == 0:
         return ""
+    noise = max(noise, NOISE_FLOOR)
     rms = float(np.sqrt(np.mean(np.asarray(r, dtype=np.float64) ** 2)))
     ratio = rms / noise
     if not ratio <= RESIDUAL_FACTOR:
