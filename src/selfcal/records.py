@@ -39,7 +39,14 @@ __all__ = [
 PARAMETER_NAMES = ("fx", "fy", "cx", "cy", "skew")
 
 
-class Configuration(enum.Enum):
+class _Named(enum.Enum):
+    """An enum that prints as its name (``GENERAL``), its value being the spelling written to files."""
+
+    def __str__(self) -> str:
+        return self.name
+
+
+class Configuration(_Named):
     """The configuration of two views (the one meaning of "configuration" in selfcal).
 
     - ``GENERAL``: a non-planar scene seen from two centres; F is determined.
@@ -54,11 +61,8 @@ class Configuration(enum.Enum):
     PANORAMIC = "panoramic"
     DEGENERATE = "degenerate"
 
-    def __str__(self) -> str:
-        return self.name
 
-
-class Verdict(enum.Enum):
+class Verdict(_Named):
     """An estimator's overall verdict on its own answer (the per-parameter detail is in ``determinacy``).
 
     - ``GOOD``: the model explains the data within the noise and every estimated parameter is determined.
@@ -71,9 +75,6 @@ class Verdict(enum.Enum):
     WEAK = "weak"
     INCONSISTENT = "inconsistent"
     IMPLAUSIBLE = "implausible"
-
-    def __str__(self) -> str:
-        return self.name
 
 
 def stddev_from(covariance, parameter_names) -> dict[str, float]:

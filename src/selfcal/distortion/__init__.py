@@ -7,29 +7,16 @@ Layers inside the package (each imports only those above it): :mod:`.model`; :mo
 (the plumbline constraints and solvers); :mod:`.refine`; :mod:`.centre`; :mod:`.plumbline`; :mod:`.from_motion`.
 """
 
-from .convert import (
-    Conversion,
-    division_from_radial,
-    fisheye_from_radial,
-    opencv_from_radial,
-    radial_from_division,
-    radial_from_fisheye,
-    radial_from_opencv,
-)
+from . import convert
+from .convert import Conversion as Conversion
+from .convert import division_from_radial as division_from_radial
+from .convert import fisheye_from_radial as fisheye_from_radial
+from .convert import opencv_from_radial as opencv_from_radial
+from .convert import radial_from_division as radial_from_division
+from .convert import radial_from_fisheye as radial_from_fisheye
+from .convert import radial_from_opencv as radial_from_opencv
 from .from_motion import from_plane, from_tracks
 from .model import RadialModel
 from .plumbline import plumbline
 
-__all__ = [
-    "RadialModel",
-    "plumbline",
-    "from_plane",
-    "from_tracks",
-    "Conversion",
-    "opencv_from_radial",
-    "radial_from_opencv",
-    "fisheye_from_radial",
-    "radial_from_fisheye",
-    "division_from_radial",
-    "radial_from_division",
-]
+__all__ = ["RadialModel", "plumbline", "from_plane", "from_tracks", *convert.__all__]

@@ -47,14 +47,8 @@ class BundleResult:
 
     Attributes
     ----------
-    intrinsics : Intrinsics
-    covariance : (k, k) array
-        Of the refined intrinsics, in the order of ``parameter_names`` (the points eliminated), from the final
-        Jacobian scaled by the residual variance.
-    parameter_names : tuple of str
-        The refined intrinsic names (``free``).
-    stddev : dict
-        Standard deviations (pixels) of the refined intrinsics by name.
+    intrinsics, covariance, parameter_names, stddev : the result core (:mod:`selfcal.records`)
+        Of the refined intrinsics (``free``; the points eliminated from the covariance); see below for the scale.
     rms : float
         Reprojection RMS over the inlier observations, pixels.
     determinacy : dict
