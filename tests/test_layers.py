@@ -231,14 +231,13 @@ def _probe() -> tuple[float, set[str]]:
     return float(dt), set(loaded)
 
 
-def test_import_selfcal_is_cheap():
-    """``import selfcal`` loads the public core only: no pipeline, no OpenCV, under 0.2 s of CPU (the best of 5
-    fresh interpreters: load only adds to a timing; measured 0.13-0.15 s quiet, numpy is most of it)."""
-    runs = [_probe() for _ in range(5)]
-    loaded = runs[0][1]
+def test_import_selfcal_loads_the_core_only():
+    """``import selfcal`` loads the public core only: no pipeline, no OpenCV (its time, under 0.2 s, is measured
+    by benchmarks/import_time.py: speed is checked in benchmarks, not in unit tests)."""
+    _, loaded = _probe()
     assert "selfcal.pipeline" not in loaded
     assert "cv2" not in loaded
-    assert min(dt for dt, _ in runs) < 0.2
+    assert {"selfcal.camera", "selfcal.errors", "selfcal.reasons"} <= loaded
 
 
 @pytest.mark.parametrize("name", ["calibrate", "CalibrationResult", "simulate", "pipeline"])
