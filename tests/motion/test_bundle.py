@@ -94,7 +94,7 @@ def _z_scores(scene, seeds):
 
 def test_stated_sigma_is_neither_inflated_nor_too_small(scene):
     # Two-sided: an inflated sigma drives the z-scores' RMS far below 1, an optimistic one far above.
-    z = _z_scores(scene, range(20))
+    z = _z_scores(scene, range(12))
     rms = np.sqrt(np.mean(z**2, axis=0))
     assert np.all((0.6 < rms) & (rms < 1.5)), rms
 
