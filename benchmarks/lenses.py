@@ -7,7 +7,7 @@ Two sections.
 back-projects uniformly drawn pixels of its own image (corners included) to points 4-9 m along their rays, so
 every view sees points up to its corners; every point is projected into all views through the lens and kept when
 at least 3 views see it (about 190 points, 1350 observations). Then ``selfcal.motion.calibrate_global(obs,
-image_size, lens="auto", square_pixels="auto", jackknife=True, rng=seed)`` from its own start (Kruppa, eq. 23,
+image_size, lens="auto", square_pixels="auto", covariance="cluster", rng=seed)`` from its own start (Kruppa, eq. 23,
 then the bundle adjustment): no perturbed-truth start. Cases: no lens; OpenCV polynomials k1 = -0.3 .. +0.1 with
 a realistic k2 (f = 640, the image corner at 38 degrees); the webcam's k1, k2, k3 (OpenCV's calibration of the
 chessboard camera in ../shared/data; its k3 is outside selfcal's k1, k2 model); Kannala-Brandt lenses of 90 and
@@ -184,7 +184,7 @@ def run_library(case: str, seed: int) -> dict:
     t0 = time.perf_counter()
     try:
         r = calibrate_global(
-            obs, image_size=SIZE, lens="auto", square_pixels="auto", jackknife=True, rng=seed
+            obs, image_size=SIZE, lens="auto", square_pixels="auto", covariance="cluster", rng=seed
         )
     except DegenerateError as exc:
         row.update(ok=False, code=exc.code.name, reason=str(exc), seconds=time.perf_counter() - t0)
@@ -271,7 +271,7 @@ def library_markdown(rows, seeds, quick, wall) -> str:
         f"## Library protocol ({n_seeds} seeds per case{', --quick' if quick else ''}: "
         f"seeds {seeds[0]}..{seeds[-1]}; {wall / 60:.1f} min wall)\n\n"
         f"Simulated observations, {N_VIEWS} views, {SIZE[0]}x{SIZE[1]}, {NOISE} px noise, points up to the "
-        "corners; `calibrate_global(lens='auto', square_pixels='auto', jackknife=True)` from its own (Kruppa) "
+        "corners; `calibrate_global(lens='auto', square_pixels='auto', covariance='cluster')` from its own (Kruppa) "
         "start. Median [q1, q3] over the seeds that were not refused. Goals (issue 11): median |focal error| "
         f"<= {GOAL_FOCAL_PCT} %, distortion field <= {GOAL_FIELD_PX} px (median over the seeds of the max over "
         f"the image), 95 % interval of fx covering the truth in {100 * GOAL_COVERAGE[0]:.0f}-"

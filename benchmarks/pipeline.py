@@ -4,10 +4,10 @@ Rendered sequences with a known camera (``selfcal.simulate``): a moving camera, 
 2x, and a fisheye camera. For each: focal error (%), principal-point error (px) and wall time per image, for
 selfcal and, in the same run on the same images, for pycolmap's feature extraction + exhaustive matching +
 incremental mapping from its default focal guess (and OpenCV's stitcher, ``cv2.Stitcher`` in panorama mode, for
-the rotating sequence). Optionally peak memory on many large images (``--memory N``) and the real images of
-``../shared/data``.
+the rotating sequence). Optionally peak memory on many large images (``--memory N``). The real images of
+``../shared/data`` are ``benchmarks/real.py``.
 
-Usage: ``python benchmarks/pipeline.py [--quick] [--json PATH] [--memory N] [--real]``.
+Usage: ``python benchmarks/pipeline.py [--quick] [--json PATH] [--memory N]``.
 """
 
 from __future__ import annotations
@@ -33,7 +33,6 @@ from selfcal.simulate import fisheye_sequence, moving_sequence, rotating_sequenc
 
 os.environ.setdefault("GLOG_minloglevel", "2")  # COLMAP's per-image log lines would drown the table
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data"
 console = Console(stderr=True)
 
 
@@ -78,9 +77,33 @@ def run_selfcal(seq) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------------- COLMAP
-def run_colmap(seq, per_image_camera: bool) -> dict:
+def colmap_cameras(image_dir: Path, work: Path, per_image_camera: bool) -> tuple[dict | None, float, str]:
+    """pycolmap's extraction + exhaustive matching + incremental mapping on ``image_dir``: (cameras by image
+    name, in OpenCV's pixel convention, or None; seconds; the failure's reason or "")."""
     import pycolmap
 
+    t0 = time.perf_counter()
+    mode = pycolmap.CameraMode.PER_IMAGE if per_image_camera else pycolmap.CameraMode.SINGLE
+    try:
+        pycolmap.extract_features(work / "db.db", image_dir, camera_mode=mode, device=pycolmap.Device.cpu)
+        pycolmap.match_exhaustive(work / "db.db", device=pycolmap.Device.cpu)
+        recs = pycolmap.incremental_mapping(work / "db.db", image_dir, work / "sparse")
+    except Exception as exc:  # a peer's failure is a result, not a crash of the benchmark
+        return None, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}"
+    seconds = time.perf_counter() - t0
+    if not recs:
+        return None, seconds, "no reconstruction"
+    rec = max(recs.values(), key=lambda r: r.num_reg_images())
+    cams = {}
+    for im in rec.images.values():
+        cam = rec.cameras[im.camera_id]
+        # COLMAP puts pixel centres at 0.5: shift its principal point to OpenCV's convention
+        cx, cy = cam.principal_point_x - 0.5, cam.principal_point_y - 0.5
+        cams[im.name] = selfcal.Intrinsics(cam.focal_length_x, cam.focal_length_y, cx, cy)
+    return cams, seconds, ""
+
+
+def run_colmap(seq, per_image_camera: bool) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         (tmp / "images").mkdir()
@@ -88,37 +111,18 @@ def run_colmap(seq, per_image_camera: bool) -> dict:
         for k, img in enumerate(seq.images):
             names.append(f"im{k:03d}.png")
             cv2.imwrite(str(tmp / "images" / names[-1]), img)
-        t0 = time.perf_counter()
-        mode = pycolmap.CameraMode.PER_IMAGE if per_image_camera else pycolmap.CameraMode.SINGLE
-        try:
-            pycolmap.extract_features(
-                tmp / "db.db", tmp / "images", camera_mode=mode, device=pycolmap.Device.cpu
-            )
-            pycolmap.match_exhaustive(tmp / "db.db", device=pycolmap.Device.cpu)
-            recs = pycolmap.incremental_mapping(tmp / "db.db", tmp / "images", tmp / "sparse")
-        except Exception as exc:  # a peer's failure is a result, not a crash of the benchmark
-            return {"ok": False, "reason": f"{type(exc).__name__}: {exc}", "s_per_image": np.nan}
-        dt = (time.perf_counter() - t0) / len(seq.images)
-        if not recs:
-            return {"ok": False, "reason": "no reconstruction", "s_per_image": dt}
-        rec = max(recs.values(), key=lambda r: r.num_reg_images())
-        # COLMAP puts pixel centres at 0.5: shift its principal point to OpenCV's convention
-        cams = {}
-        for im in rec.images.values():
-            cam = rec.cameras[im.camera_id]
-            cx, cy = cam.principal_point_x - 0.5, cam.principal_point_y - 0.5
-            cams[names.index(im.name)] = selfcal.Intrinsics(cam.focal_length_x, cam.focal_length_y, cx, cy)
-        out = {
-            "ok": True,
-            "registered": f"{rec.num_reg_images()}/{len(seq.images)}",
-            "s_per_image": dt,
-        }
-        first = min(cams)
-        out.update(errors(cams[first], seq.intrinsics[first]))
-        if per_image_camera:
-            frames = [cams[k] for k in sorted(cams)]
-            out.update(frame_errors(frames, [seq.intrinsics[k] for k in sorted(cams)]))
-        return out
+        cams, seconds, reason = colmap_cameras(tmp / "images", tmp, per_image_camera)
+    dt = seconds / len(seq.images)
+    if cams is None:
+        return {"ok": False, "reason": reason, "s_per_image": dt}
+    cams = {names.index(name): c for name, c in cams.items()}
+    out = {"ok": True, "registered": f"{len(cams)}/{len(seq.images)}", "s_per_image": dt}
+    first = min(cams)
+    out.update(errors(cams[first], seq.intrinsics[first]))
+    if per_image_camera:
+        frames = [cams[k] for k in sorted(cams)]
+        out.update(frame_errors(frames, [seq.intrinsics[k] for k in sorted(cams)]))
+    return out
 
 
 # ------------------------------------------------------------------------------------------ OpenCV stitcher
@@ -147,43 +151,6 @@ def run_stitcher(seq) -> dict:
     out.update(errors(frames[0], truths[0]))
     out.update(frame_errors(frames, truths))
     return out
-
-
-# ---------------------------------------------------------------------------------------------- real images
-def run_real() -> list[dict]:
-    rows = []
-    temple = DATA / "middlebury-temple-ring"
-    boat = DATA / "oxford-boat"
-    chess = DATA / "opencv-chessboard"
-    ref = {
-        "middlebury-temple-ring": selfcal.Intrinsics(1520.4, 1525.9, 302.32, 246.87),
-        "opencv-chessboard": selfcal.Intrinsics(535.92, 535.92, 342.28, 235.57),
-    }
-    sets = [
-        ("middlebury-temple-ring", sorted(temple.glob("*.png")), {}),
-        ("middlebury-temple-ring (focal guess 1000)", sorted(temple.glob("*.png")), {"focal_guess": 1000.0}),
-        ("oxford-boat", sorted(boat.glob("img*.pgm")), {}),
-        ("opencv-chessboard", sorted(chess.glob("*.jpg")), {}),
-    ]
-    for name, files, kw in sets:
-        if not files:
-            continue
-        t0 = time.perf_counter()
-        row = {"set": name, "images": len(files)}
-        try:
-            r = selfcal.calibrate(files, progress=False, **kw)
-            row.update(ok=True, method=r.method, fx=r.intrinsics.fx, fy=r.intrinsics.fy, cx=r.intrinsics.cx,
-                       cy=r.intrinsics.cy, stddev=r.stddev)  # fmt: skip
-            if r.frames is not None:
-                row["zoom_ratios"] = [f.fx / r.frames[0].fx for f in r.frames]
-            key = name.split(" ")[0]
-            if key in ref:
-                row.update(errors(r.intrinsics, ref[key]))
-        except selfcal.SelfCalError as exc:
-            row.update(ok=False, reason=str(exc))
-        row["seconds"] = time.perf_counter() - t0
-        rows.append(row)
-    return rows
 
 
 # ---------------------------------------------------------------------------------------------------- memory
@@ -251,7 +218,7 @@ def ratio(a, b, key):
     return f"{a[key]['median'] / b[key]['median']:.2f}"
 
 
-def markdown(summary, real, memory, quick) -> str:
+def markdown(summary, memory, quick) -> str:
     lines = [
         "## Pipeline (`benchmarks/pipeline.py`" + (" --quick" if quick else "") + ")",
         "",
@@ -259,8 +226,7 @@ def markdown(summary, real, memory, quick) -> str:
         "--out calib/`, or `selfcal calibrate matches.json --out calib/`) writes `calib/calibration.json`, "
         "`opencv.yaml`, `colmap/*.txt` and `report.html`; in Python `selfcal.calibrate(paths)` returns a "
         "`CalibrationResult` (intrinsics, stddev, covariance, frames of a zoom, poses, method, reasons, "
-        "warnings). On `../shared/data/middlebury-temple-ring` it refuses, naming the focal length, rather than "
-        "return a wrong value (table below).",
+        "warnings). The real images of `../shared/data`: `benchmarks/real.py` (results/real.md).",
         "",
         "Rendered sequences with a known camera (640x480). Median [min, max] over seeds; focal error is of the "
         "mean of fx and fy (for the zoom: RMS over the frames); time is wall time per image including feature "
@@ -284,24 +250,6 @@ def markdown(summary, real, memory, quick) -> str:
     if reasons:
         lines += ["", "Failures and refusals:", ""]
         lines += [f"- {k}: {'; '.join(v)}" for k, v in reasons.items()]
-    if real:
-        lines += ["", "### Real images (`../shared/data`)", "",
-                  "| set | images | result | fx | fy | cx | cy | focal error % | pp error px | s |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-        for r in real:
-            if r["ok"]:
-                fe = f"{r['focal_pct']:.2f}" if "focal_pct" in r else "no reference"
-                pe = f"{r['pp_px']:.1f}" if "pp_px" in r else "—"
-                lines.append(
-                    f"| {r['set']} | {r['images']} | {r['method']} | {r['fx']:.1f} | {r['fy']:.1f} | {r['cx']:.1f} | "
-                    f"{r['cy']:.1f} | {fe} | {pe} | {r['seconds']:.0f} |"
-                )
-                if "zoom_ratios" in r:
-                    lines[-1] += " zoom ratios " + ", ".join(f"{z:.3f}" for z in r["zoom_ratios"])
-            else:
-                lines.append(
-                    f"| {r['set']} | {r['images']} | refused: {r['reason']} | | | | | | | {r['seconds']:.0f} |"
-                )
     if memory:
         lines += ["", f"Peak memory: {json.dumps(memory)}"]
     return "\n".join(lines) + "\n"
@@ -315,7 +263,6 @@ def main(argv=None) -> int:
         "--memory", type=int, metavar="N", help="also measure peak memory on N 12-megapixel images"
     )
     p.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
-    p.add_argument("--real", action="store_true", help="also run the real images of ../shared/data")
     p.add_argument("--no-peers", action="store_true", help="skip COLMAP and the stitcher")
     p.add_argument("--markdown", type=Path, default=ROOT / "benchmarks" / "results" / "pipeline.md")
     args = p.parse_args(argv)
@@ -338,7 +285,6 @@ def main(argv=None) -> int:
                     )
             bar.advance(task)
     summary = summarise(rows)
-    real = run_real() if args.real else []
     memory = run_memory(args.memory) if args.memory else None
     t = Table(title="selfcal pipeline vs peers")
     for c in ("sequence/tool", "runs", "fail", "focal %", "pp px", "s/image"):
@@ -353,11 +299,11 @@ def main(argv=None) -> int:
             fmt(e, "s_per_image"),
         )
     Console().print(t)
-    md = markdown(summary, real, memory, args.quick)
+    md = markdown(summary, memory, args.quick)
     args.markdown.write_text(md)
     print(md)
     if args.json:
-        args.json.write_text(json.dumps({"rows": rows, "summary": summary, "real": real, "memory": memory},
+        args.json.write_text(json.dumps({"rows": rows, "summary": summary, "memory": memory},
                                         indent=2, default=float))  # fmt: skip
     return 0
 

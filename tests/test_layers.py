@@ -38,8 +38,10 @@ LAYERS: dict[int, tuple[str, ...]] = {
     4: ("io", "report"),
     # images in, method chosen, result out
     5: ("pipeline",),
+    # many sequences on dask, each a calibration
+    6: ("batch",),
     # programs
-    6: ("demo", "cli", "__main__"),
+    7: ("demo", "cli", "__main__"),
 }
 # The package ``__init__`` (``selfcal``) imports the leaves only (the camera, the errors, the version) and loads
 # the rest on first use by ``importlib.import_module`` in its module-level ``__getattr__``, which is no import
@@ -219,7 +221,7 @@ import sys, time
 t0 = time.process_time()
 import selfcal
 dt = time.process_time() - t0
-print(dt, " ".join(sorted(m for m in sys.modules if m.startswith("selfcal.") or m == "cv2")))
+print(dt, " ".join(sorted(m for m in sys.modules if m.startswith("selfcal.") or m in ("cv2", "dask"))))
 """
 
 
@@ -237,10 +239,11 @@ def test_import_selfcal_loads_the_core_only():
     _, loaded = _probe()
     assert "selfcal.pipeline" not in loaded
     assert "cv2" not in loaded
+    assert "dask" not in loaded
     assert {"selfcal.camera", "selfcal.errors", "selfcal.reasons"} <= loaded
 
 
-@pytest.mark.parametrize("name", ["calibrate", "CalibrationResult", "simulate", "pipeline"])
+@pytest.mark.parametrize("name", ["calibrate", "CalibrationResult", "simulate", "pipeline", "batch"])
 def test_lazy_names_resolve(name):
     assert name in dir(selfcal)
     assert getattr(selfcal, name) is not None

@@ -78,3 +78,23 @@ def test_record():
         LensModel("RADIAL", (0.1,))
     with pytest.raises(ValueError, match="at most 3"):
         distort([[0.1, 0.2]], [0.1, 0.0, 0.0, 0.1])
+
+
+def test_bic_choice_takes_the_simplest_model_within_the_margin():
+    from selfcal.errors import InputError
+    from selfcal.lens import BIC_MARGIN, bic_choice
+
+    n = 1000
+    ln = np.log(n)
+    # scores relative to the pinhole: k1 gains 1.5 (within the margin of 2: not earned), k1k2 gains 5 over k1
+    rss = np.array([100.0, 100.0 - ln - 1.5, 100.0 - 2 * ln - 6.5])
+    i, scores = bic_choice(rss, [4, 5, 6], n, 1.0)
+    assert i == 2 and np.allclose(scores - scores[0], [0.0, -1.5, -6.5])
+    # the richest is within the margin of the lowest only when the margin is wider than its gain over k1
+    assert bic_choice(rss[:2], [4, 5], n, 1.0)[0] == 0  # k1's 1.5 is not positive evidence
+    assert BIC_MARGIN == 2.0 and bic_choice(rss[:2], [4, 5], n, 1.0, margin=1.0)[0] == 1
+    assert bic_choice(rss, [4, 5, 6], n, 1.0, margin=5.5)[0] == 1  # within 5.5 of the lowest: k1 is simpler
+    # ties are broken by the rank given (e.g. a lower rung before square pixels), not by position
+    assert bic_choice([10.0, 10.0], [4, 4], n, 1.0, rank=[1, 0])[0] == 1
+    with pytest.raises(InputError, match="noise_variance and n_residuals must be positive"):
+        bic_choice(rss, [4, 5, 6], n, 0.0)

@@ -3,7 +3,7 @@
 Public names: :class:`Intrinsics`, the errors (:class:`SelfCalError`, :class:`InputError`,
 :class:`DegenerateError`), :func:`calibrate` and the :class:`CalibrationResult` it returns, and the subpackages
 ``simulate``, ``twoview``, ``polysolve``, ``kruppa``, ``motion``, ``rotating``, ``distortion``, ``pipeline``,
-``io``, ``report``.
+``io``, ``report``, and ``batch`` (many sequences on dask: ``selfcal.batch(inputs, out)``, a callable package).
 
 ``import selfcal`` loads only the camera and the errors; ``calibrate``, ``CalibrationResult`` and the
 subpackages are imported on first use (module ``__getattr__``, PEP 562), so that a program that only reads a
@@ -37,6 +37,7 @@ _SUBPACKAGES = (
     "pipeline",
     "io",
     "report",
+    "batch",
 )
 
 __all__ = [
@@ -46,6 +47,7 @@ __all__ = [
     "DegenerateError",
     "calibrate",
     "CalibrationResult",
+    "batch",
     "__version__",
 ]
 

@@ -16,6 +16,7 @@ import os
 import sys
 
 from . import __version__
+from .batch.command import add_parser as add_batch_parser
 from .demo import run_demo
 from .errors import SelfCalError
 from .pipeline.command import add_parser as add_calibrate_parser
@@ -56,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--quiet", action="store_true", help="print only the summary")
     d.set_defaults(func=_cmd_demo)
     add_calibrate_parser(sub)
+    add_batch_parser(sub)
     return p
 
 

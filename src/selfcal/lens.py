@@ -23,6 +23,11 @@ RADIAL3        (k1,k2,k3) 6 (FULL_OPENCV)
 
 ``LENS_CHOICES`` maps the short option names used by the refinements (``"none"``, ``"k1"``, ``"k1k2"``,
 ``"k1k2k3"``) to them.
+
+The refinements that climb the ladder (``selfcal.motion.bundle_adjust``, ``selfcal.rotating.calibrate``) share
+its criterion here: :func:`bic_choice` (BIC on the refined residuals, the simplest model within
+:data:`BIC_MARGIN` of the lowest) and :func:`check_lens_focal` (the refusal when the lens and the focal length
+cannot be told apart).
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InputError
+from .errors import DegenerateError, InputError
+from .reasons import Reason
 
 __all__ = [
     "MODELS",
@@ -42,6 +48,10 @@ __all__ = [
     "undistort",
     "distort_pixels",
     "undistort_pixels",
+    "BIC_MARGIN",
+    "MAX_LENS_FOCAL_REL_STD",
+    "bic_choice",
+    "check_lens_focal",
 ]
 
 #: Model name -> names of its flat parameter vector (nested: each extends the previous one).
@@ -200,3 +210,59 @@ class LensModel:
             "opencv": list(self.opencv),
             "reasons": list(self.reasons),
         }
+
+
+#: A richer lens (or a free aspect, a varying lens) is chosen only when it lowers BIC by more than this
+#: (Kass & Raftery's "positive evidence"; measured: a pinhole render at 0.14 px picked k1 = -0.004 at a BIC
+#: gain of 0.8 without it).
+BIC_MARGIN = 2.0
+#: A lens whose focal relative standard deviation exceeds this (while the pinhole's does not) cannot be told
+#: apart from the focal length (:func:`check_lens_focal`).
+MAX_LENS_FOCAL_REL_STD = 0.05
+
+
+def bic_choice(rss, n_params, n_residuals: int, noise_variance: float, *, rank=None, margin=BIC_MARGIN):
+    """``(index, scores)``: the candidate models' BIC ``rss / noise_variance + n_params ln(n_residuals)``
+    (``noise_variance``: of the richest candidate's residuals, the same for all) and the index of the chosen
+    one, the simplest (lowest ``rank``, by default ``n_params``) of those within ``margin`` of the lowest score: a
+    richer model must earn its parameters.
+
+    >>> i, bic = bic_choice([110.0, 100.5, 100.0], [4, 5, 6], 100, 1.0)
+    >>> int(i), bic.round(1).tolist()
+    (1, [128.4, 123.5, 127.6])
+    """
+    rss = np.asarray(rss, dtype=np.float64)
+    n_params = np.asarray(n_params, dtype=np.float64)
+    if rss.shape != n_params.shape or rss.size == 0:
+        raise InputError(f"need one rss and one n_params per candidate, got {rss.shape} and {n_params.shape}")
+    if not (noise_variance > 0 and n_residuals > 0):
+        raise InputError(
+            f"noise_variance and n_residuals must be positive, got {noise_variance}, {n_residuals}"
+        )
+    scores = rss / noise_variance + n_params * np.log(n_residuals)
+    rank = list(n_params) if rank is None else list(rank)
+    within = [i for i in range(len(scores)) if scores[i] <= scores.min() + margin]
+    return min(within, key=lambda i: rank[i]), scores
+
+
+def check_lens_focal(rel: float, rel0: float, lens_names, focal_names, why: str = "") -> None:
+    """Refuse (``Reason.LENS_DISTORTION``, naming both) a lens the views cannot tell from the focal length:
+    with the lens the focal's relative standard deviation ``rel`` exceeds :data:`MAX_LENS_FOCAL_REL_STD` while the
+    pinhole's, ``rel0``, does not.
+
+    >>> check_lens_focal(0.01, 0.005, ("k1",), ("f",))
+    >>> check_lens_focal(0.2, 0.01, ("k1",), ("f",))
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the lens (k1) and the focal length (f) cannot be told apart: ...
+    """
+    if rel <= MAX_LENS_FOCAL_REL_STD or not rel0 <= MAX_LENS_FOCAL_REL_STD:
+        return
+    raise DegenerateError(
+        f"the lens ({', '.join(lens_names)}) and the focal length ({', '.join(focal_names)}) cannot be told "
+        f"apart: the evidence asks for the lens, and with it the focal is uncertain to {100 * rel:.0f}% "
+        f"(a pinhole's {100 * rel0:.1f}%, but biased by the lens); views reaching the image corners, or a "
+        "lens calibrated beforehand, would separate them" + (f": {why}" if why else ""),
+        code=Reason.LENS_DISTORTION,
+        parameters=(*lens_names, *focal_names),
+    )

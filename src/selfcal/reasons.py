@@ -50,6 +50,8 @@ class Reason(enum.Enum):
     INCONSISTENT = "inconsistent"
     #: Residuals suggest lens distortion that the chosen model does not hold.
     LENS_DISTORTION = "lens-distortion"
+    #: No straight structures in the images: no edge chains that one radial lens explains as line images.
+    NO_STRAIGHT_LINES = "no-straight-lines"
     #: A degenerate configuration of points or matrices (collinear points, a singular matrix, ...).
     DEGENERATE_GEOMETRY = "degenerate-geometry"
     #: The iterative solver did not converge.
@@ -62,6 +64,10 @@ class Reason(enum.Enum):
     EVIDENCE_DISAGREES = "evidence-disagrees"
     #: An option was set that this kind of input does not use (e.g. the feature detector for a video).
     UNUSED_OPTION = "unused-option"
+    #: An output format cannot hold the result exactly (a k3 for Kalibr's radtan, a moving camera for a panorama).
+    UNREPRESENTABLE = "unrepresentable"
+    #: The self-calibrated focal length and the images' EXIF focal length disagree beyond their uncertainty.
+    EXIF_MISMATCH = "exif-mismatch"
     #: Anything else (every raise should name a more specific code; this one keeps old callers working).
     OTHER = "other"
 

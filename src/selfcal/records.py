@@ -240,7 +240,10 @@ class CalibrationResult:
     lens : selfcal.lens.LensModel or None
         The radial lens the moving camera's bundle adjustment refined with the intrinsics (OpenCV's ``k1, k2``
         on normalised coordinates about the principal point; ``PINHOLE`` when the evidence chose none), with the
-        reasons of the choice; ``None`` on the other paths.
+        reasons of the choice; the rotating camera's (frame 0's) when its maximum-likelihood refinement estimated
+        it; ``None`` on the other paths.
+    frame_lenses : tuple of selfcal.lens.LensModel or None
+        Per frame of a zoom whose lens was estimated (equal unless ``k1`` follows the zoom), beside ``frames``.
     reasons : tuple of str
         Why this path was chosen and how it ran, in words.
     warnings : tuple of Note
@@ -267,6 +270,7 @@ class CalibrationResult:
     points: np.ndarray | None = None
     distortion: Any = None
     lens: LensModel | None = None
+    frame_lenses: tuple | None = None
     reasons: tuple = ()
     warnings: tuple[Note, ...] = ()
     input: dict = field(default_factory=dict)

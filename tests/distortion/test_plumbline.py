@@ -76,14 +76,14 @@ def test_fixed_centre_has_no_covariance_and_noise_free_rms_is_zero():
 
 
 def test_weak_centre_is_a_warning():
-    # mild distortion (8 mm lens) and 3 px noise: the centre stands, weakly determined along y (about 22 px,
-    # over 2 % of the image's longer side)
+    # mild distortion (8 mm lens) and 3 px noise: the centre stands, weakly determined (cx about 23 px, cy 27 px
+    # since the search's cost is the Sampson image distance; cy alone before, at 22 px: over 2 % of the image)
     cam = radial_camera("8mm")
     s = random_lines(cam, 11, 100, noise=3.0, rng=4)
     m = plumbline(s.lines, model="polynomial")
     assert m.verdict is Verdict.WEAK and m.determinacy["cy"] is Determinacy.WEAK
     (note,) = m.warnings
-    assert note.code is Reason.WEAK_PARAMETER and note.parameters == ("cy",)
+    assert note.code is Reason.WEAK_PARAMETER and note.parameters == ("cx", "cy")
 
 
 def test_grid_search_from_far():

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
+import textwrap
 
 import pytest
 
 from selfcal.errors import InputError
-from selfcal.io import atomic
+from selfcal.io import atomic, write_outputs
 from selfcal.io.atomic import write_atomically
 
 
@@ -112,16 +116,17 @@ def test_output_path_is_a_file(tmp_path):
     assert (tmp_path / "f").read_text() == "a file"
 
 
-@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root ignores directory permissions")
-def test_read_only_directory(tmp_path):
-    d = tmp_path / "ro"
-    d.mkdir()
-    d.chmod(0o500)
-    try:
-        with pytest.raises(InputError, match="cannot write in output directory"):
-            write_atomically({d / "a.txt": "x"})
-    finally:
-        d.chmod(0o700)
+def test_read_only_directory(tmp_path, monkeypatch):
+    """A folder where no file can be created (as EACCES says it; root ignores permissions, so the refusal is
+    made by the operating system's answer, not by chmod)."""
+
+    def denied(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(atomic.tempfile, "mkstemp", denied)
+    with pytest.raises(InputError, match="cannot write in output directory .*Permission denied"):
+        write_atomically({tmp_path / "ro" / "a.txt": "x"})
+    assert _listing(tmp_path) == []  # the folder it made is gone again
 
 
 def test_same_target_twice(tmp_path):
@@ -138,3 +143,90 @@ def test_files_get_the_usual_permissions(tmp_path):
         os.umask(old)
     assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o640
     assert (tmp_path / "b.yaml").stat().st_mode & 0o777 == 0o640
+
+
+def test_remove_goes_with_the_write(tmp_path):
+    (tmp_path / "a.txt").write_text("old a")
+    (tmp_path / "report.html").write_text("old report")
+    with pytest.raises(InputError, match=r"refusing to overwrite existing output .*report\.html"):
+        write_atomically({tmp_path / "b.txt": "new"}, remove=[tmp_path / "report.html"])
+    assert _listing(tmp_path) == ["a.txt", "report.html"]
+
+    def boom(p):
+        raise RuntimeError("encoder crashed")
+
+    with pytest.raises(RuntimeError):  # a failure keeps the file to remove, as it keeps the replaced ones
+        write_atomically(
+            {tmp_path / "a.txt": "new", tmp_path / "b.txt": boom},
+            force=True,
+            remove=[tmp_path / "report.html"],
+        )
+    assert (tmp_path / "report.html").read_text() == "old report"
+    write_atomically(
+        {tmp_path / "a.txt": "new"}, force=True, remove=[tmp_path / "report.html", tmp_path / "x"]
+    )
+    assert _listing(tmp_path) == ["a.txt"]
+
+
+def test_force_without_report_removes_the_old_report(minimal_result, tmp_path):
+    """``--force --no-report`` after a run with a report: the folder holds one run, not the old page beside the
+    new calibration (and without --force, the old page blocks the run like any earlier output)."""
+    write_outputs(minimal_result, tmp_path)
+    assert (tmp_path / "report.html").is_file()
+    (tmp_path / "calibration.json").unlink()
+    with pytest.raises(InputError, match="report.html"):
+        write_outputs(minimal_result, tmp_path, report=False)
+    written = write_outputs(minimal_result, tmp_path, force=True, report=False)
+    assert not (tmp_path / "report.html").exists() and "report.html" not in written
+    assert sorted(_listing(tmp_path)) == sorted(["colmap", *written])
+
+
+#: A child that writes three files, the second slowly (a content callable), and says when it is in there.
+_CHILD = """
+import sys, time, types
+from pathlib import Path
+import selfcal
+# selfcal.io.atomic without the writers the package's __init__ loads (OpenCV, SciPy): a fast start
+io = types.ModuleType("selfcal.io")
+io.__path__ = [str(Path(selfcal.__file__).parent / "io")]
+sys.modules["selfcal.io"] = io
+from selfcal.io.atomic import write_atomically
+out = Path(sys.argv[1])
+def slow(p):
+    p.write_text("half a fi")
+    print("writing", flush=True)
+    time.sleep(30)
+    p.write_text("a whole file")
+try:
+    write_atomically({out / "a.txt": "new a", out / "b.yaml": slow, out / "c.txt": "new c"}, force=True)
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+    sys.exit(130)
+print("done", flush=True)
+"""
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_while_writing_leaves_the_folder_as_it_was(tmp_path, sig):
+    (tmp_path / "a.txt").write_text("old a")
+    child = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent(_CHILD), str(tmp_path)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert child.stdout.readline().strip() == "writing"
+        hidden = [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
+        assert len(hidden) == 2  # a.txt's and b.yaml's temporaries, mid-run
+        child.send_signal(sig)
+        rest = child.communicate(timeout=20)[0]
+    finally:
+        if child.poll() is None:
+            child.kill()
+    if sig == signal.SIGTERM:
+        assert child.returncode == -signal.SIGTERM  # the signal's own effect, after the clean-up
+    else:
+        assert child.returncode == 130 and rest.strip() == "interrupted"  # KeyboardInterrupt, as without us
+    assert _listing(tmp_path) == ["a.txt"]  # no temporary, no half file, nothing new
+    assert (tmp_path / "a.txt").read_text() == "old a"

@@ -5,6 +5,7 @@ matches come out of a COLMAP database."""
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -12,8 +13,17 @@ import pytest
 from selfcal import Intrinsics
 from selfcal.distortion.sampling import model_from_samples
 from selfcal.errors import InputError
-from selfcal.io import colmap_camera, read_colmap_matches, read_colmap_model, write_colmap
+from selfcal.io import (
+    colmap_camera,
+    colmap_text,
+    read_calibration,
+    read_colmap_matches,
+    read_colmap_model,
+    write_calibration,
+    write_colmap,
+)
 from selfcal.lens import LensModel, distort_pixels, undistort_pixels
+from selfcal.pipeline.inputs import Source
 
 try:  # COLMAP itself is the judge of what we write; it is the "bench" extra (pip install -e ".[test,bench]")
     import pycolmap
@@ -302,3 +312,61 @@ def test_pycolmap_reprojects_the_real_tracks_through_the_lens(webcam_result, tmp
     pinhole = dataclasses.replace(r, lens=LensModel("PINHOLE"))
     write_colmap(pinhole, tmp_path / "pinhole")
     assert pycolmap.Reconstruction(str(tmp_path / "pinhole")).compute_mean_reprojection_error() > 5
+
+
+def _named(result, names):
+    """The real result with its posed views renamed (as the pipeline names files from several folders)."""
+    views = [v for v, e in enumerate(result.diagnostics.rms_per_view) if np.isfinite(e)]
+    all_names = list(result.diagnostics.names)
+    for v, n in zip(views, names, strict=False):
+        all_names[v] = n
+    used = [all_names[v] for v in views]  # what calibrate records as the views it used
+    diagnostics = dataclasses.replace(result.diagnostics, names=tuple(all_names))
+    return dataclasses.replace(result, diagnostics=diagnostics, input={**result.input, "used": used})
+
+
+@needs_pycolmap
+def test_names_with_spaces_survive_pycolmap(moving_result, tmp_path):
+    # COLMAP reads a name up to its first space: written as-is, all three would be read back as "holiday"
+    spaced = ["holiday 1.jpg", "holiday  2.jpg", "holiday\t3 100%.jpg", "holiday%201.jpg"]
+    r = _named(moving_result, spaced)
+    n = min(len(r.poses), len(spaced))
+    write_colmap(r, tmp_path / "ours")
+    assert "percent-encoded" in (tmp_path / "ours" / "images.txt").read_text()
+    rec = pycolmap.Reconstruction(str(tmp_path / "ours"))
+    theirs = sorted(im.name for im in rec.images.values())
+    assert len(set(theirs)) == rec.num_images() == len(r.poses)
+    assert "holiday%201.jpg" in theirs and "holiday%25201.jpg" in theirs  # a literal %20 stays itself
+    # through COLMAP's own writer and back to our reader: the names as they were
+    (tmp_path / "theirs").mkdir()
+    rec.write_text(str(tmp_path / "theirs"))
+    back = [im.name for im in read_colmap_model(tmp_path / "theirs").images]
+    assert set(spaced[:n]) <= set(back) and len(set(back)) == len(back)
+
+
+@needs_pycolmap
+def test_same_file_name_in_two_folders(moving_result, tmp_path):
+    """Two folders each holding IMG_0001.jpg: the pipeline's names (Source.names) tell them apart, and so do
+    images.txt, pycolmap and calibration.json's poses."""
+    paths = [tmp_path / f"day{d}" / f"IMG_000{k}.jpg" for d in (1, 2) for k in (1, 2, 3)]
+    names = Source("images", tuple(paths)).names
+    assert names[:2] == ("day1/IMG_0001.jpg", "day1/IMG_0002.jpg") and names[3] == "day2/IMG_0001.jpg"
+    r = _named(moving_result, [names[0], names[3], names[1], names[4]])
+    write_colmap(r, tmp_path / "colmap")
+    rec = pycolmap.Reconstruction(str(tmp_path / "colmap"))
+    got = {im.image_id: im.name for im in rec.images.values()}
+    assert (
+        got[1] == "day1/IMG_0001.jpg" and got[2] == "day2/IMG_0001.jpg" and len(set(got.values())) == len(got)
+    )
+    path = write_calibration(r, tmp_path / "calibration.json")
+    poses = [p["image"] for p in json.loads(path.read_text())["poses"]]
+    assert poses[:2] == ["day1/IMG_0001.jpg", "day2/IMG_0001.jpg"] and len(set(poses)) == len(poses)
+    # read back (names from the poses), written again: still apart
+    again = colmap_text(read_calibration(path))["images.txt"]
+    assert "day1/IMG_0001.jpg" in again and "day2/IMG_0001.jpg" in again
+
+
+def test_reader_refuses_a_repeated_name(tmp_path):
+    images = "1 1 0 0 0 0 0 0 1 a b.png\n\n2 1 0 0 0 0 0 1 1 a%20b.png\n\n"
+    with pytest.raises(InputError, match=r"image line 2: image name 'a b.png' repeats image line 1"):
+        read_colmap_model(_model_dir(tmp_path, images=images))

@@ -25,8 +25,7 @@ def test_moving_camera_recovers_k(moving_small, moving_small_result):
     assert abs(r.intrinsics.cx - K.cx) < 4 and abs(r.intrinsics.cy - K.cy) < 4
     assert r.intrinsics.skew == 0.0 and "skew" not in r.stddev
     # the stated uncertainty covers the error (|z| < 3; measured 0.5, 0.5, 0.5, 0.2) and is not inflated
-    # (measured 2.6 px on a focal of 360, 1.8 and 6.9 px on the principal point of a 400x300 image: the
-    # four-view jackknife widens cy)
+    # (bounds: 1 % of the focal, 12 px on the principal point of a 400x300 image)
     for name, bound in (("fx", 0.01 * K.fx), ("fy", 0.01 * K.fy), ("cx", 12.0), ("cy", 12.0)):
         err = getattr(r.intrinsics, name) - getattr(K, name)
         assert 0 < r.stddev[name] < bound and abs(err) < 3 * r.stddev[name]
@@ -35,7 +34,7 @@ def test_moving_camera_recovers_k(moving_small, moving_small_result):
     assert len(r.poses) == 4 and r.rms < 1.0
     assert r.input["kind"] == "images" and len(r.input["used"]) == 4
     assert any("started from the Kruppa equations" in why for why in r.reasons)
-    # the only note: the four-view jackknife leaves cy weak in this nearly coplanar layout (stated, not hidden)
+    # the only note it may carry: cy weak in this nearly coplanar four-view layout (stated, not hidden)
     assert all(w.code is Reason.WEAK_PARAMETER and set(w.parameters) <= {"cy"} for w in r.warnings)
     assert all(r.determinacy[n] is Determinacy.DETERMINED for n in ("fx", "fy", "cx", "cy"))
     # a pinhole render: the lens ladder stays at none, and says why
@@ -94,8 +93,10 @@ def test_pure_translation_is_refused(translation_seq):
 
 
 def test_single_image_is_refused(moving_small):
-    with pytest.raises(InputError, match="single usable image.*at least two"):
+    # one image goes to its lens alone (lines in it); a scene of textured blobs has none
+    with pytest.raises(DegenerateError, match="no straight lines") as exc:
         calibrate([moving_small.images[0]], progress=False)
+    assert exc.value.code is Reason.NO_STRAIGHT_LINES
 
 
 def test_single_usable_image_names_the_skipped_file(tmp_path, moving_small):
@@ -105,7 +106,7 @@ def test_single_usable_image_names_the_skipped_file(tmp_path, moving_small):
     cv2.imwrite(str(good), moving_small.images[0])
     bad = tmp_path / "bad.png"
     bad.write_bytes(good.read_bytes()[:300])
-    with pytest.raises(InputError, match=r"single usable image \(good.png\).*skipped bad.png"):
+    with pytest.raises(DegenerateError, match=r"no straight lines.*skipped bad.png"):
         calibrate([str(bad), str(good)], progress=False)
 
 

@@ -143,6 +143,7 @@ def refuse(code):
     return run
 
 
+@pytest.mark.slow  # ~45 s: two full paths; the refusals it chains are each checked in the default run below
 def test_a_rotating_fit_of_a_moving_camera_falls_back_to_the_moving_path(monkeypatch, moving_small):
     """The homographies of a moving camera (a dominant plane, or a wide view of a distant scene) taken for a zoom:
     the rotating fit is not one camera, so the moving path answers, and says why."""
@@ -169,8 +170,10 @@ def test_each_rotating_check_alone_refuses_that_fit(monkeypatch, moving_small):
         exc.value
     )
     monkeypatch.setattr(rotating, "TRANSFER_FACTOR", np.inf)
+    # the pinhole fit: with --distortion auto a per-frame k1 soaks up enough parallax that the aspects agree
+    # within their (wider) uncertainty, and the transfer check above is the guard that remains
     with pytest.raises(DegenerateError, match=r"not one lens: the aspect fx/fy of frame \d") as exc:
-        calibrate(list(moving_small.images), progress=False)
+        calibrate(list(moving_small.images), progress=False, distortion="none")
     assert exc.value.code is Reason.INCONSISTENT
 
 

@@ -157,10 +157,9 @@ def test_skipped_files_are_named_in_a_later_refusal(tmp_path, moving_small):
     cv2.imwrite(str(good), moving_small.images[0])
     cv2.imwrite(str(cut), moving_small.images[1])
     cut.write_bytes(cut.read_bytes()[:500])
-    with pytest.raises(
-        InputError, match=r"a single usable image \(a\.png\).*\(skipped b\.png: truncated PNG"
-    ):
-        _stage([good, cut])
+    # one usable image goes on alone (to its lens, by its straight lines): the skipped file is noted
+    fs = _stage([good, cut])
+    assert fs.correspondences.n_views == 1 and "skipped b.png: truncated PNG" in fs.skipped[0]
     exc = DegenerateError("fx is undetermined", code=Reason.UNDETERMINED_PARAMETER, parameters=("fx",))
     skipped = (Note(Reason.SKIPPED_INPUT, "skipped b.png: truncated PNG (no IEND chunk)"),)
     out = mention_skipped(exc, skipped)

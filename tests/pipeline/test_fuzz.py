@@ -1,17 +1,20 @@
 """Property tests: random bytes as images, random matches, random correspondence files and random option values
-on the command line never crash with anything but a one-line ``SelfCalError`` (exit 2, one line on stderr)."""
+on the command line never crash with anything but a one-line ``SelfCalError`` (exit 2, one line on stderr);
+random matches of no camera are refused; random small scenes of a known camera are right or refused (slow)."""
 
 from __future__ import annotations
 
 import json
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from selfcal import InputError, SelfCalError, calibrate, cli
+from selfcal import DegenerateError, InputError, SelfCalError, calibrate, cli
 from selfcal.pipeline import read_correspondences, read_image
 from selfcal.pipeline.options import leaves
+from selfcal.simulate import multi_view
 
 PNG = b"\x89PNG\r\n\x1a\n"
 JPEG = b"\xff\xd8\xff\xe0"
@@ -36,21 +39,68 @@ def test_random_bytes_as_an_image(tmp_path, head, body):
     n=st.integers(0, 40),
     structured=st.booleans(),
 )
-def test_random_matches_through_calibrate(tmp_path, seed, n_views, n, structured):
+def test_random_matches_are_refused(tmp_path, seed, n_views, n, structured):
+    """Matches of no camera (noise, or one image shift copied: no rotation of a camera makes it) hold no
+    calibration: every answer would be wrong, so the only right outcome is a refusal."""
     rng = np.random.default_rng(seed)
     matches = []
     for i in range(n_views - 1):
-        x1 = rng.uniform(0, 320, (n, 2))
+        x1 = rng.uniform(0, 1, (n, 2)) * (319, 239)  # inside the image: refused for their geometry
         # structured: a shifted copy (a translation, a homography) rather than noise
-        x2 = x1 + rng.normal(5, 1, 2) if structured else rng.uniform(0, 320, (n, 2))
+        x2 = x1 + rng.normal(5, 1, 2) if structured else rng.uniform(0, 1, (n, 2)) * (319, 239)
+        x2 = np.clip(x2, 0, (319, 239))
         matches.append({"i": i, "j": i + 1, "x1": x1.tolist(), "x2": x2.tolist()})
     p = tmp_path / "m.json"
     p.write_text(json.dumps({"image_size": [320, 240], "matches": matches}))
+    with pytest.raises(SelfCalError) as err:
+        calibrate(p, progress=False)
+    assert "\n" not in str(err.value)
+
+
+def _right(result, K) -> list[str]:
+    """What is wrong with ``result`` against the true ``K``: a focal length over 1 % off, or a true value
+    outside the stated 3 sigma (or a parameter estimated without a sigma)."""
+    wrong = []
+    for name in ("fx", "fy", "cx", "cy"):
+        est, truth = getattr(result.intrinsics, name), getattr(K, name)
+        sd = result.stddev.get(name)
+        if name in ("fx", "fy") and abs(est / truth - 1) > 0.01:
+            wrong.append(f"{name} {est:.1f} is {100 * (est / truth - 1):+.2f} % from {truth:.1f}")
+        if sd is None or abs(est - truth) > 3 * sd:
+            wrong.append(f"{name} {est:.1f} vs {truth:.1f}: outside 3 sigma ({sd})")
+    return wrong
+
+
+@pytest.mark.slow
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_views=st.integers(3, 6),
+    n_points=st.integers(20, 150),
+    noise=st.sampled_from([0.1, 0.5, 1.0]),
+    rotation=st.sampled_from([(0.5, 3.0), (5.0, 15.0), (10.0, 30.0)]),
+)
+def test_right_or_refused(tmp_path, seed, n_views, n_points, noise, rotation):
+    """Small random scenes of a known camera as correspondence files: ``calibrate`` either refuses
+    (``DegenerateError`` / ``InputError``) or answers with the truth within 1 % on the focal lengths and
+    within 3 stated sigma on each parameter (about a minute per example here: slow)."""
+    scene = multi_view(
+        np.random.default_rng(seed),
+        n_views=n_views,
+        n_points=n_points,
+        noise=noise,
+        rotation_deg=rotation,
+        translation=(1.5, 3),
+    )
+    obs = scene.observations
+    tracks = [[None if np.isnan(q[0]) else q.tolist() for q in obs[:, k]] for k in range(obs.shape[1])]
+    p = tmp_path / "tracks.json"
+    p.write_text(json.dumps({"image_size": list(scene.image_size), "tracks": tracks}))
     try:
         r = calibrate(p, progress=False)
-    except SelfCalError:
+    except (DegenerateError, InputError):
         return
-    assert np.isfinite(r.intrinsics.params).all()
+    assert not _right(r, scene.K), _right(r, scene.K)
 
 
 _numbers = st.one_of(

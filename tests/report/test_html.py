@@ -20,7 +20,7 @@ import pytest
 
 from selfcal import Intrinsics
 from selfcal.determinacy import Determinacy
-from selfcal.distortion import RadialModel
+from selfcal.distortion import RadialModel, plumbline
 from selfcal.errors import InputError
 from selfcal.io import write_report
 from selfcal.lens import LensModel, undistort_pixels
@@ -29,6 +29,7 @@ from selfcal.records import CalibrationResult, Configuration, Diagnostics
 from selfcal.report import render_html
 from selfcal.report.html import HISTOGRAM_BINS, _lens_rectified, _rectified_preview
 from selfcal.report.svg import histogram_bins
+from selfcal.simulate import radial_camera, random_lines
 
 
 @pytest.fixture(scope="module")
@@ -155,19 +156,30 @@ def test_every_warning_with_its_code(minimal, moving):
         assert f"{len(r.warnings)} warnings</span>" in page
 
 
-def test_badge(minimal):
-    assert '<span class="badge ok">no warnings</span>' in render_html(minimal)
-    weak = dataclasses.replace(minimal, determinacy={"fx": Determinacy.DETERMINED, "cy": Determinacy.WEAK})
-    page = render_html(weak)
-    assert "no warnings" not in page and "weak: cy" in page
-    fallback = dataclasses.replace(minimal, warnings=(Note(Reason.FALLBACK, "kept the weighted fit"),))
-    assert "no warnings" not in render_html(fallback)
+def test_badge(minimal, moving):
+    """The green badge only on a real answer with nothing to say against it; a degenerate configuration, a
+    fallback, a warning, a weak parameter or a missing uncertainty each turn it amber, naming why."""
+    assert not moving.warnings and moving.stddev
+    assert '<span class="badge ok">no warnings</span>' in render_html(moving)
+    cases = {
+        "degenerate configuration": dataclasses.replace(moving, configuration=Configuration.DEGENERATE),
+        "fallback: 1 warning": dataclasses.replace(
+            moving, warnings=(Note(Reason.FALLBACK, "the moving path refused; the rotating path answered"),)
+        ),
+        "weak: cy": dataclasses.replace(moving, determinacy={**moving.determinacy, "cy": Determinacy.WEAK}),
+        "no uncertainty": dataclasses.replace(moving, covariance=None, stddev={}),
+        "no uncertainty ": minimal,  # (a record with no covariance at all)
+    }
+    for words, r in cases.items():
+        page = render_html(r)
+        assert "no warnings" not in page, words
+        assert f'<span class="badge warn">{words.strip()}</span>' in page
 
 
 def test_minimal_report_says_what_it_does_not_show(minimal):
     page = render_html(minimal)
     assert _sections(page) == ["decision", "absent", "details"]
-    assert "no warnings" in page and "700.00" in page
+    assert "no uncertainty" in page and "700.00" in page
     for line in ("matches and epipolar lines", "Kruppa candidates", "residual histogram", "uncertainty"):
         assert line in page
 
@@ -389,3 +401,49 @@ def test_lens_rectified_thumbnail_moves_a_dot_as_the_lens(webcam):
 def test_no_lens_section_for_a_pinhole(moving):
     page = render_html(dataclasses.replace(moving, lens=LensModel("PINHOLE", reasons=("pinhole by BIC",))))
     assert "lens" not in _sections(page)
+
+
+@pytest.fixture(scope="module")
+def distortion_path(real_moving):
+    """A result as ``calibrate(mode="distortion")`` fills it (``pipeline.stages.lens.distortion_only``: the
+    intrinsics are the radial model's virtual pinhole, no covariance of its own, no reprojection residuals),
+    around a REAL plumbline calibration of an 8 mm lens from 8 noisy line images (about 3 s)."""
+    cam = radial_camera("8mm")
+    sample = random_lines(cam, n_lines=8, n_points=30, noise=0.3, rng=0)
+    model = plumbline(sample.lines, model="polynomial")
+    f0 = float(model.f(np.array([0.0]))[0])
+    r = real_moving.result
+    diag = Diagnostics(names=r.diagnostics.names, pairs=r.diagnostics.pairs)
+    return dataclasses.replace(
+        r,
+        intrinsics=Intrinsics(f0, f0, *model.centre),
+        image_size=cam.image_size,
+        method="distortion",
+        covariance=None,
+        stddev={},
+        determinacy={},
+        poses=None,
+        points=None,
+        lens=None,
+        distortion=model,
+        rms=model.rms,
+        diagnostics=diag,
+    )
+
+
+def test_distortion_path_has_uncertainty_and_residuals(distortion_path):
+    r, m = distortion_path, distortion_path.distortion
+    assert set(m.stddev) == {"cx", "cy"} and len(m.line_residuals) == 8
+    page = render_html(r)
+    assert {"uncertainty", "residuals", "distortion"} <= set(_sections(page))
+    # the centre's two sigmas, on the page as drawn
+    assert _svg(page, "uncertainty of each parameter").count('class="band2"') == 2
+    assert f"{r.intrinsics.cx:.2f} ± {2 * m.stddev['cx']:.3g}" in page
+    # the lens fit's residuals: one bar per non-empty bin of the real line residuals (milliradians)
+    angles = 1e3 * np.abs(np.concatenate([np.ravel(a) for a in m.line_residuals]))
+    counts, _ = histogram_bins(angles, HISTOGRAM_BINS)
+    assert _svg(page, "residuals").count('class="s0 bar"') == np.count_nonzero(counts) > 3
+    assert f"{angles.size} rays of the lens fit's lines" in page and f"{m.rms:.3g} px rms" in page
+    absent = page[page.index('id="absent"') :] if 'id="absent"' in page else ""
+    assert "uncertainty of each parameter" not in absent and "residual histogram" not in absent
+    assert "no uncertainty" not in page  # the centre has one

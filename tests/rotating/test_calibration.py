@@ -275,10 +275,11 @@ def test_noise_free_ml_every_model(model, n_h, rng):
     _assert_same(res, Ks, R, 1e-4)
 
 
-def test_ml_jacobian_is_the_derivative_of_the_residuals(rng):
+@pytest.mark.parametrize("n_k,variation", [(0, "shared"), (2, "shared"), (2, "inverse-focal"), (1, "per-frame")])
+def test_ml_jacobian_is_the_derivative_of_the_residuals(rng, n_k, variation):
     from scipy.optimize._numdiff import approx_derivative
 
-    from selfcal.rotating.refine import _MLProblem, _Model
+    from selfcal.rotating.refine import _Lens, _MLProblem, _Model
 
     n = 3
     p = np.tile([1.5, 1.6, 0.01, -0.02], n + 1) + 0.01 * rng.normal(size=4 * (n + 1))
@@ -286,10 +287,12 @@ def test_ml_jacobian_is_the_derivative_of_the_residuals(rng):
     u0 = rng.uniform(-0.5, 0.5, (20, 2))
     point_of = np.concatenate([rng.permutation(20)[:15] for _ in range(n)])
     frame = np.repeat(np.arange(1, n + 1), 15)
+    lens = _Lens(n_k, variation, n + 1)
+    l = -0.1 + 0.05 * rng.normal(size=lens.n_l)
     ml = _MLProblem(
-        _Model("varying", n + 1, 1.0), p.size, w.size, u0, point_of, frame, rng.normal(size=(45, 2))
+        _Model("varying", n + 1, 1.0), lens, p.size, w.size, u0, point_of, frame, rng.normal(size=(45, 2))
     )
-    x = np.concatenate([p, w.ravel(), u0.ravel() + 0.01])
+    x = np.concatenate([p, l, w.ravel(), u0.ravel() + 0.01])
     J = ml.jacobian(x).toarray()
     assert np.allclose(J, approx_derivative(ml.residuals, x, method="3-point"), atol=1e-7)
 

@@ -2,7 +2,10 @@
 
 import selfcal.simulate as sim
 
-MODULES = (sim.luong_faugeras, sim.seo_hong, sim.radial, sim.lenses, sim.scene, sim.render, sim.sequences)
+MODULES = (
+    sim.luong_faugeras, sim.seo_hong, sim.radial, sim.lenses, sim.scene, sim.render, sim.sequences, sim.courtyard,
+    sim.zoom_lens,
+)  # fmt: skip
 # The renderer's names from before it was split into lenses, scene, render and sequences.
 RENDERER = {
     "RENDER_IMAGE_SIZE", "Lens", "PolynomialLens", "FisheyeLens", "CallableLens", "TexturedScene", "make_scene",

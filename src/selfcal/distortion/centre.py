@@ -1,7 +1,9 @@
 """The distortion centre (Tardif–Sturm–Roy, section 4.2): the geometric cost (sum over lines of the squared
 angles between the rays and the best plane through the optical centre), the exhaustive grid search (vectorised
 over centres with the polynomial f), the alternation of f (eq. 4) with the linearised centre update (eq. 6) on a
-coarse-step discrete f (a few compass moves where eq. 6 stalls), the optional non-linear refinement of the
+coarse-step discrete f or the even polynomial (a few compass moves where eq. 6 stalls; a step is accepted when it
+lowers the Sampson image cost, :meth:`_Problem.cost`, which unlike the angles does not fall as the centre drifts
+away), the optional non-linear refinement of the
 polynomial model (:mod:`.refine`), and the centre's uncertainty from the curvature of the cost, judged by
 :mod:`selfcal.determinacy` (the centre is a length: refused when its standard deviation exceeds 10 % of the
 image's longer side).
@@ -105,6 +107,7 @@ class _Problem:
         self.image_size = tuple(float(v) for v in (extent if image_size is None else image_size))
         self.scale = float(np.hypot(*(ls.points - c0).T).max())
         self.line_of_point = ls.line_of_point
+        self.even = False  # the polynomial f of even powers only (model "even")
         self.step = 1.0  # px between the samples of the discrete f (coarser while searching the centre)
 
     def centred(self, c: np.ndarray) -> np.ndarray:
@@ -126,25 +129,39 @@ class _Problem:
         d = self.centred(c)
         a = self._check_radial(d)
         r = np.hypot(d[:, 0], d[:, 1])
-        if (model or self.model) == "polynomial":
-            mu = solve_polynomial(d, self.ls.triplets, self.degree)[0]
+        if (model or self.model) != "discrete":
+            mu = solve_polynomial(d, self.ls.triplets, self.degree, even=self.even)[0]
             return mu, np.polynomial.polynomial.polyval(r, mu)
         # the same smoothness prior at any sample step: |D2 v|^2 grows as step^3, trace(N) / K as step
         h = self.step
         v = solve_discrete(d, self.ls.triplets, h / self.scale, self.smoothness / h**4, cofactors=a)
         return v, np.interp(r * self.scale, h * np.arange(v.size), v)
 
-    def cost(self, c: np.ndarray, fv: np.ndarray) -> float:
+    def cost(self, c: np.ndarray, params: np.ndarray) -> float:
+        """The search's cost at centre ``c`` for the fitted ``params``: the sum of squared Sampson image distances
+        (normalised units) of the points to their lines' curves (:func:`.refine.sampson_distances`). Unlike
+        the angles of :func:`line_angles` it does not depend on the scale of f, which moves with the centre:
+        measured on edge chains of a rendered fisheye, the angle cost fell 160-fold as the centre drifted 1700
+        px away from the truth, the image cost rose 2000-fold."""
         d = self.centred(c)
-        ang = line_angles(d, _rescale(d, fv), self.ls.starts, self.line_of_point)
-        return float(np.sum(ang**2))
+        r = np.hypot(d[:, 0], d[:, 1])
+        if self.model != "discrete":
+            P = np.polynomial.polynomial
+            fv, dfv = P.polyval(r, params), P.polyval(r, P.polyder(params))
+        else:
+            h = self.step / self.scale
+            i = np.clip(np.floor(r / h).astype(np.int64), 0, params.size - 2)
+            fv = np.interp(r, h * np.arange(params.size), params)
+            dfv = (params[i + 1] - params[i]) / h
+        res = sampson_distances(d, fv, dfv, self.ls.starts, self.line_of_point)[0]
+        return float(np.sum(res**2))
 
     def grid_costs(self, centres: np.ndarray, chunk: int = 32) -> np.ndarray:
         """Geometric cost of the polynomial fit at each of ``centres`` (``(G, 2)`` pixels), vectorised."""
         out = []
         for k in range(0, len(centres), chunk):
             d = (self.ls.points[None] - centres[k : k + chunk, None]) / self.scale
-            mu = solve_polynomial(d, self.ls.triplets, self.degree)[0]
+            mu = solve_polynomial(d, self.ls.triplets, self.degree, even=self.even)[0]
             r = np.hypot(d[..., 0], d[..., 1])
             fv = np.sum(mu[:, None, :] * r[..., None] ** np.arange(self.degree + 1), axis=-1)
             out.append(
@@ -159,7 +176,7 @@ class _Problem:
         while radius >= stop:
             for p in c + radius * np.column_stack([np.cos(ang), np.sin(ang)]):
                 params, fv = self.fit(p)
-                Cp = self.cost(p, fv)
+                Cp = self.cost(p, params)
                 if Cp < C:
                     return (p, params, fv), Cp
             radius /= 2
@@ -169,7 +186,8 @@ class _Problem:
         """Non-linear refinement (:mod:`.refine`) of the centre and the polynomial f from the linear solution
         at ``c``, the centre kept within 10 px of it (far from it the odd powers absorb the offset)."""
         s = self.scale
-        cn, mu = refine_nonlinear(self.ls, self.ls.points / s, c / s, params, trust=10.0 / s)
+        free = np.arange(2, params.size, 2) if self.even else None
+        cn, mu = refine_nonlinear(self.ls, self.ls.points / s, c / s, params, trust=10.0 / s, free=free)
         d = self.centred(cn * s)
         return cn * s, mu, np.polynomial.polynomial.polyval(np.hypot(d[:, 0], d[:, 1]), mu)
 
@@ -209,7 +227,7 @@ class _Problem:
     def to_model(self, c, params, **info) -> RadialModel:
         s = self.scale
         r_max = float(np.hypot(*(self.ls.points - c).T).max())
-        if self.model == "polynomial":
+        if self.model != "discrete":
             coeffs = s * params / s ** np.arange(params.size)
             return RadialModel.polynomial(c, coeffs, max_radius=r_max, **info)
         return RadialModel.discrete(c, s * params, step=self.step, **info)
@@ -233,9 +251,12 @@ def search_centre(
 ) -> RadialModel:
     """Distortion function and centre from prepared lines (see :func:`selfcal.distortion.plumbline`, which
     defines the result's fields)."""
-    pb = _Problem(ls, np.asarray(c0, dtype=np.float64), "discrete", degree, smoothness, image_size)
+    # the alternation runs on the discrete f, or on the even polynomial itself (it has no odd powers to absorb
+    # the centre's offset; measured on OcamCalib's image: fit RMS 0.31 px against 1.75 px through the discrete f)
+    search_model = "even" if model == "even" else "discrete"
+    pb = _Problem(ls, np.asarray(c0, dtype=np.float64), search_model, degree, smoothness, image_size)
     c = np.asarray(c0, dtype=np.float64)
-    pb.step = search_step
+    pb.step, pb.even = search_step, model == "even"
     path = [c.copy()]
     if search == "grid":
         g = np.arange(-grid_radius, grid_radius + 1e-9, grid_step)
@@ -253,7 +274,7 @@ def search_centre(
         # The alternation runs on the smoothed discrete f: the odd powers of eq. (1) let a polynomial absorb
         # part of a centre offset, which makes its eq. (6) steps unreliable far from the optimum.
         params, fv = pb.fit(c)
-        C = pb.cost(c, fv)
+        C = pb.cost(c, params)
         history.append(C)
         status, converged = f"{search}: stopped after {max_iter} iterations", False
         compass_left = 20
@@ -262,13 +283,13 @@ def search_centre(
             best = None
             for t in (1.0, 0.5, 0.25, 0.125, 0.0625):  # backtrack until the geometric cost goes down
                 cand = (c + t * delta, *pb.fit(c + t * delta))
-                Cn = pb.cost(cand[0], cand[2])
+                Cn = pb.cost(cand[0], cand[1])
                 if Cn < C:
                     best, C = cand, Cn
                     if t == 1.0:  # eq. (6) tends to undershoot: extend the step while it keeps paying
                         for t2 in (2.0, 4.0):
                             cand2 = (c + t2 * delta, *pb.fit(c + t2 * delta))
-                            C2 = pb.cost(cand2[0], cand2[2])
+                            C2 = pb.cost(cand2[0], cand2[1])
                             if C2 >= C:
                                 break
                             best, C, t = cand2, C2, t2
@@ -291,7 +312,7 @@ def search_centre(
                 break
     pb.model, pb.step = model, 1.0
     params, fv = pb.fit(c)
-    if search != "none" and refine and model == "polynomial":
+    if search != "none" and refine and model != "discrete":
         c, params, fv = pb.refine(c, params)
         path.append(c.copy())
         status += ", refined"
@@ -299,7 +320,7 @@ def search_centre(
     if search != "none":
         cov, sd, levels = pb.check_determined(c)
         core = {"covariance": cov, "parameter_names": CENTRE_NAMES, "stddev": sd, "determinacy": levels}
-    history.append(pb.cost(c, fv))
+    history.append(pb.cost(c, params))
     ang = line_angles(pb.centred(c), _rescale(pb.centred(c), fv), ls.starts, pb.line_of_point)
     warnings = _notes(core, converged, max_iter)
     model = pb.to_model(c, params)

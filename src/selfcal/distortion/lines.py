@@ -29,7 +29,7 @@ from ..reasons import Reason
 
 __all__ = ["MODELS", "LineSet", "prepare_lines", "triplet_cofactors", "solve_polynomial", "solve_discrete"]
 
-MODELS = ("discrete", "polynomial")
+MODELS = ("discrete", "polynomial", "even")
 
 
 @dataclass(frozen=True)
@@ -106,10 +106,13 @@ def triplet_cofactors(d: np.ndarray, triplets: np.ndarray) -> np.ndarray:
     return np.stack([det(p1, p2), det(p2, p0), det(p0, p1)], axis=-1)
 
 
-def solve_polynomial(d: np.ndarray, triplets: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
+def solve_polynomial(
+    d: np.ndarray, triplets: np.ndarray, degree: int, even: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (1) + (4) for normalised centred points ``d`` (``(..., M, 2)``, batched over centres): returns
     ``(mu, sv)`` with ``mu`` ``(..., degree+1)`` the coefficients of ``f(rho) = sum mu_i rho^i`` scaled to
-    ``mu_0 = 1``, and ``sv`` the smallest singular value (the algebraic residual).
+    ``mu_0 = 1``, and ``sv`` the smallest singular value (the algebraic residual). ``even``: only the even
+    powers (a smooth lens has ``f'(0) = 0``; the odd ones are then 0 in ``mu``).
 
     The homogeneous system ``A mu = 0`` is solved by SVD after whitening with the Cholesky factor of
     ``V^T V`` (``V`` the powers of the data radii): the residual is measured relative to the RMS of ``f`` over
@@ -117,18 +120,21 @@ def solve_polynomial(d: np.ndarray, triplets: np.ndarray, degree: int) -> tuple[
     the data radii but not at 0 — cannot win once the points are noisy."""
     a = triplet_cofactors(d, triplets)
     rho = np.hypot(d[..., 0], d[..., 1])
-    powers = np.arange(degree + 1)
-    V = rho[..., triplets][..., None] ** powers  # (..., T, 3, p)
-    A = np.einsum("...tm,...tmj->...tj", a, V)
-    Vd = rho[..., None] ** powers
+    powers = np.arange(0, degree + 1, 2 if even else 1)
+    Vd = rho[..., None] ** powers  # (..., M, p), then gathered per triplet: cheaper than powers of (T, 3)
+    A = sum(a[..., k, None] * Vd[..., triplets[:, k], :] for k in range(3))  # (..., T, p)
     G = np.einsum("...mi,...mj->...ij", Vd, Vd) / rho.shape[-1]
-    L = np.linalg.cholesky(G + 1e-14 * np.eye(degree + 1))
+    # a jitter relative to G's scale: far from the data's centre the powers of rho are nearly collinear
+    jitter = 1e-14 + 1e-12 * np.trace(G, axis1=-2, axis2=-1)[..., None, None]
+    L = np.linalg.cholesky(G + jitter * np.eye(powers.size))
     Linv_T = np.swapaxes(np.linalg.inv(L), -1, -2)
     _, s, Vt = np.linalg.svd(A @ Linv_T, full_matrices=False)
     mu = np.einsum("...ij,...j->...i", Linv_T, Vt[..., -1, :])
     if np.any(np.abs(mu[..., 0]) < 1e-9 * np.linalg.norm(mu, axis=-1)):
         raise _zero_at_centre()
-    return mu / mu[..., :1], s[..., -1]
+    full = np.zeros((*mu.shape[:-1], degree + 1))
+    full[..., powers] = mu / mu[..., :1]
+    return full, s[..., -1]
 
 
 def _gram(cols: np.ndarray, vals: np.ndarray, K: int) -> np.ndarray:

@@ -52,8 +52,11 @@ def plumbline(
     ----------
     lines : list of (n_i, 2) arrays
         Pixel images of collinear scene points (OpenCV pixel convention), ``n_i >= 3`` each.
-    model : {"discrete", "polynomial"}
-        Eq. (2) one sample per pixel of radius, or eq. (1) of degree ``degree``.
+    model : {"discrete", "polynomial", "even"}
+        Eq. (2) one sample per pixel of radius, eq. (1) of degree ``degree``, or eq. (1) with the even powers
+        only (``f'(0) = 0``, as a smooth lens has: the division model and its higher terms; the odd powers let
+        f bend where no line point constrains it, e.g. 20 % of f(0) near the centre of edge chains that keep
+        away from it). Returned as a polynomial model.
     degree : int
         Polynomial degree (also used by the grid search of the discrete model). Default 6.
     centre : (2,) array, optional
@@ -69,7 +72,7 @@ def plumbline(
     max_iter, tol
         Alternation limits: at most ``max_iter`` centre updates, stop when one moves less than ``tol`` px.
     refine : bool
-        Polynomial model with a centre search: finish with a non-linear refinement of the centre and the
+        Polynomial (or even) model with a centre search: finish with a non-linear refinement of the centre and the
         coefficients on the Sampson image distance of the points to their lines' curves (:mod:`.refine`,
         ``scipy.optimize.least_squares``), started from the linear solution, the centre kept within 10 px of
         it. ``False`` returns the paper's linear solution. Default True; ignored for the discrete model.
@@ -87,7 +90,8 @@ def plumbline(
         with ``centre_search="none"``); ``rms`` in pixels, the RMS first-order (Sampson) image distance of the
         points to the curves their lines' best planes project to; ``verdict`` (``WEAK`` when the centre is
         weakly determined) and ``warnings``; beside them ``line_residuals`` (angles, radians, per line),
-        ``cost`` (their sum of squares), ``cost_history``, ``centre_path`` and ``source`` (the search used).
+        ``cost`` (their sum of squares), ``cost_history`` (the search's cost at each step: the sum of squared
+        Sampson image distances, normalised units), ``centre_path`` and ``source`` (the search used).
         ``f(0)`` is the normalising scale (see the module docstring): the focal length itself is not
         determined by lines.
 

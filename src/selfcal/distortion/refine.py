@@ -71,10 +71,12 @@ def refine(
     *,
     trust: float = np.inf,
     max_nfev: int = 50,
+    free=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Refine ``centre`` (``(2,)``, normalised units like ``points`` ``(M, 2)``) and the polynomial ``mu``
-    (``mu_0 = 1``) by ``scipy.optimize.least_squares`` (trust-region reflective, exact solver, finite-difference
-    Jacobian of ``2 + d + 2 L`` columns for ``L`` lines), the centre bounded to ``trust`` of its start.
+    (``mu_0 = 1``) by ``scipy.optimize.least_squares`` (trust-region reflective, exact solver, a finite-difference
+    Jacobian of ``2 + d + 2 L`` columns for ``L`` lines in ``2 + d + 2`` evaluations), the centre bounded to ``trust`` of its start.
+    ``free``: the indices of the coefficients that vary (default ``1 .. d``; the others keep their start).
     Returns ``(centre, mu)`` with ``mu_0 = 1``; never a worse point than the start."""
     starts, lop = ls.starts, ls.line_of_point
     mu = np.asarray(mu, dtype=np.float64)
@@ -83,15 +85,40 @@ def refine(
     e1 = np.cross(n0, np.eye(3)[np.argmin(np.abs(n0), axis=1)])
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
     e2 = np.cross(n0, e1)
-    L, p = n0.shape[0], mu.size - 1
+    free = np.arange(1, mu.size) if free is None else np.asarray(free, dtype=np.int64)
+    L, p = n0.shape[0], free.size
+
+    def coefficients(x):
+        out = mu.copy()
+        out[free] = x[2 : 2 + p]
+        return out
 
     def resid(x):
         ab = x[2 + p :].reshape(L, 2)
         n = n0 + ab[:, :1] * e1 + ab[:, 1:] * e2
         n /= np.linalg.norm(n, axis=1, keepdims=True)
-        return sampson_residuals(points - x[:2], np.concatenate([[1.0], x[2 : 2 + p]]), starts, lop, n)[0]
+        return sampson_residuals(points - x[:2], coefficients(x), starts, lop, n)[0]
 
-    x0 = np.concatenate([centre, mu[1:], np.zeros(2 * L)])
+    lop_col = 2 + p + 2 * lop  # the column of each point's line's first normal parameter
+    rows = np.arange(lop.size)
+
+    def jac(x):
+        # forward differences as scipy's "2-point", but the normals of all lines perturbed at once (each moves
+        # only its own line's residuals): 2 + d + 2 evaluations instead of 2 + d + 2 L
+        r0 = resid(x)
+        J = np.zeros((r0.size, x.size))
+        h = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
+        for j in range(2 + p):
+            xp = x.copy()
+            xp[j] += h[j]
+            J[:, j] = (resid(xp) - r0) / h[j]
+        for k in (0, 1):
+            xp = x.copy()
+            xp[2 + p + k :: 2] += h[2 + p + k :: 2]
+            J[rows, lop_col + k] = (resid(xp) - r0) / h[lop_col + k]
+        return J
+
+    x0 = np.concatenate([centre, mu[free], np.zeros(2 * L)])
     lo, hi = np.full(x0.size, -np.inf), np.full(x0.size, np.inf)
     lo[:2], hi[:2] = centre - trust, centre + trust
     # dense finite differences and the exact trust-region solver: the sparse (lsmr) one crawls along the flat
@@ -99,6 +126,7 @@ def refine(
     sol = least_squares(
         resid,
         x0,
+        jac=jac,
         bounds=(lo, hi),
         method="trf",
         tr_solver="exact",
@@ -106,4 +134,4 @@ def refine(
         max_nfev=max_nfev,
         gtol=1e-12,
     )
-    return sol.x[:2], np.concatenate([[1.0], sol.x[2 : 2 + p]])
+    return sol.x[:2], coefficients(sol.x)

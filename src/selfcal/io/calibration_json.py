@@ -20,6 +20,7 @@ Layout (every number finite; ``null`` or absent where a field is unknown)::
               "params": {"k1": float, ...}, "stddev": {name: float},                # radial lens
               "covariance": {"parameters": [name], "matrix": n x n} | null,
               "opencv": [k1, k2, 0, 0, 0], "reasons": [str]} | null,
+     "frame_lenses": [{"model", ...}, ...] | null,  # per frame of a zoom, beside "frames" (as "lens")
      "poses": [{"image": str, "R": 3x3, "t": [3]}, ...] | null,
      "method": "moving" | "rotating" | "distortion",
      "configuration": "GENERAL" | "PLANAR" | "PANORAMIC" | "DEGENERATE",
@@ -31,7 +32,8 @@ Layout (every number finite; ``null`` or absent where a field is unknown)::
 Changes from ``selfcal.calibration/1`` (which :func:`read_calibration` still reads): warnings were strings
 (read back with code ``"other"``), ``rms`` a bare number, ``method`` a long label (``"moving: kruppa + ..."``,
 read back as its first word), ``distortion.center`` is now ``centre``; ``determinacy`` and ``lens`` are new
-(a ``/2`` file without ``lens`` reads back with ``lens`` None).
+(a ``/2`` file without ``lens`` reads back with ``lens`` None; without ``frame_lenses``, with ``frame_lenses``
+None).
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ from ..errors import InputError, SelfCalError
 from ..lens import MODELS, LensModel
 from ..reasons import Note, Reason
 from ..records import PARAMETER_NAMES, CalibrationResult, Configuration
-from ..report.views import posed_views
+from ..report.views import posed_views, unique_names
 from .atomic import write_atomically
 
 __all__ = [
@@ -94,10 +96,10 @@ def pose_names(result: CalibrationResult) -> list[str]:
     n = len(result.poses or ())
     views = posed_views(result)
     if views is not None and result.diagnostics.names:
-        return [Path(str(result.diagnostics.names[v])).name for v in views]
+        return unique_names(str(result.diagnostics.names[v]) for v in views)
     used = list(result.input.get("used") or ())
     if len(used) == n:
-        return [Path(str(u)).name for u in used]
+        return unique_names(str(u) for u in used)
     return [f"frame_{i:04d}" for i in range(n)]
 
 
@@ -212,6 +214,7 @@ def calibration_to_dict(result: CalibrationResult) -> dict:
         "frames": None if result.frames is None else [f.to_dict() for f in result.frames],
         "distortion": _distortion_dict(result),
         "lens": _lens_dict(result.lens),
+        "frame_lenses": None if result.frame_lenses is None else [_lens_dict(x) for x in result.frame_lenses],
         "poses": poses,
         "method": result.method,
         "configuration": result.configuration.name,
@@ -510,6 +513,11 @@ def read_calibration(path) -> CalibrationResult:
     lens = doc.get("lens")
     if lens is not None:
         lens = _lens(lens, f"{where}: lens")
+    frame_lenses = doc.get("frame_lenses")
+    if frame_lenses is not None:
+        if not isinstance(frame_lenses, list) or (frames is not None and len(frame_lenses) != len(frames)):
+            raise InputError(f"{where}: frame_lenses must be a list of lenses, one per frame")
+        frame_lenses = tuple(_lens(x, f"{where}: frame_lenses[{i}]") for i, x in enumerate(frame_lenses))
     inp = doc.get("input") or {}
     if not isinstance(inp, dict):
         raise InputError(f"{where}: input must be an object")
@@ -527,6 +535,7 @@ def read_calibration(path) -> CalibrationResult:
         poses=poses,
         distortion=distortion,
         lens=lens,
+        frame_lenses=frame_lenses,
         reasons=_strings(doc.get("reasons", []), f"{where}: reasons"),
         warnings=_warnings(doc.get("warnings", []), f"{where}: warnings", version),
         input=inp,

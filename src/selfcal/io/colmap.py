@@ -7,13 +7,22 @@ principal points and keypoints are shifted by +0.5 px on writing and -0.5 px on 
 distort the normalised coordinates ``(x - cx) / f``, which the shift leaves unchanged). COLMAP's pose of an image,
 ``(qw, qx, qy, qz, tx, ty, tz)``, maps world to camera, ``x ~ K (R X + t)``, as selfcal's does. COLMAP has no skew:
 a non-zero skew is dropped, and said so in a comment of ``cameras.txt``.
+
+Image names: unique (:func:`selfcal.io.calibration_json.pose_names`: the file name, or the path under the folder the
+images share where two folders hold the same file name, as COLMAP names images under its image folder). COLMAP
+reads an image's name in ``images.txt`` up to the first space (``pycolmap.Reconstruction`` reads
+``holiday 1.jpg`` as ``holiday``), so a name is written with ``%``, spaces and other white space percent-encoded
+(``holiday%201.jpg``), said in a comment of ``images.txt``; the reader decodes it, and takes the name as the rest
+of the line (the name other tools write with spaces). Names that repeat in an ``images.txt`` are refused.
 """
 
 from __future__ import annotations
 
+import re
 import sqlite3
 from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import unquote
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -30,6 +39,7 @@ from .calibration_json import checked_poses, pose_names
 __all__ = [
     "COLMAP_FILES",
     "colmap_camera",
+    "colmap_name",
     "colmap_text",
     "write_colmap",
     "ColmapCamera",
@@ -105,6 +115,20 @@ def colmap_camera(
     return "FULL_OPENCV", [fx, fy, cx, cy, *k, 0.0, 0.0, 0.0]
 
 
+#: What a name in ``images.txt`` cannot hold as itself: ``%`` (the escape) and anything COLMAP splits fields at.
+_UNSAFE = re.compile(r"[%\s]")
+
+
+def colmap_name(name: str) -> str:
+    """``name`` as ``images.txt`` holds it: ``%`` and white space percent-encoded, since COLMAP reads a name up
+    to its first space; :func:`read_colmap_model` decodes it.
+
+    >>> colmap_name("holiday 1.jpg"), colmap_name("day1/IMG_0001.jpg")
+    ('holiday%201.jpg', 'day1/IMG_0001.jpg')
+    """
+    return _UNSAFE.sub(lambda m: "".join(f"%{b:02X}" for b in m.group().encode("utf-8")), name)
+
+
 def _fmt(values) -> str:
     return " ".join(repr(float(v)) for v in values)
 
@@ -156,13 +180,15 @@ def colmap_text(result: CalibrationResult) -> dict[str, str]:
         cams.append(f"# note: COLMAP has no skew; selfcal's skew {intr[0].skew:.6g} px is dropped")
     cams.append(f"# Number of cameras: {len(intr)}")
     lens = radial_lens(result)
+    # a zoom whose lens follows the focal: each frame's camera carries its own lens
+    per_frame = result.frame_lenses if lens is not None and result.frame_lenses is not None else None
     for cid, i in enumerate(intr, start=1):
-        model, params = colmap_camera(i, result.distortion, lens)
+        model, params = colmap_camera(i, result.distortion, lens if per_frame is None else per_frame[cid - 1])
         cams.append(f"{cid} {model} {w} {h} {_fmt(params)}")
 
     poses = checked_poses(result)
     V = len(poses)
-    names = pose_names(result)
+    names = [colmap_name(n) for n in pose_names(result)]
     pts = None if result.points is None else np.asarray(result.points, dtype=np.float64).reshape(-1, 3)
     obs = _posed_observations(result, V, pts)
     cam_of = (lambda v: v + 1) if len(intr) == V else (lambda v: 1)
@@ -193,8 +219,12 @@ def colmap_text(result: CalibrationResult) -> dict[str, str]:
         "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME",
         "#   POINTS2D[] as (X, Y, POINT3D_ID)",
         f"# Number of images: {V}, mean observations per image: {n_obs / V if V else 0}",
-        *image_lines,
     ]
+    if any(_UNSAFE.search(n) for n in pose_names(result)):
+        imgs.append(
+            "# note: NAME has %, spaces and other white space percent-encoded (COLMAP splits at spaces)"
+        )
+    imgs.extend(image_lines)
     points = [
         "# 3D point list with one line of data per point:",
         "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[]",
@@ -360,8 +390,9 @@ def read_colmap_model(directory) -> ColmapModel:
     # An image is two lines; the second (its keypoints) may be empty, so blank lines count here.
     while lines and not lines[-1].strip() and len(lines) % 2:
         lines.pop()
+    first_line: dict[str, int] = {}
     for n in range(0, len(lines) - 1, 2):
-        tok = lines[n].split()
+        tok = lines[n].split(None, 9)
         where = f"images.txt image line {n // 2 + 1}"
         if len(tok) < 10:
             raise InputError(f"{where}: expected IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME")
@@ -373,6 +404,10 @@ def read_colmap_model(directory) -> ColmapModel:
         if np.hypot(np.hypot(qw, qx), np.hypot(qy, qz)) == 0:
             raise InputError(f"{where}: the quaternion is zero")
         R = Rotation.from_quat([qx, qy, qz, qw]).as_matrix()
+        name = unquote(tok[9].rstrip())
+        if name in first_line:
+            raise InputError(f"{where}: image name {name!r} repeats image line {first_line[name]}")
+        first_line[name] = n // 2 + 1
         pts = lines[n + 1].split()
         if len(pts) % 3:
             raise InputError(f"images.txt points line of image {iid}: expected triples X Y POINT3D_ID")
@@ -380,7 +415,7 @@ def read_colmap_model(directory) -> ColmapModel:
         images.append(
             ColmapImage(
                 iid,
-                " ".join(tok[9:]),
+                name,
                 cid,
                 R,
                 np.array([tx, ty, tz]),

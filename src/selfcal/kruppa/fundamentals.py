@@ -17,6 +17,8 @@ selfcal.errors.DegenerateError: displacements 0 and 1 are the same (one is the i
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.stats import chi2
 
@@ -172,16 +174,25 @@ def _consistent(r: np.ndarray, C: np.ndarray, M: np.ndarray | None = None) -> bo
     ``len(r) - M.shape[1]`` degrees of freedom. A direction without noise makes any deviation along it
     significant. Measured on simulated 0.5 and 1 px matches: pure translations and repeated displacements
     give the values of noise, distinct general ones 1e4 and more."""
+    dof = len(r) - (0 if M is None else M.shape[1])
+    level = _chi2_level(dof)
+    if M is None and r @ r > level * max(np.trace(C), 0.0):
+        # r^T C^-1 r >= |r|^2 / lambda_max(C) >= |r|^2 / trace(C): clearly significant, no decomposition
+        # (a long video compares every pair of its many displacements)
+        return False
     w, V = np.linalg.eigh(0.5 * (C + C.T))
     Wh = V / np.sqrt(np.maximum(w, np.finfo(float).tiny))
     y = Wh.T @ r
-    dof = len(r)
     if M is not None:
         Mw = Wh.T @ M
         y = y - Mw @ np.linalg.lstsq(Mw, y, rcond=None)[0]
-        dof -= M.shape[1]
     with np.errstate(over="ignore"):
-        return bool(y @ y < chi2.ppf(CONSISTENT_LEVEL, dof))
+        return bool(y @ y < level)
+
+
+@functools.lru_cache(maxsize=16)
+def _chi2_level(dof: int) -> float:
+    return float(chi2.ppf(CONSISTENT_LEVEL, dof))
 
 
 def _same_within(F: np.ndarray, d: np.ndarray, C: np.ndarray) -> bool:

@@ -7,6 +7,7 @@
   adjustment.
 - :mod:`.bundle` — bundle adjustment of shared intrinsics, all poses and all points (robust loss).
 - :mod:`.reconstruction` — projection matrices, triangulation, Umeyama alignment, PLY export.
+- :mod:`.register` — incremental registration: views placed by PnP with the current intrinsics and lens.
 """
 
 from .bundle import *  # noqa: F401,F403
@@ -19,5 +20,7 @@ from .reconstruction import *  # noqa: F401,F403
 from .reconstruction import __all__ as _rec_all
 from .refine import *  # noqa: F401,F403
 from .refine import __all__ as _refine_all
+from .register import *  # noqa: F401,F403
+from .register import __all__ as _register_all
 
-__all__ = [*_factor_all, *_refine_all, *_joint_all, *_bundle_all, *_rec_all]
+__all__ = [*_factor_all, *_refine_all, *_joint_all, *_bundle_all, *_rec_all, *_register_all]

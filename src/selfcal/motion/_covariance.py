@@ -14,22 +14,54 @@ from ..reasons import Reason
 _RANK_TOL = 1e-9
 
 
-def reduced_normal_matrix(J, n_points: int = 0) -> np.ndarray:
-    """``J^T J`` with the trailing ``3 n_points`` point columns eliminated (Schur complement), dense."""
+def _schur_parts(J, n_points: int):
+    """``(S, E, m)``: the reduced normal matrix ``S = H_cc - H_cp H_pp^-1 H_pc`` (dense), the elimination
+    operator ``E = H_cp H_pp^-1`` (sparse, None without points) and the number ``m`` of non-point columns."""
     J = sp.csr_matrix(J)
     H = (J.T @ J).tocsc()
     n = H.shape[0]
     m = n - 3 * n_points
     Hcc = H[:m, :m].toarray()
     if n_points == 0:
-        return Hcc
+        return Hcc, None, m
     Hcp = H[:m, m:].toarray()
     Hpp = H[m:, m:]
     # Hpp is 3x3 block diagonal: invert block by block.
     blocks = np.stack([Hpp[3 * j : 3 * j + 3, 3 * j : 3 * j + 3].toarray() for j in range(n_points)])
     inv = np.linalg.pinv(blocks)
-    Hpp_inv = sp.block_diag(list(inv), format="csc")
-    return Hcc - Hcp @ (Hpp_inv @ Hcp.T)
+    E = sp.csr_matrix(Hcp) @ sp.block_diag(list(inv), format="csc")
+    return Hcc - np.asarray(E @ Hcp.T), E, m
+
+
+def reduced_normal_matrix(J, n_points: int = 0) -> np.ndarray:
+    """``J^T J`` with the trailing ``3 n_points`` point columns eliminated (Schur complement), dense."""
+    return _schur_parts(J, n_points)[0]
+
+
+def cluster_covariance(J, residuals: np.ndarray, clusters: np.ndarray, n_points: int = 0) -> np.ndarray:
+    """Cluster-robust ("sandwich") covariance of the non-point parameters, the residuals grouped by view.
+
+    ``S^-1 (sum_v g_v g_v^T) S^-1 * c`` with ``g_v`` the view's reduced score ``J_v,c^T r_v - E J_v,p^T r_v``
+    (the points eliminated as in :func:`reduced_normal_matrix`, ``E = H_cp H_pp^-1``), ``S`` the reduced normal
+    matrix and ``c = G / (G - 1) * (m - 1) / (m - n)`` the usual small-sample factor (``G`` views, ``m``
+    residuals, ``n`` parameters; Cameron & Miller 2015, "CR1"). It is the infinitesimal jackknife over views:
+    where the model holds it agrees with ``sigma^2 S^-1`` up to sampling noise; where the residuals of a view
+    share a systematic misfit (a lens the model does not hold, a view with a bias of its own) their scores add
+    up and it grows, as a view jackknife would, without the jackknife's upward bias under a correct model
+    (the Efron-Stein inequality) or its re-solves.
+    """
+    J = sp.csr_matrix(J)
+    r = np.asarray(residuals, dtype=np.float64)
+    labels, idx = np.unique(np.asarray(clusters), return_inverse=True)
+    G = len(labels)
+    m_res, n = J.shape
+    R = sp.csr_matrix((r, (np.arange(m_res), idx)), shape=(m_res, G))
+    scores = np.asarray((J.T @ R).todense())  # (n, G): each view's gradient of the half squared error
+    S, E, m = _schur_parts(J, n_points)
+    g = scores[:m] - (np.asarray(E @ scores[m:]) if E is not None else 0.0)
+    S_inv = np.linalg.pinv(S, hermitian=True)
+    c = G / max(G - 1, 1) * (m_res - 1) / max(m_res - n, 1)
+    return c * (S_inv @ (g @ g.T) @ S_inv)
 
 
 def _undetermined(Sn: np.ndarray, k: int, names: tuple[str, ...]) -> list[str]:

@@ -7,7 +7,9 @@ The lens (:mod:`selfcal.lens`) is refined jointly: ``lens="none" | "k1" | "k1k2"
 OpenCV's radial ``k1`` (``k1, k2``) on the normalised coordinates; ``lens="auto"`` climbs the nested ladder
 none -> k1 -> k1k2 and ``square_pixels="auto"`` tests ``fx = fy`` the same way (see :func:`bundle_adjust`,
 "Model choice"). The stated covariance covers systematic misfit: it is scaled by the larger of the residuals'
-RMS and robust (MAD) scales and, with ``jackknife=True``, widened to the leave-one-view-out spread.
+RMS and robust (MAD) scales and, with ``covariance="cluster"``, raised to the per-view cluster-robust
+("sandwich") covariance where that is larger: a misfit that the views share grows it, as a view jackknife
+would.
 
 Convention: view ``v`` maps world ``X`` to ``x ~ K (R_v X + t_v)``. Gauge: view 0 stays at ``(I, 0)`` and one
 translation coordinate (the largest of the view farthest from view 0) is held, which fixes the scale.
@@ -26,17 +28,31 @@ from .._validate import as_image_size
 from ..camera import Intrinsics
 from ..determinacy import assess, principal_point_inside, verdict_from
 from ..errors import DegenerateError, InputError
-from ..lens import LENS_CHOICES, MODELS, LensModel, distort, distort_jacobian
+from ..lens import (
+    LENS_CHOICES,
+    MAX_LENS_FOCAL_REL_STD,
+    MODELS,
+    LensModel,
+    bic_choice,
+    check_lens_focal,
+    distort,
+    distort_jacobian,
+)
 from ..reasons import Reason
 from ..records import Verdict, stddev_from
-from ._covariance import parameter_covariance
+from ._covariance import cluster_covariance, parameter_covariance
 from .refine import INTRINSIC_NAMES, LSMR_OPTIONS
 
 #: The trust-region steps of the fits are solved inexactly (LSMR stopped after this many iterations, as
 #: truncated-Newton bundle adjusters do): on an ill-conditioned problem (a fisheye through a polynomial lens) an
 #: exact step took ~1000 iterations and the eight candidate fits of the lens ladder 110 s; the outer iterations
-#: make up for it. The jackknife's re-solves (12 evaluations each) keep exact steps.
+#: make up for it.
 _LSMR = {**LSMR_OPTIONS, "maxiter": 100}
+#: Relative cost tolerance of the ladder's candidate fits: the choice needs their residual sums to a part in
+#: 1e-6 (a BIC unit is sigma^2, about 1e-3 of the RSS here), so they stop there; the chosen one is then polished
+#: to scipy's default, _FINAL_FTOL (the answer moves by about 0.03 sigma between the two).
+_CANDIDATE_FTOL = 1e-6
+_FINAL_FTOL = 1e-8
 
 __all__ = ["BundleResult", "bundle_adjust"]
 
@@ -76,9 +92,10 @@ class BundleResult:
         covariance entries are equal).
     choice : tuple of str
         The ladder's evidence, one line per candidate model.
-    jackknife : dict or None
-        The leave-one-view-out standard deviations by name (None when not run). ``covariance`` is the larger of
-        the Jacobian's (scaled by the robust residual scale) and the jackknife's.
+    cluster_stddev : dict or None
+        The per-view cluster-robust standard deviations by name (None unless ``covariance="cluster"``); the
+        stated ``covariance`` is then, parameter by parameter, the larger of the model's (the Jacobian's at the
+        robust residual scale) and these.
     """
 
     intrinsics: Intrinsics
@@ -99,7 +116,7 @@ class BundleResult:
     lens: LensModel = LensModel()
     square_pixels: bool = False
     choice: tuple[str, ...] = ()
-    jackknife: dict | None = None
+    cluster_stddev: dict | None = None
 
 
 def _project(Kp, kl, rvecs, ts, X, cam, pt):
@@ -172,9 +189,8 @@ def _project_jacobian(Kp, A, kl, rvecs, ts, X, cam, pt):
 
 #: Options of ``lens=``: the ladder's rungs (see :data:`selfcal.lens.LENS_CHOICES`) and ``"auto"``.
 LENS_OPTIONS = ("auto", *LENS_CHOICES)
-#: ``lens="auto"``: a lens whose focal relative standard deviation exceeds this (while the simpler rung's does
-#: not) cannot be told apart from the focal length: refused, naming both.
-MAX_LENS_FOCAL_REL_STD = 0.05
+# ``lens="auto"``: the criterion is selfcal.lens's (bic_choice with BIC_MARGIN; check_lens_focal refuses a
+# lens whose focal relative standard deviation exceeds MAX_LENS_FOCAL_REL_STD while the pinhole's does not).
 
 
 def _intrinsic_map(free, square: bool):
@@ -206,7 +222,7 @@ def bundle_adjust(
     free: tuple[str, ...] = ("fx", "fy", "cx", "cy"),
     lens: str = "none",
     square_pixels: bool | str = False,
-    jackknife: bool = False,
+    covariance: str = "model",
     loss_scale: float = 2.0,
     outlier_threshold: float | None = None,
     why: str = "",
@@ -234,9 +250,13 @@ def bundle_adjust(
     square_pixels : bool or "auto", default False
         ``True`` imposes ``fx = fy`` (one focal parameter), ``"auto"`` tests it (below); only with ``fx`` and
         ``fy`` both free.
-    jackknife : bool, default False
-        Also re-solve the chosen model leaving out each view in turn; the stated standard deviations are the
-        larger of the Jacobian's and the jackknife's, ``sqrt((V - 1) / V sum (theta_v - mean)^2)``.
+    covariance : {"model", "cluster"}, default "model"
+        ``"model"``: the Jacobian's ``(J^T J)^-1`` at the robust residual scale (below). ``"cluster"``: also
+        the cluster-robust covariance with the views as clusters
+        (:func:`selfcal.motion._covariance.cluster_covariance`), each standard deviation raised to it where
+        that is larger (the correlations kept): where the model holds the two agree up to sampling noise;
+        where a misfit is shared by a view's residuals (a lens the model does not hold, a real camera's
+        residual distortion) the sandwich grows with it.
     loss_scale : float
         Scale (pixels) of the soft-L1 loss of the robust pass.
     outlier_threshold : float or None
@@ -258,15 +278,19 @@ def bundle_adjust(
     residuals, ``p_m`` the candidate's intrinsic + lens parameter count (poses and points are common to all) and
     ``s^2`` the richest candidate's residual variance (as GRIC does). Every lens of the ladder is scored with
     the aspect free and with ``fx = fy``; the simplest candidate (fewest parameters, then the lower rung, then
-    square pixels) whose score is within :data:`BIC_MARGIN` of the lowest wins (a richer model must earn its
-    parameters: "positive evidence", Kass & Raftery 1995), and ``choice`` lists every candidate's RMS, score
-    and focal. A chosen lens whose focal's relative standard deviation
-    exceeds :data:`MAX_LENS_FOCAL_REL_STD` while the pinhole's does not is refused: the lens and the focal
-    cannot be told apart.
+    square pixels) whose score is within :data:`selfcal.lens.BIC_MARGIN` of the lowest wins (a richer model
+    must earn its parameters: "positive evidence", Kass & Raftery 1995; :func:`selfcal.lens.bic_choice`), and
+    ``choice`` lists every candidate's RMS, score and focal. A chosen lens whose focal's relative standard
+    deviation exceeds :data:`selfcal.lens.MAX_LENS_FOCAL_REL_STD` while the pinhole's does not is refused: the
+    lens and the focal cannot be told apart.
 
     Uncertainty: ``(J^T J)^-1`` (points eliminated) is scaled by ``max(s_rms, s_mad)^2``, the larger of the
-    residual variance ``|r|^2 / (m - n)`` and the robust scale ``(1.4826 median |r_i|)^2``; with ``jackknife``
-    each standard deviation is further raised to the jackknife's where that is larger (the correlations kept).
+    residual variance ``|r|^2 / (m - n)`` and the robust scale ``(1.4826 median |r_i|)^2``; with
+    ``covariance="cluster"`` each standard deviation is further raised to the per-view sandwich's where that is
+    larger. Measured (benchmarks/lenses.py, benchmarks/real.py): a leave-one-view-out jackknife, used before,
+    over-covered the simulated lenses (the 95 % interval held the truth in 100 % of the runs, rms z 0.46-0.98:
+    the jackknife is biased upward, Efron-Stein) at V re-solves' cost; the sandwich keeps strecha-entry-P10's
+    reference within 2.2 sigma.
     When ``square_pixels="auto"`` accepts ``fx = fy``, the stated standard deviations of ``fx`` and ``fy`` are
     at least the free-aspect fit's: the hypothesis was not rejected, which does not make it exact.
 
@@ -320,6 +344,8 @@ def bundle_adjust(
         raise InputError(f"lens must be one of {LENS_OPTIONS}, got {lens!r}")
     if square_pixels not in (True, False, "auto"):
         raise InputError(f"square_pixels must be True, False or 'auto', got {square_pixels!r}")
+    if covariance not in ("model", "cluster"):
+        raise InputError(f"covariance must be 'model' or 'cluster', got {covariance!r}")
     can_square = "fx" in free and "fy" in free
     squares = (
         [False, True] if square_pixels == "auto" and can_square else [bool(square_pixels) and can_square]
@@ -357,44 +383,59 @@ def bundle_adjust(
 
     fits = {}
 
-    def fit(rung, square, start):
+    def fit(rung, square, start, ftol=_CANDIDATE_FTOL):
         q0, kl0, cams0, X0_ = start
         q0 = q0.copy()
         if square:
             q0[:2] = np.sqrt(q0[0] * q0[1])
         kl0 = np.concatenate([kl0, np.zeros(3)])[: n_lens(rung)]
         names, A = _intrinsic_map(free, square)
-        out = _solve(obs, inl, q0, A, kl0, cams0, cam_free, X0_, "linear", loss_scale, max_nfev)
+        out = _solve(obs, inl, q0, A, kl0, cams0, cam_free, X0_, "linear", loss_scale, max_nfev, ftol=ftol)
         fits[(rung, square)] = (names, A, *out)
         return out[:4]
-
-    start = fit(rich[0], rich[1], (q, kl, cams, X))
-    for rung in rungs[-2::-1]:  # down the ladder, each from the richer rung's solution
-        fit(rung, rich[1], start)
-    n_res = 2 * int(inl.sum())
 
     def rss(key):
         return float(np.sum(fits[key][-1].fun ** 2))
 
+    def nested(inner, outer):
+        """A model fits at least as well as one it contains: where ``outer`` fits worse, its fit stopped short
+        (the inexact steps crawl along a valley) and it restarts from ``inner``'s solution, the better kept."""
+        if rss(outer) <= rss(inner):
+            return
+        before = fits[outer]
+        fit(*outer, fits[inner][2:6])
+        if float(np.sum(before[-1].fun ** 2)) < rss(outer):
+            fits[outer] = before
+
+    start = fit(rich[0], rich[1], (q, kl, cams, X))
+    for rung in rungs[-2::-1]:  # down the ladder, each from the richer rung's solution
+        fit(rung, rich[1], start)
+    for lower, upper in zip(rungs, rungs[1:], strict=False):
+        nested((lower, rich[1]), (upper, rich[1]))
+    n_res = 2 * int(inl.sum())
+
     def n_par(key):
         return len(fits[key][0]) + n_lens(key[0])
-
-    rss_rich = rss(rich)
-    dof = max(n_res - (len(fits[rich][-1].x)), 1)
-    s2_ref = rss_rich / dof
-
-    def bic(key):
-        return rss(key) / s2_ref + n_par(key) * np.log(n_res)
 
     for rung in rungs:
         for sq in squares[1:]:
             fit(rung, sq, fits[(rung, rich[1])][2:6])
-    # the simplest candidate within BIC_MARGIN of the lowest score: a richer model must earn its parameters
-    lowest = min(bic(key) for key in fits)
-    best = min(
-        (key for key in fits if bic(key) <= lowest + BIC_MARGIN),
-        key=lambda key: (n_par(key), rungs.index(key[0]), not key[1]),
+            nested((rung, sq), (rung, rich[1]))
+    dof = max(n_res - (len(fits[rich][-1].x)), 1)
+    s2_ref = rss(rich) / dof
+    # the simplest candidate within BIC_MARGIN of the lowest score (selfcal.lens.bic_choice)
+    keys = list(fits)
+    i_best, scores = bic_choice(
+        [rss(key) for key in keys],
+        [n_par(key) for key in keys],
+        n_res,
+        s2_ref,
+        rank=[(n_par(key), rungs.index(key[0]), not key[1]) for key in keys],
     )
+    best = keys[i_best]
+
+    def bic(key):
+        return scores[keys.index(key)]
     choice = tuple(
         f"{LENS_CHOICES[r]}{', fx = fy' if sq else ''}: RMS {np.sqrt(rss((r, sq)) / n_res * 2):.3f} px, "
         f"BIC {bic((r, sq)) - bic(best):+.1f} against the chosen one, fx {fits[(r, sq)][2][0]:.2f} px, "
@@ -402,6 +443,7 @@ def bundle_adjust(
         for r, sq in sorted(fits, key=lambda key: (rungs.index(key[0]), key[1]))
     )
 
+    fit(*best, fits[best][2:6], ftol=_FINAL_FTOL)  # the chosen model polished to the default tolerance
     names, A, q, kl, cams, X, res = fits[best]
     lens_names = MODELS[LENS_CHOICES[best[0]]]
     all_names = names + lens_names
@@ -414,12 +456,14 @@ def bundle_adjust(
     if len(rungs) > 1 and best[0] != "none" and "fx" in free:
         _lens_vs_focal(fits, best, cov, all_names, rungs, free, obs, inl, n_pts, why)
 
-    jk = {}
-    if jackknife and V > 2:
-        jk = _jackknife(obs, inl, best, fits[best], cam_free, free, loss_scale, max_nfev)
+    clustered = {}
+    if covariance == "cluster" and V > 2:
+        cam_of_obs = np.nonzero(inl)[0]
+        C = cluster_covariance(res.jac, res.fun, np.repeat(cam_of_obs, 2), n_points=n_pts)
+        clustered = dict(zip(all_names, np.sqrt(np.clip(np.diag(C)[:nk], 0, None)), strict=True))
         sd = np.sqrt(np.diag(cov))
         raise_to = np.array(
-            [max(1.0, jk.get(n, 0.0) / s) if s > 0 else 1.0 for n, s in zip(all_names, sd, strict=True)]
+            [max(1.0, clustered[n] / s) if s > 0 else 1.0 for n, s in zip(all_names, sd, strict=True)]
         )
         cov = cov * np.outer(raise_to, raise_to)
 
@@ -479,7 +523,7 @@ def bundle_adjust(
         lens=LensModel(LENS_CHOICES[best[0]], tuple(kl), lens_cov if lens_names else None, why_lens + choice),
         square_pixels=bool(best[1]),
         choice=choice,
-        jackknife={n: float(v) for n, v in jk.items()} if jackknife else None,
+        cluster_stddev={n: float(v) for n, v in clustered.items()} if covariance == "cluster" else None,
     )
 
 
@@ -501,55 +545,10 @@ def _lens_vs_focal(fits, best, cov, all_names, rungs, free, obs, inl, n_pts, why
     cov0, _ = parameter_covariance(res0.jac, res0.fun, names0, n_points=n_pts, why=why)
     i0 = names0.index("f" if best[1] else "fx")
     rel0 = np.sqrt(cov0[i0, i0]) / abs(fits[("none", best[1])][2][0])
-    if rel0 <= MAX_LENS_FOCAL_REL_STD:
-        lens_names = ", ".join(MODELS[LENS_CHOICES[best[0]]])
-        raise DegenerateError(
-            f"the lens ({lens_names}) and the focal length ({'f' if best[1] else 'fx, fy'}) cannot be told "
-            f"apart: the evidence asks for the lens, and with it the focal is uncertain to {100 * rel:.0f}% "
-            f"(a pinhole's {100 * rel0:.1f}%, but biased by the lens); views reaching the image corners, or a "
-            "lens calibrated beforehand, would separate them" + (f": {why}" if why else ""),
-            code=Reason.LENS_DISTORTION,
-            parameters=(*MODELS[LENS_CHOICES[best[0]]], *(("f",) if best[1] else ("fx", "fy"))),
-        )
+    check_lens_focal(rel, rel0, MODELS[LENS_CHOICES[best[0]]], ("f",) if best[1] else ("fx", "fy"), why)
 
 
-#: A richer lens or a free aspect is chosen only when it lowers BIC by more than this (Kass & Raftery's "positive
-#: evidence"; measured: a pinhole render at 0.14 px picked k1 = -0.004 at a BIC gain of 0.8 without it).
-BIC_MARGIN = 2.0
-
-#: Evaluation budget of each jackknife re-solve (warm-started at the full solution, Gauss-Newton needs a few).
-_JACKKNIFE_NFEV = 12
-
-
-def _jackknife(obs, inl, best, fitted, cam_free, free, loss_scale, max_nfev) -> dict:
-    """Leave-one-view-out standard deviations of the chosen model's intrinsic and lens parameters."""
-    names, A, q, kl, cams, X, _ = fitted
-    V = obs.shape[0]
-    thetas = []
-    for v in range(V):
-        m = inl.copy()
-        m[v] = False
-        m[:, m.sum(axis=0) < 2] = False
-        if m.sum() < 10:
-            continue
-        Xv = np.where(m.any(axis=0)[:, None], X, np.nan)
-        try:
-            qv, klv, *_ = _solve(
-                obs, m, q, A, kl, cams, cam_free, Xv, "linear", loss_scale, _JACKKNIFE_NFEV, exact=True
-            )
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-        p = np.linalg.lstsq(A, qv, rcond=None)[0]
-        thetas.append(np.concatenate([p, klv]))
-    if len(thetas) < 3:
-        return {}
-    T = np.array(thetas)
-    n = len(T)
-    sd = np.sqrt((n - 1) / n * np.sum((T - T.mean(axis=0)) ** 2, axis=0))
-    return dict(zip(names + MODELS[LENS_CHOICES[best[0]]], sd, strict=True))
-
-
-def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev, *, exact=False):
+def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev, *, ftol=1e-8):
     """One ``least_squares`` pass over the observations in ``mask``; parameters: the free intrinsics
     ``p`` (``q = q_fixed + A p``), the lens coefficients, the free pose entries, then the points with an
     observation (the point columns last, as the Schur step expects)."""
@@ -605,8 +604,8 @@ def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev
         loss=loss,
         f_scale=loss_scale,
         max_nfev=max_nfev,
-        # the jackknife's few warm-started steps must be exact, or its spread understates the uncertainty
-        tr_options=LSMR_OPTIONS if exact else _LSMR,
+        ftol=ftol,
+        tr_options=_LSMR,
     )
     qq, kl, cams, X = unpack(res.x)
     return qq, np.asarray(kl).copy(), cams, X, res

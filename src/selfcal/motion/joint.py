@@ -36,7 +36,14 @@ from .factor import factor, symmetric_epipolar_distances
 from .reconstruction import incremental_poses, projection_matrices, reprojection_errors
 from .refine import INTRINSIC_NAMES, refine_epipolar
 
-__all__ = ["GlobalCalibration", "calibrate_global", "describe_layout", "pair_fundamentals", "LAYOUTS"]
+__all__ = [
+    "GlobalCalibration",
+    "calibrate_global",
+    "describe_layout",
+    "judge_layout",
+    "pair_fundamentals",
+    "LAYOUTS",
+]
 
 #: The camera layouts :func:`describe_layout` names, with what each leaves open (the words of the notes).
 LAYOUTS = {
@@ -324,6 +331,22 @@ def _weak_note(weak, stddev, K, layout, why) -> tuple[Note, ...]:
     return (Note(Reason.WEAK_PARAMETER, message, parameters=tuple(weak)),)
 
 
+def judge_layout(stddev, K: Intrinsics, image_size, rotations, translations):
+    """The determinacy of intrinsics refined over views of the given poses, as :func:`calibrate_global` judges
+    its own: ``(layout, levels, warnings)``, a ``Reason.WEAK_PARAMETER`` note naming the weak parameters.
+
+    Raises ``DegenerateError`` when a parameter is without information (``Reason.CRITICAL_MOTION`` for a
+    planar motion or a ring, else ``Reason.UNDETERMINED_PARAMETER``; the parameters named).
+    """
+    layout = describe_layout(rotations, translations)
+    why = LAYOUTS[layout]
+    require_determined(
+        stddev, K, image_size, at_least=Determinacy.UNCONSTRAINED, why=why, code=_refusal_code(layout, False)
+    )
+    levels = assess(stddev, K, image_size, near_critical=layout not in _REGULAR)
+    return layout, levels, _weak_note(parameters_at(levels, Determinacy.WEAK), stddev, K, layout, why)
+
+
 def _validate(observations, image_size):
     try:
         obs = np.asarray(observations, dtype=np.float64)
@@ -382,7 +405,7 @@ def calibrate_global(
     loss_scale: float = 2.0,
     lens: str = "none",
     square_pixels: bool | str = False,
-    jackknife: bool = False,
+    covariance: str = "model",
     rng=None,
 ) -> GlobalCalibration:
     """Self-calibrate a moving camera with constant intrinsics from tracked points (eq. 23 then bundle adjustment).
@@ -413,9 +436,9 @@ def calibrate_global(
         :func:`pair_fundamentals`); all pairs when ``V <= max_partners + 1``.
     loss_scale : float
         Soft-L1 scale (pixels) of the robust bundle-adjustment pass.
-    lens, square_pixels, jackknife
-        Passed to :func:`selfcal.motion.bundle_adjust` (the lens ladder, the ``fx = fy`` test, the view
-        jackknife of the covariance); need ``bundle=True`` unless left at their defaults.
+    lens, square_pixels, covariance
+        Passed to :func:`selfcal.motion.bundle_adjust` (the lens ladder, the ``fx = fy`` test, the per-view
+        cluster-robust covariance); need ``bundle=True`` unless left at their defaults.
     rng : numpy.random.Generator, int or None
         Seeds robust sampling.
 
@@ -456,8 +479,8 @@ def calibrate_global(
     """
     obs, size = _validate(observations, image_size)
     rng = as_rng(rng)
-    if not bundle and (lens != "none" or square_pixels is not False or jackknife):
-        raise InputError("lens, square_pixels and jackknife need bundle=True (eq. 23 is a pinhole's)")
+    if not bundle and (lens != "none" or square_pixels is not False or covariance != "model"):
+        raise InputError("lens, square_pixels and covariance need bundle=True (eq. 23 is a pinhole's)")
     free = tuple(
         n
         for n in INTRINSIC_NAMES
@@ -543,7 +566,7 @@ def calibrate_global(
                 free=free,
                 lens=lens,
                 square_pixels=square_pixels,
-                jackknife=jackknife,
+                covariance=covariance,
                 loss_scale=loss_scale,
                 why=why,
                 image_size=size,

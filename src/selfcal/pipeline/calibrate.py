@@ -20,6 +20,7 @@ from ..errors import DegenerateError, SelfCalError
 from ..reasons import Note, Reason
 from ..records import CalibrationResult, Configuration, Diagnostics
 from .choose import Decision, choose_mode
+from .exif import exif_cross_check, exif_prior
 from .inputs import resolve_inputs
 from .options import CalibrateOptions
 from .progress import Progress
@@ -48,7 +49,7 @@ SPECIFICITY = {
 
 
 def calibrate(
-    images, options: CalibrateOptions | None = None, *, progress: bool = True, **kwargs
+    images, options: CalibrateOptions | None = None, *, progress: bool = True, executor=None, **kwargs
 ) -> CalibrationResult:
     """Self-calibrate a camera from images of an unknown scene.
 
@@ -62,6 +63,10 @@ def calibrate(
         Every option (see :class:`selfcal.pipeline.options.CalibrateOptions` for each and its default).
     progress : bool, default True
         Progress bars (rich, stderr) on every long step.
+    executor : concurrent.futures.Executor-like, optional
+        Where the feature detection of each image and the matching of each pair run (anything with
+        ``submit(fn, *args)``: a ``ProcessPoolExecutor``, a dask ``Client.get_executor()``); the answer is the
+        one of a serial run. Not an option: it says where to compute, not what.
     **kwargs
         Options by their flat names (``mode``, ``distortion``, ``seed``, ``features``, ``max_features``,
         ``threshold``, ``focal_guess``, ``fix_principal_point``, ``zero_skew``, ``aspect``, ``every``,
@@ -106,20 +111,32 @@ def calibrate(
     rng = as_rng(opts.seed)
     t0 = time.perf_counter()
     source = resolve_inputs(images, recursive=opts.input.recursive)
+    # the images' EXIF focal length: the focal guess under use_exif, and always a cross-check of the answer
+    prior = exif_prior(opts, source)
+    opts = prior.options
     # many small dense solves: threaded BLAS only oversubscribes the cores (2.5x slower here, ~200x on the
     # rotating ML refinement on a loaded machine)
     with threadpool_limits(limits=1, user_api="blas"), Progress(progress) as bar:
-        fs = features.run(source, opts, rng, bar)
+        fs = features.run(source, opts, rng, bar, executor)
         try:
             corr, pairs, matches = fs.correspondences, fs.pairs, fs.matches
             threshold = opts.two_view.threshold
-            decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
+            single = corr.n_views == 1  # one image: its lens from its straight lines, the distortion path
+            if single:
+                why = ("a single image: only its lens can be calibrated, from the straight lines in it",)
+                decision = Decision("distortion", Configuration.DEGENERATE, why)
+            else:
+                decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
             warnings = [*fs.warnings, *decision.warnings]
             reasons = list(decision.reasons)
-            # a moving camera's bundle adjustment holds the lens; elsewhere the pairs' misfit is only a warning
+            # a moving camera's bundle adjustment (and a rotating one's ML refinement) holds the lens; elsewhere
+            # the pairs' misfit is only a warning
             hint = lens.evidence(pairs, opts)
             ls = None
-            if decision.mode == "distortion" or opts.distortion in ("polynomial", "discrete"):
+            if single:
+                ls = lens.single_image(source, corr, opts)
+                reasons.extend(ls.reasons)
+            elif decision.mode == "distortion" or opts.distortion in ("polynomial", "discrete"):
                 if opts.distortion in ("polynomial", "discrete"):
                     reasons.append(f"radial distortion ({opts.distortion}) estimated first, as asked")
                 ls = lens.run(corr, matches, pairs, opts, rng)
@@ -132,18 +149,18 @@ def calibrate(
             ml = source.kind != "video"
             size = tuple(int(v) for v in corr.image_size)
 
-            def lens_note(mode: str) -> list:
-                return [hint] if hint is not None and mode != "moving" else []
+            def lens_note(mode: str, answer) -> list:
+                return [hint] if hint is not None and mode != "moving" and answer.lens is None else []
 
             def attempt(mode: str, configuration: Configuration):
                 """The path's answer and the final checks' verdict on it (both refuse with DegenerateError)."""
                 if mode == "distortion":
-                    answer = lens.distortion_only(ls)
+                    answer = lens.distortion_only(ls, opts)
                 elif mode == "rotating":
                     answer = rotating.run(corr, pairs, configuration, opts, rng, bar, ml_refine=ml)
                 else:
                     answer = moving.run(corr, matches, pairs, opts, rng, bar)
-                seen = [*warnings, *lens_note(mode), *answer.warnings]
+                seen = [*warnings, *lens_note(mode, answer), *answer.warnings]
                 return answer, verdict.run(
                     answer, size, opts, seen, distortion_estimated=ls is not None, pairs=pairs
                 )
@@ -166,7 +183,7 @@ def calibrate(
         except SelfCalError as exc:
             # a refusal of the remaining views says which files were left out (a truncated file, say)
             raise features.mention_skipped(exc, fs.skipped) from None
-    warnings.extend(lens_note(decision.mode))
+    warnings.extend(lens_note(decision.mode, answer))
     warnings.extend(answer.warnings)
     warnings.extend(judged.warnings)
     reasons.extend(judged.reasons)
@@ -185,7 +202,7 @@ def calibrate(
         seconds=time.perf_counter() - t0,
     )
     used = [corr.names[v] for v in answer.views] if answer.views else list(corr.names)
-    return CalibrationResult(
+    result = CalibrationResult(
         intrinsics=answer.intrinsics,
         image_size=size,
         method=decision.mode,
@@ -198,12 +215,14 @@ def calibrate(
         points=answer.points,
         distortion=None if ls is None else ls.model,
         lens=answer.lens,
+        frame_lenses=answer.frame_lenses,
         reasons=(*reasons, *answer.reasons),
         warnings=tuple(warnings),
         input={**source.describe(), "used": used},
         rms=answer.rms,
         diagnostics=diagnostics,
     )
+    return exif_cross_check(result, prior)
 
 
 def fallback(decision: Decision, exc: DegenerateError, pairs, mode: str):

@@ -24,11 +24,20 @@ from rich.console import Console
 from rich.table import Table
 
 from ..errors import DegenerateError, InputError, SelfCalError
-from ..io import OUTPUT_FILES, write_outputs
+from ..io import ALL_OUTPUT_FILES, OUTPUT_FILES, write_outputs
 from .calibrate import calibrate
 from .options import CalibrateOptions, leaves
 
-__all__ = ["add_parser", "run", "check_output", "flag_message", "error_document", "COMMAND_FLAGS"]
+__all__ = [
+    "add_parser",
+    "add_option_flags",
+    "options_from_args",
+    "run",
+    "check_output",
+    "flag_message",
+    "error_document",
+    "COMMAND_FLAGS",
+]
 
 #: The flags of the command itself (not options of ``calibrate``): where to write, what to print.
 COMMAND_FLAGS = ("inputs", "out", "force", "no_report", "quiet", "json")
@@ -118,7 +127,16 @@ def add_parser(sub) -> argparse.ArgumentParser:
     c.add_argument(
         "--json", action="store_true", help="print one JSON object (machine-readable) and nothing else"
     )
-    options = c.add_argument_group("calibration options (selfcal.pipeline.CalibrateOptions)")
+    add_option_flags(c)
+    c.set_defaults(func=run)
+    return c
+
+
+def add_option_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per option of :class:`~selfcal.pipeline.options.CalibrateOptions` (help from the option's doc),
+    in a group of ``parser`` (``selfcal calibrate``'s, ``selfcal batch``'s); :func:`options_from_args` reads
+    them back."""
+    options = parser.add_argument_group("calibration options (selfcal.pipeline.CalibrateOptions)")
     for leaf in leaves():
         help_ = leaf.doc if leaf.default is None else f"{leaf.doc} (default: {leaf.default})"
         if isinstance(leaf.default, bool):
@@ -137,8 +155,6 @@ def add_parser(sub) -> argparse.ArgumentParser:
             nargs=leaf.nargs,
             help=help_,
         )
-    c.set_defaults(func=run)
-    return c
 
 
 def options_from_args(args) -> CalibrateOptions:
@@ -149,14 +165,15 @@ def options_from_args(args) -> CalibrateOptions:
     return CalibrateOptions.from_flat(**values)
 
 
-def _existing_outputs(out: Path) -> list[Path]:
-    return [out / name for name in OUTPUT_FILES if (out / name).exists()]
+def _existing_outputs(out: Path, files=OUTPUT_FILES) -> list[Path]:
+    return [out / name for name in files if (out / name).exists()]
 
 
-def check_output(out: Path, *, force: bool = False) -> None:
+def check_output(out: Path, *, force: bool = False, files=OUTPUT_FILES) -> None:
     """Refuse, before any work, an output folder that cannot be written: a file in its place, an existing
     output without ``force``, a folder (or the nearest existing parent of a new one) where no file can be
-    created. Nothing is created: the probe is an anonymous temporary file.
+    created. Nothing is created: the probe is an anonymous temporary file. ``files``: the outputs that block
+    the run without ``force`` (``selfcal calibrate`` passes every format's, ``selfcal.io.ALL_OUTPUT_FILES``).
 
     Raises
     ------
@@ -169,7 +186,7 @@ def check_output(out: Path, *, force: bool = False) -> None:
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
     if not force:
-        clash = _existing_outputs(out)
+        clash = _existing_outputs(out, files)
         if clash:
             raise InputError(f"{clash[0]} already exists: use --force to replace the outputs in {out}")
     home = out
@@ -187,12 +204,17 @@ def check_output(out: Path, *, force: bool = False) -> None:
 def run(args) -> int:
     """Run ``selfcal calibrate`` for parsed ``args``; returns the exit code (0)."""
     out = Path(args.out)
-    check_output(out, force=args.force)
-    result = calibrate(args.inputs, options_from_args(args), progress=not (args.quiet or args.json))
-    written = write_outputs(result, out, force=args.force, report=not args.no_report)
+    options = options_from_args(args)
+    formats = options.output.formats
+    # without --force any earlier output blocks, not only this run's: write_outputs leaves the folder
+    # holding one run (under --force it removes what this run does not write), so refuse before the work
+    check_output(out, force=args.force, files=ALL_OUTPUT_FILES)
+    result = calibrate(args.inputs, options, progress=not (args.quiet or args.json))
+    written = write_outputs(result, out, force=args.force, report=not args.no_report, formats=formats)
     if args.json:
         doc = result.summary()
         doc["outputs"] = {name: str(p) for name, p in written.items()}
+        doc["warnings"] += [note.to_dict() for note in written.refused]
         json.dump(doc, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
@@ -219,4 +241,6 @@ def _print_summary(result, written, out: Path) -> None:
         con.print(f"[bold]why:[/bold] {r}")
     for w in result.warnings:
         con.print(f"[yellow]warning:[/yellow] {flag_message(w)}")
+    for note in written.refused:
+        con.print(f"[yellow]warning:[/yellow] {note}")
     con.print(f"wrote {', '.join(sorted(written))} to {out}")

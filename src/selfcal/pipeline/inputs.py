@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..reasons import Note, Reason
+from ..report.views import unique_names
 
 __all__ = [
     "IMAGE_EXTENSIONS",
@@ -66,8 +67,12 @@ class Source:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """Display names: file names, or ``frame<k>`` for arrays."""
-        return tuple(_name_of(it, k) for k, it in enumerate(self.items))
+        """Display names: file names (relative to their shared folder where two folders hold the same
+        file name: :func:`selfcal.report.views.unique_names`), or ``frame<k>`` for arrays."""
+        unique = iter(unique_names(it for it in self.items if not isinstance(it, np.ndarray)))
+        return tuple(
+            _name_of(it, k) if isinstance(it, np.ndarray) else next(unique) for k, it in enumerate(self.items)
+        )
 
     def describe(self) -> dict:
         """JSON-ready description for ``CalibrationResult.input``."""
@@ -574,10 +579,11 @@ def iter_frames(
     if source.kind != "images":
         raise InputError(f"{source.items[0]}: a correspondence file has no frames to read")
     count = 0
+    names = source.names
     for k, item in enumerate(source.items[::every]):
         if max_frames is not None and count >= max_frames:
             return
-        name = _name_of(item, k * every)
+        name = names[k * every]
         try:
             img = read_image(item, max_pixels=max_pixels, name=name)
         except InputError as exc:

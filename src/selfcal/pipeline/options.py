@@ -1,6 +1,6 @@
 """The options of ``selfcal.calibrate``: :class:`CalibrateOptions`, nested the way the stages nest (input,
-features, two-view geometry, priors), each a frozen dataclass with documented defaults and a ``check()`` that
-raises ``InputError`` naming the option.
+features, two-view geometry, priors, and the outputs the command writes), each a frozen dataclass with
+documented defaults and a ``check()`` that raises ``InputError`` naming the option.
 
 Every leaf field carries its documentation (``metadata["doc"]``) and its public name (``metadata["name"]``,
 the field's own name unless stated): the keyword of ``calibrate(..., name=value)`` and the command line's
@@ -28,6 +28,7 @@ import numpy as np
 
 from .._validate import check_choice
 from ..errors import InputError
+from ..io.outputs import parse_formats
 from .choose import MODES
 from .features import METHODS
 from .inputs import DEFAULT_MAX_PIXELS
@@ -38,6 +39,7 @@ __all__ = [
     "FeatureOptions",
     "TwoViewOptions",
     "PriorOptions",
+    "OutputOptions",
     "Leaf",
     "leaves",
     "DISTORTION_CHOICES",
@@ -137,12 +139,37 @@ class PriorOptions:
     fix_principal_point: bool = _opt(False, "hold the principal point at the image centre (moving camera)")
     zero_skew: bool = _opt(True, "assume rectangular pixels (zero skew)")
     aspect: float | None = _opt(None, "known aspect ratio fx/fy (default: estimated)", metavar="A")
+    use_exif: bool = _opt(
+        False,
+        "take the focal guess from the images' EXIF focal length where no focal guess is given "
+        "(selfcal.pipeline.exif; EXIF is always a cross-check of the answer)",
+    )
 
     def check(self) -> None:
         _positive("focal_guess", self.focal_guess)
         _positive("aspect", self.aspect)
         _boolean("fix_principal_point", self.fix_principal_point)
         _boolean("zero_skew", self.zero_skew)
+        _boolean("use_exif", self.use_exif)
+
+
+@dataclass(frozen=True)
+class OutputOptions:
+    """What ``selfcal calibrate`` writes (``selfcal.io.write_outputs``; ``calibrate`` writes nothing)."""
+
+    formats: str = _opt(
+        "default",
+        "output formats, comma-separated: json, opencv, colmap, report (these four are 'default'), ros "
+        "(camera_info.yaml), kalibr (camchain.yaml), nerfstudio (transforms.json), hugin (panorama.pto), "
+        "or all (every format that can hold the result)",
+        name="format",
+        metavar="NAMES",
+    )
+
+    def check(self) -> None:
+        if not isinstance(self.formats, str):
+            raise InputError(f"format must be a string of comma-separated names, got {self.formats!r}")
+        parse_formats(self.formats)
 
 
 @dataclass(frozen=True)
@@ -165,13 +192,14 @@ class CalibrateOptions:
     features: FeatureOptions = field(default_factory=FeatureOptions)
     two_view: TwoViewOptions = field(default_factory=TwoViewOptions)
     priors: PriorOptions = field(default_factory=PriorOptions)
+    output: OutputOptions = field(default_factory=OutputOptions)
 
     def check(self) -> CalibrateOptions:
         """Raise ``InputError`` naming the first bad option; return ``self``."""
         check_choice(self.mode, MODES, "mode")
         check_choice(self.distortion, DISTORTION_CHOICES, "distortion")
         _integer("seed", self.seed, 0, "a non-negative integer")
-        for group in (self.input, self.features, self.two_view, self.priors):
+        for group in (self.input, self.features, self.two_view, self.priors, self.output):
             group.check()
         return self
 
@@ -258,5 +286,5 @@ def _document(cls) -> None:
     cls.__doc__ = (cls.__doc__ or "") + "\n".join(lines) + "\n    "
 
 
-for _cls in (InputOptions, FeatureOptions, TwoViewOptions, PriorOptions, CalibrateOptions):
+for _cls in (InputOptions, FeatureOptions, TwoViewOptions, PriorOptions, OutputOptions, CalibrateOptions):
     _document(_cls)

@@ -206,10 +206,26 @@ def _decision(result: CalibrationResult) -> str:
     )
 
 
+def _centre_stddev(result: CalibrationResult) -> dict:
+    """The distortion centre's standard deviations (``cx``, ``cy``) of ``result.distortion`` when the result has
+    none of its own (the distortion path: its intrinsics are the model's virtual pinhole, whose centre is the
+    distortion centre), else ``{}``."""
+    m = result.distortion
+    if result.stddev or m is None:
+        return {}
+    return {k: float(v) for k, v in (getattr(m, "stddev", None) or {}).items() if k in ("cx", "cy")}
+
+
 def _uncertainty(result: CalibrationResult) -> str:
-    sd = result.stddev
+    sd = result.stddev or _centre_stddev(result)
     if not sd:
         return ""
+    lead = "Standard deviations from the covariance of the final estimate."
+    if not result.stddev:
+        lead = (
+            "Standard deviations of the distortion centre, from the covariance of the lens fit (the virtual "
+            "pinhole's centre); the distortion path gives its focal length f(0) none."
+        )
     truth = result.diagnostics.truth
     rows = []
     for name in PARAMETER_NAMES:
@@ -236,7 +252,7 @@ def _uncertainty(result: CalibrationResult) -> str:
     return _section(
         "uncertainty",
         "How sure is it?",
-        "Standard deviations from the covariance of the final estimate.",
+        lead,
         _figure(interval_rows(rows, width=820, title="uncertainty of each parameter"), cap),
     )
 
@@ -361,6 +377,18 @@ def _per_view_rms(result: CalibrationResult) -> str:
     )
 
 
+def _residual_histogram(a: np.ndarray, unit: str, what: str, words: str) -> str:
+    """The histogram figure of the finite residuals ``a`` (in ``unit``), its median and rms marked; the caption
+    counts ``what`` and ends with ``words``."""
+    rms, med = float(np.sqrt(np.mean(a**2))), float(np.median(np.abs(a)))
+    marks = ((med, f"median {med:.3g}"), (rms, f"rms {rms:.3g}"))
+    return _figure(
+        histogram(a, bins=HISTOGRAM_BINS, xlabel=f"residual ({unit})", marks=marks, title="residuals"),
+        f"{a.size} {what}, median {med:.3g} {unit}, rms {rms:.3g} {unit}, max {float(np.abs(a).max()):.3g} "
+        f"{unit} ({words}).",
+    )
+
+
 def _residuals(result: CalibrationResult) -> str:
     figs = [_per_view_rms(result)]
     res = result.diagnostics.residuals
@@ -368,15 +396,10 @@ def _residuals(result: CalibrationResult) -> str:
         a = np.asarray(res, dtype=np.float64).ravel()
         a = a[np.isfinite(a)]
         if a.size:
-            rms, med = float(np.sqrt(np.mean(a**2))), float(np.median(np.abs(a)))
-            marks = ((med, f"median {med:.3g}"), (rms, f"rms {rms:.3g}"))
             figs.append(
-                _figure(
-                    histogram(a, bins=HISTOGRAM_BINS, xlabel="residual (px)", marks=marks, title="residuals"),
-                    f"{a.size} residuals, median {med:.3g} px, rms {rms:.3g} px, max {float(np.abs(a).max()):.3g} px "
-                    f"({_RESIDUAL_WORDS.get(result.method, 'pixels')}).",
-                )
+                _residual_histogram(a, "px", "residuals", _RESIDUAL_WORDS.get(result.method, "pixels"))
             )
+    figs.append(_line_residuals(result))
     if not any(figs):
         return ""
     return _section(
@@ -385,6 +408,27 @@ def _residuals(result: CalibrationResult) -> str:
         "How well the final model explains the measurements: a tight peak near zero, without a long tail.",
         f'<div class="row">{"".join(figs)}</div>',
     )
+
+
+def _line_angles(result: CalibrationResult) -> np.ndarray | None:
+    """The distortion fit's residuals when the path recorded no others: the angle (milliradians) between each
+    ray of a line and its line's best plane through the optical centre (``RadialModel.line_residuals``)."""
+    d, m = result.diagnostics, result.distortion
+    if d.residuals is not None or m is None or not getattr(m, "line_residuals", ()):
+        return None
+    a = 1e3 * np.abs(np.concatenate([np.asarray(r, dtype=np.float64).ravel() for r in m.line_residuals]))
+    a = a[np.isfinite(a)]
+    return a if a.size else None
+
+
+def _line_residuals(result: CalibrationResult) -> str:
+    a = _line_angles(result)
+    if a is None:
+        return ""
+    px = result.distortion.rms
+    said = f"; {px:.3g} px rms as image distance to the lines' curves" if px is not None else ""
+    words = f"the angle between each ray of a line and its line's best plane through the optical centre{said}"
+    return _residual_histogram(a, "mrad", "rays of the lens fit's lines", words)
 
 
 _RESIDUAL_WORDS = {
@@ -739,7 +783,7 @@ def _absent(result: CalibrationResult) -> str:
     """One line per figure the page would show that this result has no data for (never drawn from made-up data)."""
     d = result.diagnostics
     lines = []
-    if not result.stddev:
+    if not (result.stddev or _centre_stddev(result)):
         lines.append("uncertainty of each parameter: the path recorded no covariance")
     if not d.pairs:
         lines.append("matches and epipolar lines: no pairs were recorded")
@@ -752,7 +796,7 @@ def _absent(result: CalibrationResult) -> str:
         lines.append(
             "Kruppa candidates: none recorded (only the moving-camera path solves the Kruppa equations)"
         )
-    if d.residuals is None:
+    if d.residuals is None and _line_angles(result) is None:
         lines.append("residual histogram: the path recorded no residuals")
     if result.frames is not None and len(result.frames) > 1:
         if _frame_stddev_fx(result) is None:
@@ -786,14 +830,23 @@ _SECTIONS = (
 
 
 def _badge(result: CalibrationResult) -> str:
-    """``n warnings`` when there are any (a fallback is one, with code ``fallback``), ``weak: ...`` when the
-    determinacy policy calls a parameter weak or worse, else ``no warnings``."""
+    """The page's verdict at a glance, the first that applies: ``degenerate configuration`` (the two-view
+    evidence determines nothing, whatever the numbers say), ``fallback: n warnings`` (another path answered
+    after the first refused: code ``fallback``), ``n warnings``, ``weak: ...`` (the determinacy policy calls a
+    parameter weak or worse), ``no uncertainty`` (no parameter has a standard deviation: nothing says how far
+    to trust it); only then ``no warnings``."""
     n = len(result.warnings)
-    if n:
-        return f'<span class="badge warn">{n} warning{"s" if n > 1 else ""}</span>'
+    many = f"{n} warning{'s' if n > 1 else ''}"
     weak = [k for k, lv in result.determinacy.items() if Determinacy(lv) >= Determinacy.WEAK]
-    if weak:
-        return f'<span class="badge warn">weak: {esc(", ".join(weak))}</span>'
+    for cond, words in (
+        (result.configuration is Configuration.DEGENERATE, "degenerate configuration"),
+        (any(_code(w) is Reason.FALLBACK for w in result.warnings), f"fallback: {many}"),
+        (n > 0, many),
+        (bool(weak), f"weak: {', '.join(weak)}"),
+        (not (result.stddev or _centre_stddev(result)), "no uncertainty"),
+    ):
+        if cond:
+            return f'<span class="badge warn">{esc(words)}</span>'
     return '<span class="badge ok">no warnings</span>'
 
 

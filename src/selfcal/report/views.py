@@ -1,6 +1,7 @@
 """Which view of ``Diagnostics.names`` each pose (and each frame of a zoom) is: the one mapping the report's
-figures and the COLMAP / calibration.json writers share (``selfcal.io`` imports it from here); and which lens the
-files and the page show (:func:`radial_lens`).
+figures and the COLMAP / calibration.json writers share (``selfcal.io`` imports it from here); which lens the
+files and the page show (:func:`radial_lens`); and the names views go by (:func:`unique_names`: COLMAP needs them
+unique, and two folders may each hold an ``IMG_0001.jpg``).
 
 ``CalibrationResult.poses`` holds one entry per POSED view; a view the refinement left out has no pose, an all-NaN
 row of ``Diagnostics.observations`` and a NaN ``rms_per_view``.
@@ -20,12 +21,15 @@ Examples
 
 from __future__ import annotations
 
+import os
+from pathlib import PurePath
+
 import numpy as np
 
 from ..lens import LensModel
 from ..records import CalibrationResult
 
-__all__ = ["posed_views", "radial_lens"]
+__all__ = ["posed_views", "radial_lens", "unique_names"]
 
 
 def radial_lens(result: CalibrationResult) -> LensModel | None:
@@ -58,3 +62,33 @@ def posed_views(result: CalibrationResult) -> list[int] | None:
         if len(seen) == n:
             return [int(v) for v in seen]
     return None
+
+
+def unique_names(paths) -> list[str]:
+    """Names for the files ``paths`` that tell them apart: the file names where those are unique (the usual case),
+    else each path relative to the folder they share, with ``/`` (as COLMAP names images under its image folder);
+    a path given twice gets ``#2``, ``#3``... on its repeats. Idempotent: unique names map to themselves.
+
+    Examples
+    --------
+    >>> unique_names(["photos/a.jpg", "photos/b.jpg"])
+    ['a.jpg', 'b.jpg']
+    >>> unique_names(["trip/day1/IMG_1.jpg", "trip/day2/IMG_1.jpg", "trip/day2/IMG_2.jpg"])
+    ['day1/IMG_1.jpg', 'day2/IMG_1.jpg', 'day2/IMG_2.jpg']
+    >>> unique_names(["a.jpg", "a.jpg"])
+    ['a.jpg', 'a.jpg#2']
+    """
+    paths = [os.fspath(p) for p in paths]
+    names = [PurePath(p).name for p in paths]
+    if len(set(names)) < len(names):
+        parts = [PurePath(os.path.abspath(p)).parts for p in paths]
+        common = 0
+        while all(len(q) > common + 1 and q[common] == parts[0][common] for q in parts):
+            common += 1
+        names = ["/".join(q[common:]) for q in parts]
+    seen: dict[str, int] = {}
+    out = []
+    for n in names:
+        seen[n] = seen.get(n, 0) + 1
+        out.append(n if seen[n] == 1 else f"{n}#{seen[n]}")
+    return out

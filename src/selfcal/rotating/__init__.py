@@ -1,7 +1,9 @@
 """``selfcal.rotating``: a camera rotating about its centre with per-frame intrinsics (Seo & Hong 1999).
 
 - :func:`calibrate` — per-frame K and rotations from the homographies frame 0 -> k (models ``"varying"``,
-  ``"shared-pp"``, ``"shared-pp-known-aspect"``, ``"constant"``), with a maximum-likelihood refinement on matches.
+  ``"shared-pp"``, ``"shared-pp-known-aspect"``, ``"constant"``), with a maximum-likelihood refinement on matches
+  that can hold the radial lens (``lens="auto"``: the ladder of :mod:`selfcal.lens` chosen by BIC, ``k1`` shared or
+  following the zoom; :mod:`.lens_fit`).
 - :func:`track` — a sequence of frames or frame-to-frame matches in, per-frame focal, principal point and
   pan/tilt/roll out, unreliable frames flagged.
 - :func:`mosaic` — the frames warped onto a cylinder or a plane with the recovered rotations.

@@ -15,12 +15,15 @@ import numpy as np
 from .._validate import as_image_size, as_matrices, as_matrix, as_point_pairs, check_choice
 from ..camera import Intrinsics
 from ..determinacy import Determinacy, assess, describe, kind_of, parameters_at, verdict_from
-from ..errors import DegenerateError, InputError
+from ..errors import DegenerateError, InputError, SelfCalError
+from ..lens import LensModel, undistort_pixels
 from ..linalg import project_to_so3, rotvec_from_rotation
 from ..reasons import Note, Reason
 from ..records import Verdict, stddev_from
+from ..twoview.homography import homography_dlt
 from .constant import constant_diac
 from .equations import conditioner, orthogonality_error
+from .lens_fit import LENS_OPTIONS, VARIATION_OPTIONS, fit_lens
 from .params import MIN_HOMOGRAPHIES, MODELS, matrices_from_params, parameter_names, params_from_matrices
 from .refine import refine as _refine
 from .search import axis_row_weights, search_principal_points, solve_at
@@ -67,6 +70,13 @@ class RotatingResult:
         ``IMPLAUSIBLE``).
     model, search, refinement : what was run.
     converged : the final solver reported success.
+    lens : :class:`selfcal.lens.LensModel` of frame 0, refined with the intrinsics by ``"ml"`` (``PINHOLE``
+        without a lens); its ``reasons`` are the choice's evidence (:class:`selfcal.reasons.Note`, one line per
+        candidate; :mod:`selfcal.rotating.lens_fit`). The intrinsics are those of the pinhole behind the lens:
+        a matched pixel ``x`` of frame k is ``selfcal.lens.distort_pixels`` of its ray's pinhole pixel.
+    frame_lenses : one :class:`selfcal.lens.LensModel` per frame (all equal unless ``lens_variation`` varies).
+    lens_variation : how ``k1`` follows the zoom: ``"shared"``, ``"inverse-focal"`` or ``"per-frame"``
+        (:data:`selfcal.rotating.refine.LENS_VARIATIONS`).
     """
 
     intrinsics: tuple
@@ -83,6 +93,9 @@ class RotatingResult:
     determinacy: dict = field(default_factory=dict)
     verdict: Verdict = Verdict.GOOD
     warnings: tuple[Note, ...] = ()
+    lens: LensModel = LensModel()
+    frame_lenses: tuple[LensModel, ...] = ()
+    lens_variation: str = "shared"
 
     @property
     def focal_lengths(self) -> np.ndarray:
@@ -191,6 +204,8 @@ def calibrate(
     refine: str = "auto",
     window: float = 0.15,
     max_rms: float = 2.0,
+    lens: str = "none",
+    lens_variation: str = "auto",
 ) -> RotatingResult:
     """Per-frame intrinsics and rotations of a rotating (and zooming) camera from homographies.
 
@@ -215,6 +230,12 @@ def calibrate(
         the transfer error of a grid of points), one of these explicitly, or ``"none"`` (the paper's eq. 8 only).
     window : half-size of the area search around the image centre, as a fraction of ``max(width, height)``.
     max_rms : refinement RMS (pixels) above which the verdict is ``Verdict.INCONSISTENT``.
+    lens : the radial lens the ``"ml"`` refinement estimates with the intrinsics (the matches are then distorted
+        pixels): ``"none"`` (a pinhole, default), a rung of :data:`selfcal.lens.LENS_CHOICES` (``"k1"``,
+        ``"k1k2"``, ``"k1k2k3"``) or ``"auto"`` (climb the ladder, chosen by BIC; see
+        :mod:`selfcal.rotating.lens_fit`).
+    lens_variation : how ``k1`` follows the zoom: ``"shared"``, ``"inverse-focal"`` (``k1 = a + b / f``),
+        ``"per-frame"``, or ``"auto"`` (default: the shared lens, and on a zoom both others, chosen by BIC).
 
     Returns
     -------
@@ -257,6 +278,8 @@ def calibrate(
     check_choice(model, MODELS, "model")
     check_choice(search, SEARCHES, "search")
     check_choice(refine, REFINEMENTS, "refine")
+    check_choice(lens, LENS_OPTIONS, "lens")
+    check_choice(lens_variation, VARIATION_OPTIONS, "lens_variation")
     H = _check_homographies(Hs)
     need = MIN_HOMOGRAPHIES[model]
     if len(H) < need:
@@ -276,6 +299,8 @@ def calibrate(
         raise InputError("refine='ml' needs the point matches (matches=[(x0, xk), ...])")
     if kind == "weighted" and covariances is None:
         raise InputError("refine='weighted' needs the homographies' covariances")
+    if lens != "none" and kind != "ml":
+        raise InputError(f"lens={lens!r} is estimated by the 'ml' refinement: it needs the point matches")
 
     n_frames = len(H) + 1
     T = conditioner((w_img, h_img))
@@ -312,7 +337,9 @@ def calibrate(
     R0 = np.concatenate([np.eye(3)[None], [project_to_so3(r) for r in R_alg]])
     _check_degenerate(model, R0)
     p = params_from_matrices(model, Kn, model_aspect)
+    names = parameter_names(model, n_frames)
     cov, sens, rms, converged = None, None, 0.0, True
+    lens_fit = None
     if kind != "none":
         kw = {}
         if kind == "ml":
@@ -334,7 +361,49 @@ def calibrate(
                 T[:2, :2] @ [0.0, 0.0] + T[:2, 2],
                 T[:2, :2] @ [w_img - 1.0, h_img - 1.0] + T[:2, 2],
             )
-        ref = _refine(kind, model, p, R0, aspect=model_aspect, Hn=Hn, **kw)
+        if kind == "ml":
+
+            def reseed(fit):
+                """The closed form on the matches undistorted by ``fit``'s lens: ``(p, R)``, or None."""
+                Kp = Ti @ matrices_from_params(model, fit.p, n_frames, model_aspect)
+                C = fit.coefficients
+                try:
+                    und = [
+                        (undistort_pixels(a, Kp[0], C[0]), undistort_pixels(b, Kp[k + 1], C[k + 1]))
+                        for k, (a, b) in enumerate(pairs)
+                    ]
+                    H2 = [
+                        homography_dlt(*(x[np.isfinite(a + b).all(axis=1)] for x in (a, b))) for a, b in und
+                    ]
+                    r = calibrate(
+                        H2,
+                        model=model,
+                        image_size=image_size,
+                        aspect=aspect,
+                        search=search,
+                        refine="none",
+                        window=window,
+                    )
+                except SelfCalError:
+                    return None
+                Kr = T @ np.array([k.K for k in r.intrinsics])
+                return params_from_matrices(model, Kr, model_aspect), r.rotations
+
+            lens_fit = fit_lens(
+                model,
+                p,
+                R0,
+                aspect=model_aspect,
+                matches=kw["matches"],
+                names=names,
+                lens=lens,
+                variation=lens_variation,
+                noise_scale=s,
+                reseed=reseed if lens != "none" else None,
+            )
+            ref = lens_fit.refined
+        else:
+            ref = _refine(kind, model, p, R0, aspect=model_aspect, Hn=Hn, **kw)
         p, R0, converged = ref.p, ref.R, ref.converged
         rms = ref.rms * (s if kind in ("ml", "transfer") else 1.0)
         if kind == "transfer":
@@ -352,7 +421,6 @@ def calibrate(
         ) from None
     Mk = np.linalg.inv(Kn[1:]) @ Hn @ Kn[:1]
     E = float((orthogonality_error(Mk / np.cbrt(np.linalg.det(Mk))[:, None, None]) ** 2).sum())
-    names = parameter_names(model, n_frames)
     values = _parameter_values(names, intr)
     sens_sd = stddev_from(sens, names)
     levels = assess(sens_sd, values, (w_img, h_img))
@@ -387,4 +455,7 @@ def calibrate(
         determinacy=levels,
         verdict=verdict,
         warnings=notes,
+        lens=LensModel() if lens_fit is None else lens_fit.lens,
+        frame_lenses=(LensModel(),) * n_frames if lens_fit is None else lens_fit.frame_lenses,
+        lens_variation="shared" if lens_fit is None else lens_fit.variation,
     )

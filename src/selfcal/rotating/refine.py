@@ -15,7 +15,7 @@ Conditioned coordinates throughout (:func:`selfcal.rotating.equations.conditione
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import OptimizeResult, least_squares
@@ -23,15 +23,16 @@ from scipy.sparse import csr_matrix
 from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
+from ..lens import distort, distort_jacobian, distort_pixels, undistort_pixels
 from .params import matrices_from_params
 
-__all__ = ["Refined", "refine"]
+__all__ = ["Refined", "refine", "LENS_VARIATIONS", "coefficient_covariances"]
 
 # A well-posed refinement converges in a few tens of iterations; a degenerate one would wander far longer.
-MAX_NFEV = 200
+MAX_NFEV = 300
 # Steps of the maximum-likelihood refinement: a well-determined model converges in 5-30 from the eq. (8) start;
 # a weak one (e.g. "varying" on a few small rotations) crawls along its valley and stops here, converged=False.
-MAX_ML_ITER = 50
+MAX_ML_ITER = 100
 # Relative cost decrease below which the maximum-likelihood refinement stops (scipy's default ftol is 1e-8).
 ML_FTOL = 1e-10
 
@@ -47,65 +48,180 @@ class Refined:
     rms: float
     covariance: np.ndarray | None
     converged: bool
+    #: ``"ml"`` only: the lens parameters ``l`` (see :class:`_Lens`), every frame's coefficients
+    #: ``(N+1, n_k)``, the covariance of ``[p, l]``, the points ``u`` (conditioned, undistorted, frame 0), the sum
+    #: of squared residuals, their number, and the noise variance the covariances are scaled by (the larger of
+    #: ``SSR / (m - n)`` and the squared robust MAD scale, conditioned units).
+    lens_params: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    coefficients: np.ndarray | None = None
+    joint_covariance: np.ndarray | None = None
+    points: np.ndarray | None = None
+    ssr: float = 0.0
+    n_residuals: int = 0
+    noise_variance: float = 0.0
 
 
 class _Model:
     def __init__(self, model, n_frames, aspect):
         self.model, self.n, self.aspect = model, n_frames, aspect
 
+    def matrices(self, p):
+        return matrices_from_params(self.model, p, self.n, self.aspect)
+
     def homographies(self, p, w):
-        """``H_k = K_k R_k K_0^-1`` for k = 0..N, from model parameters ``p`` and rotation vectors ``w`` (N, 3)."""
-        K = matrices_from_params(self.model, p, self.n, self.aspect)
+        """``H_k = K_k R_k K_0^-1`` for k = 0..N (``H_0 = I`` exactly), from model parameters ``p`` and rotation
+        vectors ``w`` (N, 3); also the rotations."""
+        K = self.matrices(p)
         R = np.concatenate([np.eye(3)[None], _rodrigues(w)])
         (a, s, cx), (_, b, cy) = K[0, 0], K[0, 1]
         K0i = np.array([[1 / a, -s / (a * b), (s * cy - b * cx) / (a * b)], [0, 1 / b, -cy / b], [0, 0, 1.0]])
-        return K @ R @ K0i, R
+        H = K @ R @ K0i
+        H[0] = np.eye(3)
+        return H, R
+
+
+#: How the lens follows the zoom (issue 15; ``k2``, ``k3`` are always shared): one lens for every frame
+#: (``"shared"``), ``k1_k = a + b / f_k`` with ``f_k`` frame k's conditioned ``fy`` (``"inverse-focal"``: barrel
+#: at the wide end fading towards the long end), or a ``k1`` per frame (``"per-frame"``).
+LENS_VARIATIONS = ("shared", "inverse-focal", "per-frame")
+
+
+class _Lens:
+    """The lens parameters ``l`` of ``n_k`` radial coefficients (:mod:`selfcal.lens`, on the normalised
+    coordinates ``K_k^-1 x``) varying over ``n_frames`` frames as ``variation`` says."""
+
+    def __init__(self, n_k: int, variation: str, n_frames: int):
+        self.n_k, self.variation, self.n = n_k, variation if n_k else "shared", n_frames
+        extra = {"shared": 0, "inverse-focal": 1, "per-frame": n_frames - 1}[self.variation]
+        self.n_l = n_k + extra
+
+    def start(self, k) -> np.ndarray:
+        """``l`` of one shared lens ``k`` (the coefficients of a simpler fit, zero-padded)."""
+        k = np.concatenate([np.asarray(k, dtype=np.float64).ravel(), np.zeros(3)])[: self.n_k]
+        if self.variation == "inverse-focal":
+            return np.concatenate([k[:1], [0.0], k[1:]])
+        if self.variation == "per-frame":
+            return np.concatenate([np.full(self.n, k[0]), k[1:]]) if self.n_k else k
+        return k
+
+    def coefficients(self, l, K) -> np.ndarray:
+        """``(n_frames, n_k)`` coefficients of every frame."""
+        C = np.empty((self.n, self.n_k))
+        if self.variation == "shared":
+            C[:] = l
+        elif self.variation == "inverse-focal":
+            C[:, 0] = l[0] + l[1] / K[:, 1, 1]
+            C[:, 1:] = l[2:]
+        else:
+            C[:, 0] = l[: self.n]
+            C[:, 1:] = l[self.n :]
+        return C
+
+    def jacobians(self, l, K, G) -> tuple[np.ndarray, np.ndarray]:
+        """``dC/dl`` ``(n_frames, n_k, n_l)`` and ``dC/dp`` ``(n_frames, n_k, n_p)`` (``G``: ``dK/dp``,
+        ``(n_p, n_frames, 3, 3)``)."""
+        dl = np.zeros((self.n, self.n_k, self.n_l))
+        dp = np.zeros((self.n, self.n_k, G.shape[0]))
+        if self.variation == "shared":
+            dl[:] = np.eye(self.n_k)
+        elif self.variation == "inverse-focal":
+            f = K[:, 1, 1]
+            dl[:, 0, 0], dl[:, 0, 1] = 1.0, 1.0 / f
+            dl[:, 1:, 2:] = np.eye(self.n_k - 1)
+            dp[:, 0, :] = (-l[1] / f**2)[:, None] * G[:, :, 1, 1].T
+        else:
+            dl[np.arange(self.n), 0, np.arange(self.n)] = 1.0
+            dl[:, 1:, self.n :] = np.eye(self.n_k - 1)
+        return dl, dp
+
+
+def _dK_dp(mdl, n_p) -> np.ndarray:
+    """``(n_p, n_frames, 3, 3)`` derivatives of the calibration matrices by the parameters (the models are
+    linear in them)."""
+    K0 = mdl.matrices(np.zeros(n_p))
+    return np.array([mdl.matrices(e) - K0 for e in np.eye(n_p)])
+
+
+def coefficient_covariances(model: str, aspect: float, ref: Refined, variation: str) -> np.ndarray:
+    """``(n_frames, n_k, n_k)``: the covariance of every frame's lens coefficients of the ``"ml"`` fit ``ref``
+    whose lens varied as ``variation`` says (first order, from ``ref.joint_covariance``)."""
+    n_frames, n_k = ref.coefficients.shape
+    mdl, lens = _Model(model, n_frames, aspect), _Lens(n_k, variation, n_frames)
+    dCl, dCp = lens.jacobians(ref.lens_params, mdl.matrices(ref.p), _dK_dp(mdl, len(ref.p)))
+    J = np.concatenate([dCp, dCl], axis=2)
+    return J @ ref.joint_covariance @ np.swapaxes(J, 1, 2)
+
+
+# The entries of K a lens's pixels depend on, and their indices: fx, fy, skew, cx, cy.
+_K_ROWS, _K_COLS = [0, 1, 0, 0, 1], [0, 1, 1, 2, 2]
 
 
 class _MLProblem:
-    """Reprojection residuals of the matches and their analytic sparse Jacobian.
+    """Reprojection residuals of the matches through the lens and their analytic sparse Jacobian.
 
-    Unknowns ``[p, w, u]``: model parameters, rotation vectors (frames 1..N), and each scene point's noise-free
-    frame-0 position ``u_i``. Residuals: ``u_i - x0_i`` (frame 0), then ``pi(H_k [u_i, 1]) - x_k`` per match.
-    ``dH/d[p, w]`` is a central difference of the 3x3 matrices (cheap, accurate to ~1e-10); the chain rule
-    through the projection is analytic, so one Jacobian costs about two residual evaluations instead of the
-    ~``len(p) + 5`` of a grouped finite difference.
+    Unknowns ``[p, l, w, u]``: model parameters, lens parameters (:class:`_Lens`), rotation vectors (frames
+    1..N), and each scene point's noise-free undistorted frame-0 position ``u_i``. Residuals, one pair per
+    observation (frame 0's first, then the matches frame by frame): ``D_k(pi(H_k [u_i, 1])) - x`` with ``D_k``
+    the lens of frame k applied about its principal point (:func:`selfcal.lens.distort_pixels`; the identity
+    without a lens). ``dH/d[p, w]`` is a central difference of the 3x3 matrices (cheap, accurate to ~1e-10);
+    the chain rule through the projection and the lens is analytic, so one Jacobian costs about two residual
+    evaluations instead of the ~``len(p) + 5`` of a grouped finite difference.
     """
 
-    def __init__(self, mdl, n_p, n_w, u0, point_of, frame, obs):
-        self.mdl, self.n_p, self.n_w, self.u0 = mdl, n_p, n_w, u0
-        self.point_of, self.frame, self.obs = point_of, frame, obs
-        n_u, n_o, n_cam = len(u0), len(obs), n_p + n_w
-        self.shape = (2 * n_u + 2 * n_o, n_cam + 2 * n_u)
-        # CSR pattern: prior rows hold their point's column; observation rows [p | w_k | u_i], sorted columns.
-        cols_prior = n_cam + np.arange(2 * n_u)
+    def __init__(self, mdl, lens, n_p, n_w, u0, point_of, frame, obs):
+        self.mdl, self.lens, self.n_p, self.n_w, self.u0 = mdl, lens, n_p, n_w, u0
+        n_u, n_l = len(u0), lens.n_l
+        self.frame = np.concatenate([np.zeros(n_u, dtype=int), frame])
+        self.point_of = np.concatenate([np.arange(n_u), point_of])
+        self.obs = np.concatenate([u0, obs])
+        if np.any(np.diff(self.frame) < 0):
+            raise ValueError("the matches must come frame by frame")
+        edges = np.searchsorted(self.frame, np.arange(mdl.n + 1))
+        self.slices = [slice(edges[k], edges[k + 1]) for k in range(mdl.n)]
+        n_o, n_cam = len(self.obs), n_p + n_l + n_w
+        self.n_cam = n_cam
+        self.shape = (2 * n_o, n_cam + 2 * n_u)
+        self.G = _dK_dp(mdl, n_p)
+        # CSR pattern, sorted columns [p | l | w_k | u_i]; frame 0's rows hold frame 1's w columns as zeros
         per_obs = np.concatenate(
             [
-                np.broadcast_to(np.arange(n_p), (n_o, n_p)),
-                (n_p + 3 * (frame - 1))[:, None] + np.arange(3),
-                (n_cam + 2 * point_of)[:, None] + np.arange(2),
+                np.broadcast_to(np.arange(n_p + n_l), (n_o, n_p + n_l)),
+                (n_p + n_l + 3 * (np.maximum(self.frame, 1) - 1))[:, None] + np.arange(3),
+                (n_cam + 2 * self.point_of)[:, None] + np.arange(2),
             ],
             axis=1,
         )
         self.width = per_obs.shape[1]
-        self.indices = np.concatenate([cols_prior, np.repeat(per_obs, 2, axis=0).ravel()])
-        self.indptr = np.concatenate(
-            [np.arange(2 * n_u + 1), 2 * n_u + self.width * np.arange(1, 2 * n_o + 1)]
-        )
+        self.indices = np.repeat(per_obs, 2, axis=0).ravel()
+        self.indptr = self.width * np.arange(2 * n_o + 1)
 
     def _split(self, x):
-        n_p, n_w = self.n_p, self.n_w
-        return x[:n_p], x[n_p : n_p + n_w].reshape(-1, 3), x[n_p + n_w :].reshape(-1, 2)
-
-    def residuals(self, x):
-        p, w, u = self._split(x)
-        H, _ = self.mdl.homographies(p, w)
-        return np.concatenate(
-            [(u - self.u0).ravel(), (_project(H[self.frame], u[self.point_of]) - self.obs).ravel()]
+        n_p, n_l, n_w = self.n_p, self.lens.n_l, self.n_w
+        return (
+            x[:n_p],
+            x[n_p : n_p + n_l],
+            x[n_p + n_l : n_p + n_l + n_w].reshape(-1, 3),
+            x[n_p + n_l + n_w :].reshape(-1, 2),
         )
 
+    def predicted(self, x):
+        p, l, w, u = self._split(x)
+        H, _ = self.mdl.homographies(p, w)
+        y = _project(H[self.frame], u[self.point_of])
+        if not self.lens.n_k:
+            return y
+        K = self.mdl.matrices(p)
+        C = self.lens.coefficients(l, K)
+        for k, sl in enumerate(self.slices):
+            y[sl] = distort_pixels(y[sl], K[k], C[k])
+        return y
+
+    def residuals(self, x):
+        return (self.predicted(x) - self.obs).ravel()
+
     def jacobian(self, x):
-        p, w, u = self._split(x)
+        p, l, w, u = self._split(x)
+        n_p = self.n_p
         H, _ = self.mdl.homographies(p, w)
         theta = np.concatenate([p, w.ravel()])
         step = 1e-6 * np.maximum(1.0, np.abs(theta))
@@ -114,22 +230,60 @@ class _MLProblem:
             e = np.zeros(theta.size)
             e[c] = step[c]
             tp, tm = theta + e, theta - e
-            Hp, _ = self.mdl.homographies(tp[: self.n_p], tp[self.n_p :].reshape(-1, 3))
-            Hm, _ = self.mdl.homographies(tm[: self.n_p], tm[self.n_p :].reshape(-1, 3))
+            Hp, _ = self.mdl.homographies(tp[:n_p], tp[n_p:].reshape(-1, 3))
+            Hm, _ = self.mdl.homographies(tm[:n_p], tm[n_p:].reshape(-1, 3))
             dH[c] = (Hp - Hm) / (2 * step[c])
-        k = self.frame
-        h = np.concatenate([u[self.point_of], np.ones((len(k), 1))], axis=1)
-        y = np.einsum("oij,oj->oi", H[k], h)
-        iz = 1.0 / y[:, 2]
-        P = np.zeros((len(k), 2, 3))  # d pi / d y
-        P[:, 0, 0] = P[:, 1, 1] = iz
-        P[:, :, 2] = -y[:, :2] * iz[:, None] ** 2
-        n_w = self.n_w
-        dHw = dH[self.n_p :].reshape(n_w // 3, 3, *H.shape)[k - 1, :, k]  # (obs, 3, 3, 3): d H_k / d w_k
-        dp = np.einsum("oab,ocb->oac", P, np.einsum("cobd,od->ocb", dH[: self.n_p, k], h))
-        dw = np.einsum("oab,oib->oai", P, np.einsum("oibd,od->oib", dHw, h))
-        du = P @ H[k][:, :, :2]
-        data = np.concatenate([np.ones(2 * len(self.u0)), np.concatenate([dp, dw, du], axis=2).ravel()])
+        n_o = len(self.frame)
+        dp = np.zeros((n_o, 2, n_p))
+        dl = np.zeros((n_o, 2, self.lens.n_l))
+        dw = np.zeros((n_o, 2, 3))
+        du = np.zeros((n_o, 2, 2))
+        K = self.mdl.matrices(p)
+        if self.lens.n_k:
+            C = self.lens.coefficients(l, K)
+            dCl, dCp = self.lens.jacobians(l, K, self.G)
+        # frame by frame: each frame's H depends on a few parameters only (frame 0's on none, H_0 = I)
+        for f, sl in enumerate(self.slices):
+            if sl.stop == sl.start:
+                continue
+            h = np.concatenate([u[self.point_of[sl]], np.ones((sl.stop - sl.start, 1))], axis=1)
+            y3 = h @ H[f].T
+            iz = 1.0 / y3[:, 2]
+            P = np.zeros((len(h), 2, 3))  # d pi / d y
+            P[:, 0, 0] = P[:, 1, 1] = iz
+            P[:, :, 2] = -y3[:, :2] * iz[:, None] ** 2
+            if f:
+                nz = np.flatnonzero(np.abs(dH[:n_p, f]).reshape(n_p, -1).max(axis=1) > 0)
+                dp[sl, :, nz] = np.einsum("oab,cbd,od->oac", P, dH[nz, f], h)
+                dw[sl] = np.einsum("oab,cbd,od->oac", P, dH[n_p + 3 * (f - 1) : n_p + 3 * f, f], h)
+            du[sl] = P @ H[f][:, :2]
+            if not self.lens.n_k:
+                continue
+            y = y3[:, :2] * iz[:, None]
+            Kl, c = K[f, :2, :2], K[f, :2, 2]
+            n = np.linalg.solve(Kl, (y - c).T).T
+            g = distort(n, C[f])
+            Jx, Jk = distort_jacobian(n, C[f])
+            M = Kl @ Jx @ np.linalg.inv(Kl)  # d D / d y
+            IM = np.eye(2) - M
+            z = np.zeros(len(g))
+            dK = np.stack(  # d D / d (fx, fy, skew, cx, cy)
+                [
+                    np.stack([g[:, 0], z], 1) - M[:, :, 0] * n[:, :1],
+                    np.stack([z, g[:, 1]], 1) - M[:, :, 1] * n[:, 1:],
+                    np.stack([g[:, 1], z], 1) - M[:, :, 0] * n[:, 1:],
+                    IM[:, :, 0],
+                    IM[:, :, 1],
+                ],
+                axis=2,
+            )
+            KJ = Kl @ Jk  # (o, 2, n_k) d D / d coefficients
+            Gf = self.G[:, f, _K_ROWS, _K_COLS].T  # (5, n_p)
+            dp[sl] = M @ dp[sl] + dK @ Gf + KJ @ dCp[f]
+            dl[sl] = KJ @ dCl[f]
+            dw[sl] = M @ dw[sl]
+            du[sl] = M @ du[sl]
+        data = np.concatenate([dp, dl, dw, du], axis=2).ravel()
         return csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
@@ -199,6 +353,7 @@ def _point_blocks(Ju):
 def _normal_blocks(J, n_cam):
     """``J^T J`` of a camera-plus-points Jacobian in blocks: ``A`` (n_cam, n_cam), ``B`` as (n_cam, M, 2), and
     the points' 2x2 diagonal blocks (M, 2, 2)."""
+    J = J.tocsc()  # column slices of a CSC matrix are cheap
     Jc, Ju = J[:, :n_cam].toarray(), J[:, n_cam:]
     return Jc.T @ Jc, (Ju.T @ Jc).T.reshape(n_cam, -1, 2), _point_blocks(Ju)
 
@@ -208,22 +363,26 @@ def _reduced(A, Bb, Dblk, lam):
     also ``B D'^-1`` and ``D'^-1``."""
     Di = np.linalg.inv(Dblk + lam * Dblk * np.eye(2))
     BDi = np.einsum("cmi,mij->cmj", Bb, Di)
-    return A + lam * np.diag(np.diag(A)) - np.einsum("cmj,dmj->cd", BDi, Bb), BDi, Di
+    n_cam = len(A)
+    return A + lam * np.diag(np.diag(A)) - BDi.reshape(n_cam, -1) @ Bb.reshape(n_cam, -1).T, BDi, Di
 
 
-def _schur_lm(fun, jac, x0, n_cam):
+def _schur_lm(fun, jac, x0, n_cam, max_iter=MAX_ML_ITER):
     """Levenberg–Marquardt for camera parameters ``x[:n_cam]`` plus per-point pairs ``x[n_cam:]``: each step
     eliminates the points by the Schur complement of their 2x2 blocks (bundle adjustment's reduced camera
     system, H&Z A6.3), so a step costs one small dense solve. ``least_squares``' iterative ``lsmr`` steps
     converge slowly on this coupling (hundreds of evaluations), its exact solver would factor the whole
-    dense Jacobian. Returns a ``least_squares``-like ``OptimizeResult`` (``x``, ``fun``, ``jac``, ``success``,
-    ``nfev``)."""
+    dense Jacobian. The damping follows the gain ratio (Nielsen's update, Madsen, Nielsen & Tingleff 2004,
+    eq. 3.16): a lens and the focal lengths lie along a curved valley that the x10 / x0.1 rule crossed in
+    zig-zags (measured: 99 iterations not converged, against 70 converged). Returns a ``least_squares``-like
+    ``OptimizeResult`` (``x``, ``fun``, ``jac``, ``success``, ``nfev``)."""
     x, r = x0.copy(), fun(x0)
-    cost, lam, success, nfev = float(r @ r), 1e-3, False, 1
+    cost, lam, nu, success, nfev = float(r @ r), 1e-3, 2.0, False, 1
     J = jac(x)
-    for _ in range(MAX_ML_ITER):
+    for _ in range(max_iter):
         A, Bb, Dblk = _normal_blocks(J, n_cam)
-        gc, gu = J[:, :n_cam].T @ r, (J[:, n_cam:].T @ r).reshape(-1, 2)
+        g = J.T @ r
+        gc, gu = g[:n_cam], g[n_cam:].reshape(-1, 2)
         while True:
             S, BDi, Di = _reduced(A, Bb, Dblk, lam)
             rhs = -(gc - np.einsum("cmj,mj->c", BDi, gu))
@@ -238,14 +397,19 @@ def _schur_lm(fun, jac, x0, n_cam):
             cost_new = float(r_new @ r_new)
             if cost_new <= cost or lam > 1e10 or nfev > MAX_NFEV:
                 break
-            lam *= 10.0
+            lam *= nu
+            nu *= 2.0
         if cost_new > cost:  # no decrease: at the minimum if even a huge damping fails, else out of budget
             success = lam > 1e10
             break
+        # the decrease the damped linear model predicted: step . (lam D step - g), D the damped diagonals
+        damped = np.concatenate([np.diag(A) * dc, (np.diagonal(Dblk, axis1=1, axis2=2) * du).ravel()])
+        predicted = float(step @ (lam * damped - g))
         drop = cost - cost_new
+        rho = drop / predicted if predicted > 0 else 1.0
         x, r, cost = x + step, r_new, cost_new
         J = jac(x)
-        lam = max(lam / 10.0, 1e-12)
+        lam, nu = max(lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), 1e-12), 2.0
         if drop <= ML_FTOL * cost or np.linalg.norm(step) <= 1e-10 * (1e-10 + np.linalg.norm(x)):
             success = True
             break
@@ -263,11 +427,18 @@ def refine(
     matches: list | None = None,
     covariances: list | None = None,
     bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    lens: tuple[int, str] = (0, "shared"),
+    start: Refined | None = None,
+    max_iter: int = MAX_ML_ITER,
 ) -> Refined:
     """Minimise the error ``kind`` (``"ml"``, ``"weighted"`` or ``"transfer"``) from ``p0``, ``R0`` (N+1, 3, 3).
 
     ``matches``: conditioned ``[(x0, xk), ...]`` for ``"ml"``; ``covariances``: 9x9 of each conditioned
     ``Hn[k]`` for ``"weighted"``; ``bounds``: ``(lo, hi)`` corners of the conditioned image for ``"transfer"``.
+    ``"ml"`` only: ``lens = (n_k, variation)`` estimates ``n_k`` radial coefficients varying as ``variation``
+    (:data:`LENS_VARIATIONS`) says; ``start``, a simpler ``"ml"`` fit of the same matches, warm-starts the
+    parameters, the points (``start.points``; ``None``: the frame-0 matches undistorted by its lens) and the
+    lens (``p0``, ``R0`` are then ignored); ``max_iter``: of its Levenberg–Marquardt.
     """
     n_frames = len(R0)
     mdl = _Model(model, n_frames, aspect)
@@ -281,10 +452,23 @@ def refine(
         point_of = point_of.ravel()
         frame = np.concatenate([np.full(len(m[0]), k + 1) for k, m in enumerate(matches)])
         obs = np.concatenate([m[1] for m in matches])
-        ml = _MLProblem(mdl, n_p, n_w, u0, point_of, frame, obs)
+        lm = _Lens(lens[0], lens[1], n_frames)
+        ml = _MLProblem(mdl, lm, n_p, n_w, u0, point_of, frame, obs)
+        u_start, l0 = u0, lm.start(())
+        if start is not None:
+            p0, w0, u_start = start.p, Rotation.from_matrix(start.R[1:]).as_rotvec().ravel(), start.points
+            l0 = lm.start(start.coefficients[0] if start.coefficients is not None else ())
+            if u_start is None:  # the frame-0 points through the start's lens
+                K0 = mdl.matrices(p0)[0]
+                k0 = () if start.coefficients is None else start.coefficients[0]
+                u_start = np.where(np.isfinite(v := undistort_pixels(u0, K0, k0)), v, u0)
+            if start.coefficients is not None and start.coefficients.shape[1] and lm.variation == "per-frame":
+                l0[:n_frames] = start.coefficients[:, 0]
         # Small dense products in a loop: threaded BLAS only oversubscribes the cores (seconds on a loaded machine).
         with threadpool_limits(limits=1, user_api="blas"):
-            sol = _schur_lm(ml.residuals, ml.jacobian, np.concatenate([p0, w0, u0.ravel()]), n_p + n_w)
+            sol = _schur_lm(
+                ml.residuals, ml.jacobian, np.concatenate([p0, l0, w0, u_start.ravel()]), ml.n_cam, max_iter
+            )
     else:
         x0 = np.concatenate([p0, w0])
         if kind == "weighted":
@@ -318,15 +502,32 @@ def refine(
             max_nfev=MAX_NFEV // 4,
         )
 
-    _, R = mdl.homographies(sol.x[:n_p], sol.x[n_p : n_p + n_w].reshape(-1, 3))
     r = sol.fun
     dof = max(r.size - sol.x.size, 1)
-    cov = None
     if kind == "ml":
+        p, l, w, u = ml._split(sol.x)
+        _, R = mdl.homographies(p, w)
+        ssr = float(r @ r)
+        # the robust (MAD) scale guards the stated uncertainty against a few bad matches
+        s2 = max(ssr / dof, (1.4826 * float(np.median(np.abs(r)))) ** 2)
         with threadpool_limits(limits=1, user_api="blas"):
-            cov = _covariance(sol.jac, float(r @ r) / dof, n_p, n_cam=n_p + n_w)
-    else:  # whitened residuals; for "transfer" the covariance a unit (conditioned) noise would give
-        cov = _covariance(sol.jac, 1.0, n_p)
-    # ML: the noise estimate sqrt(SSR / dof) (the point parameters absorb part of the raw residual).
-    rms = float(np.sqrt(r @ r / dof)) if kind == "ml" else float(np.sqrt(np.mean(r**2)))
-    return Refined(sol.x[:n_p].copy(), R, rms, cov, bool(sol.success))
+            joint = _covariance(sol.jac, s2, n_p + lm.n_l, n_cam=ml.n_cam)
+        # ML: the noise estimate sqrt(SSR / dof) (the point parameters absorb part of the raw residual).
+        return Refined(
+            p.copy(),
+            R,
+            float(np.sqrt(ssr / dof)),
+            joint[:n_p, :n_p],
+            bool(sol.success),
+            lens_params=l.copy(),
+            coefficients=lm.coefficients(l, mdl.matrices(p)),
+            joint_covariance=joint,
+            points=u.copy(),
+            ssr=ssr,
+            n_residuals=int(r.size),
+            noise_variance=s2,
+        )
+    _, R = mdl.homographies(sol.x[:n_p], sol.x[n_p : n_p + n_w].reshape(-1, 3))
+    # whitened residuals; for "transfer" the covariance a unit (conditioned) noise would give
+    cov = _covariance(sol.jac, 1.0, n_p)
+    return Refined(sol.x[:n_p].copy(), R, float(np.sqrt(np.mean(r**2))), cov, bool(sol.success))

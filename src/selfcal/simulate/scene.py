@@ -295,6 +295,14 @@ def _build_scene(seed: int, texels_per_metre: float, kind: str) -> TexturedScene
         if kind == "room"
         else [("wall plane", [-8.0, -5.0, _ROOM_HALF], [16, 0, 0], [0, 10, 0])]
     )
+    room = np.array([[-_ROOM_HALF, _CEILING_Y, -_ROOM_HALF], [_ROOM_HALF, _FLOOR_Y, _ROOM_HALF]])
+    return textured_scene(quads, rng, texels_per_metre, enclosure=room if kind == "room" else None)
+
+
+def textured_scene(quads, rng, texels_per_metre: float, *, enclosure=None) -> TexturedScene:
+    """The :class:`TexturedScene` of rectangles ``(name, origin, u, v)`` (full-length edges ``u``, ``v``), each
+    with its own texture drawn from ``rng``: ``texels_per_metre`` on walls, floors and ceilings (names starting
+    so), twice that on objects (seen from closer); faces named ``"box..."`` are one-sided."""
     origins, us, vs, sizes, shapes, density = [], [], [], [], [], []
     for name, o, u, v in quads:
         u, v = np.asarray(u, float), np.asarray(v, float)
@@ -315,14 +323,12 @@ def _build_scene(seed: int, texels_per_metre: float, kind: str) -> TexturedScene
     arrays = [np.array(a) for a in (origins, us, vs, sizes)] + [offsets, atlas, np.array(density)]
     for a in arrays:
         a.flags.writeable = False  # the scene is cached and shared
-    room = np.array([[-_ROOM_HALF, _CEILING_Y, -_ROOM_HALF], [_ROOM_HALF, _FLOOR_Y, _ROOM_HALF]])
     names = tuple(q[0] for q in quads)
     one_sided = np.array([n.startswith("box") for n in names])
-    for a in (room, one_sided):
-        a.flags.writeable = False
-    return TexturedScene(
-        *arrays[:5], arrays[6], arrays[5], names, room if kind == "room" else None, one_sided
-    )
+    for a in (enclosure, one_sided):
+        if a is not None:
+            a.flags.writeable = False
+    return TexturedScene(*arrays[:5], arrays[6], arrays[5], names, enclosure, one_sided)
 
 
 def make_scene(rng=None, *, kind: str = "room", texels_per_metre: float = 100.0) -> TexturedScene:

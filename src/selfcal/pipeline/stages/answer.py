@@ -38,7 +38,10 @@ class Answer:
     reasons, warnings : tuple of str, tuple of Note
         How the path ran (words) and what a user should know.
     lens : selfcal.lens.LensModel or None
-        The radial lens refined with the intrinsics (moving path), else None.
+        The radial lens refined with the intrinsics (moving path; the rotating path's frame 0 when its
+        maximum-likelihood refinement ran), else None.
+    frame_lenses : tuple of selfcal.lens.LensModel or None
+        The rotating path's lens of every frame (``k1`` may follow the zoom).
     kruppa_candidates, kruppa_residuals, observations, residuals, rms_per_view, frame_stddev
         What the report draws of the path, as :class:`selfcal.records.Diagnostics` documents them (the path
         that has none leaves the default); ``observations`` and ``rms_per_view`` rows follow ``views``.
@@ -61,3 +64,4 @@ class Answer:
     rms_per_view: np.ndarray | None = None
     frame_stddev: tuple[dict, ...] | None = None
     lens: LensModel | None = None
+    frame_lenses: tuple | None = None

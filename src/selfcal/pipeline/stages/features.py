@@ -6,12 +6,19 @@ the input states; options the input does not use get a ``Reason.UNUSED_OPTION`` 
 KLT, so the feature options apply to images only), the matching + fitting of the candidate pairs
 (:func:`pair_geometries`, which the lens stage reuses on rectified points) and the mention of the skipped files
 in a later refusal (:func:`mention_skipped`).
+
+Given an ``executor`` (anything with ``submit(fn, *args)`` returning a future with ``result()``: a
+``concurrent.futures`` pool, a dask ``Client.get_executor()``), the detection of each image and the descriptor
+matching of each pair run on it, their results taken back in order (:func:`in_order`): the same keypoints and
+matches as serial. The pairs' robust fits stay here, in order, since they draw from the one seeded ``rng``.
 """
 
 from __future__ import annotations
 
 import copy
+from collections import deque
 from dataclasses import dataclass
+from functools import partial
 
 import cv2
 import numpy as np
@@ -32,12 +39,16 @@ __all__ = [
     "pair_geometries",
     "mention_skipped",
     "unused_options",
+    "in_order",
     "THUMBNAIL_SIDE",
     "UNUSED",
 ]
 
 #: Longest side of the small copies kept for the report (the images themselves are not kept).
 THUMBNAIL_SIDE = 480
+#: Tasks in flight at once on an executor: enough to keep a cluster's workers busy, few enough that the images
+#: waiting for a worker do not fill the memory.
+IN_FLIGHT = 16
 #: The options (public names) each kind of input does not use, and why.
 UNUSED = {
     "video": (
@@ -131,9 +142,9 @@ def _check_size(size, options: CalibrateOptions, what: str) -> None:
         )
 
 
-def run(source: Source, options: CalibrateOptions, rng, bar: Progress) -> FeatureStage:
-    """Read the input (images: features, one image at a time; video: KLT tracks; a correspondence file), then
-    match and fit every candidate pair.
+def run(source: Source, options: CalibrateOptions, rng, bar: Progress, executor=None) -> FeatureStage:
+    """Read the input (images: features, one image at a time, or on ``executor``; video: KLT tracks; a
+    correspondence file), then match and fit every candidate pair.
 
     ``options.input.image_size`` is the size of a correspondence file that states none; where the input
     states its size (images, a video, a file) the two must agree. Options the input does not use (the
@@ -142,7 +153,7 @@ def run(source: Source, options: CalibrateOptions, rng, bar: Progress) -> Featur
     Raises
     ------
     InputError
-        Nothing readable, a single usable view, or ``image_size`` against the input's own size (both named).
+        Nothing readable, a single usable view (but one image, which goes on alone), or ``image_size`` against the input's own size (both named).
     """
     inp = options.input
     skipped: list[Note] = []  # one note per skipped file or image of another size
@@ -155,8 +166,9 @@ def run(source: Source, options: CalibrateOptions, rng, bar: Progress) -> Featur
         _check_size(size, options, f"the frames of {source.names[0]}")
         corr = from_tracks(obs, size, names)
     else:
-        corr, feats, thumbs, scale = _image_features(source, options, bar, skipped)
-    if corr.n_views < 2:
+        corr, feats, thumbs, scale = _image_features(source, options, bar, skipped, executor)
+    # one image goes on to its lens alone (lines in it, selfcal.pipeline.stages.lens.single_image)
+    if corr.n_views < 2 and not (source.kind == "images" and corr.n_views == 1):
         what = corr.names[0] if corr.names else "nothing"
         raise mention_skipped(
             InputError(f"a single usable image ({what}): calibration needs at least two overlapping views"),
@@ -175,7 +187,7 @@ def run(source: Source, options: CalibrateOptions, rng, bar: Progress) -> Featur
     if unused is not None:
         warnings.append(unused)
     pairs, matches = pair_geometries(
-        corr, feats, bar, options.two_view.threshold, rng, sequential=source.kind == "video"
+        corr, feats, bar, options.two_view.threshold, rng, sequential=source.kind == "video", executor=executor
     )
     return FeatureStage(corr, pairs, matches, thumbs, scale, tuple(warnings), tuple(skipped))
 
@@ -188,33 +200,72 @@ def _thumbnail(img: np.ndarray) -> np.ndarray:
     return cv2.resize(img, size, interpolation=cv2.INTER_AREA)
 
 
-def _image_features(source: Source, options: CalibrateOptions, bar: Progress, warnings: list):
-    """Features of every readable image (a thumbnail is kept for the report). Images of another size than the
-    first are skipped with a note."""
+def in_order(executor, fn, items):
+    """``fn(item)`` for each of ``items``, in their order: here, one at a time, when ``executor`` is None, else
+    submitted to it with at most :data:`IN_FLIGHT` tasks waiting (the rest are cancelled if the caller stops).
+
+    Examples
+    --------
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> with ThreadPoolExecutor(2) as pool:
+    ...     list(in_order(pool, abs, range(-3, 1)))
+    [3, 2, 1, 0]
+    >>> list(in_order(None, abs, [-1]))
+    [1]
+    """
+    if executor is None:
+        yield from map(fn, items)
+        return
+    pending: deque = deque()
+    try:
+        for item in items:
+            pending.append(executor.submit(fn, item))
+            if len(pending) >= IN_FLIGHT:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+    finally:
+        for future in pending:
+            future.cancel()
+
+
+def _match_pair(features_pair) -> np.ndarray:
+    return match(*features_pair)
+
+
+def _image_features(source: Source, options: CalibrateOptions, bar: Progress, warnings: list, executor=None):
+    """Features of every readable image (a thumbnail is kept for the report), detected here or on
+    ``executor``. Images of another size than the first are skipped with a note."""
     inp, fo = options.input, options.features
-    feats, names, thumbs = [], [], []
+    names, thumbs = [], []
     size = None
     n_in = len(source.items[:: inp.every])
     frames = iter_frames(
         source, every=inp.every, max_frames=inp.max_frames, max_pixels=inp.max_pixels, warnings=warnings
     )
     total = n_in if inp.max_frames is None else min(inp.max_frames, n_in)
-    for name, img in bar.track(frames, "features", total=total):
-        s = (img.shape[1], img.shape[0])
-        if size is None:
-            _check_size(s, options, f"the images ({name}: the first read)")
-            size = s
-        elif s != size:
-            warnings.append(
-                Note(
-                    Reason.SKIPPED_INPUT,
-                    f"skipped {name}: size {s[0]}x{s[1]} differs from the first image's {size[0]}x{size[1]}",
+
+    def accepted():
+        nonlocal size
+        for name, img in frames:
+            s = (img.shape[1], img.shape[0])
+            if size is None:
+                _check_size(s, options, f"the images ({name}: the first read)")
+                size = s
+            elif s != size:
+                warnings.append(
+                    Note(
+                        Reason.SKIPPED_INPUT,
+                        f"skipped {name}: size {s[0]}x{s[1]} differs from the first image's {size[0]}x{size[1]}",
+                    )
                 )
-            )
-            continue
-        feats.append(detect(img, method=fo.method, max_features=fo.max_features))
-        names.append(name)
-        thumbs.append(_thumbnail(img))
+                continue
+            names.append(name)
+            thumbs.append(_thumbnail(img))
+            yield img
+
+    detector = partial(detect, method=fo.method, max_features=fo.max_features)
+    feats = list(bar.track(in_order(executor, detector, accepted()), "features", total=total))
     if not feats:
         more = f"; {len(warnings) - 1} more skipped" if len(warnings) > 1 else ""
         detail = f" ({warnings[0]}{more})" if warnings else ""
@@ -223,8 +274,10 @@ def _image_features(source: Source, options: CalibrateOptions, bar: Progress, wa
     return corr, feats, tuple(thumbs), THUMBNAIL_SIDE / max(size)
 
 
-def pair_geometries(corr: Correspondences, feats, bar: Progress, threshold: float, rng, *, sequential: bool):
-    """Match (when ``feats`` are given) and fit every candidate pair.
+def pair_geometries(
+    corr: Correspondences, feats, bar: Progress, threshold: float, rng, *, sequential: bool, executor=None
+):
+    """Match (when ``feats`` are given; on ``executor`` when one is given) and fit every candidate pair.
 
     Returns
     -------
@@ -234,11 +287,13 @@ def pair_geometries(corr: Correspondences, feats, bar: Progress, threshold: floa
     """
     if feats is None:
         todo, matches = sorted(corr.matches), dict(corr.matches)
+        found = (matches[key] for key in todo)
     else:
         todo, matches = candidate_pairs(corr.n_views, sequential=sequential), {}
+        found = in_order(executor, _match_pair, ((feats[i], feats[j]) for i, j in todo))
     pairs = []
-    for i, j in bar.track(todo, "matching pairs" if feats else "two-view geometry", total=len(todo)):
-        m = matches[(i, j)] if feats is None else match(feats[i], feats[j])
+    what = "matching pairs" if feats else "two-view geometry"
+    for (i, j), m in bar.track(zip(todo, found, strict=True), what, total=len(todo)):
         matches[(i, j)] = m
         x1, x2 = corr.keypoints[i][m[:, 0]], corr.keypoints[j][m[:, 1]]
         if len(m) < MIN_MATCHES:

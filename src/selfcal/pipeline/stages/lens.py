@@ -1,9 +1,13 @@
 """The lens stage: the evidence of radial distortion in the pairs (:func:`evidence`), the distortion-first path
-(:func:`run`: estimate the radial model from the motion the pairs allow, rectify every keypoint, refit the pairs)
-and the distortion-only answer (:func:`distortion_only`).
+(:func:`run`: estimate the radial model from the motion the pairs allow, rectify every keypoint, refit the pairs),
+one image's lens from the straight lines found in it (:func:`single_image`) and the distortion-only answer
+(:func:`distortion_only`: only a determined lens, else a refusal naming why).
 
 The radial model is ``selfcal.distortion.RadialModel``; rectified points are those of its virtual pinhole of
-focal ``f(0)`` at the distortion centre.
+focal ``f(0)`` at the distortion centre. Lines, point tracks of a translating camera and the images of a plane
+all fix ``f`` only up to a global scale (Tardif–Sturm–Roy, section 4.3): ``f(0)`` is then the estimator's
+normalising scale, not a focal length, so the distortion alone answers a focal length only from
+``--focal-guess``.
 """
 
 from __future__ import annotations
@@ -14,11 +18,13 @@ import numpy as np
 
 from ... import distortion as dist
 from ...camera import Intrinsics
+from ...determinacy import require_determined
 from ...errors import DegenerateError, SelfCalError
 from ...reasons import Note, Reason
 from ...records import PairGeometry
 from ..correspondences import Correspondences
 from ..geometry import MIN_MATCHES
+from ..inputs import Source, iter_frames
 from ..options import CalibrateOptions
 from ..progress import Progress
 from ..tracks import build_tracks
@@ -30,6 +36,7 @@ __all__ = [
     "run",
     "evidence",
     "distortion_only",
+    "single_image",
     "DISTORTION_INLIER_FRACTION",
     "DISTORTION_RMS_FRACTION",
     "MAX_DISTORTION_TRACKS",
@@ -168,15 +175,85 @@ def _explained(pairs) -> bool:
     )
 
 
-def distortion_only(stage: LensStage) -> Answer:
-    """``mode="distortion"``: the radial model alone; the intrinsics are its virtual pinhole (f(0), centre)."""
+def single_image(source: Source, corr: Correspondences, options: CalibrateOptions) -> LensStage:
+    """One image's lens: the straight lines found in it (``selfcal.distortion.lines_from_images``), then
+    plumbline with the distortion-centre search (the even polynomial f, or the discrete one with
+    ``distortion="discrete"``, the full polynomial with ``"polynomial"``).
+
+    Raises
+    ------
+    DegenerateError
+        ``Reason.NO_STRAIGHT_LINES``: no straight structures; ``Reason.UNDETERMINED_PARAMETER`` (``cx, cy``):
+        the lines do not locate the distortion centre; ``Reason.TOO_FEW``: ``distortion="none"`` (one image
+        holds no pinhole calibration).
+    """
+    if options.distortion == "none":
+        raise DegenerateError(
+            f"a single usable image ({corr.names[0]}): with --distortion none there is nothing to calibrate (one "
+            "image calibrates only its lens, by its straight lines; a pinhole needs two overlapping views)",
+            code=Reason.TOO_FEW,
+        )
+    inp = options.input
+    frames = iter_frames(
+        source, every=inp.every, max_frames=inp.max_frames, max_pixels=inp.max_pixels, warnings=[]
+    )
+    img = next(im for name, im in frames if name == corr.names[0])
+    kind = {"discrete": "discrete", "polynomial": "polynomial"}.get(options.distortion, "even")
+    lines = dist.lines_from_images(img)
+    model = dist.plumbline(lines, model=kind, image_size=corr.image_size)
+    what = f"{len(lines)} straight lines found in {corr.names[0]}"
+    return LensStage(model, corr, (), {}, what, (f"a single image: radial distortion ({kind}) from {what}",))
+
+
+def distortion_only(stage: LensStage, options: CalibrateOptions) -> Answer:
+    """``mode="distortion"`` (and a single image): the radial model alone, answered only when the lens is
+    determined: its distortion centre through :mod:`selfcal.determinacy`, its fit's RMS (``Answer.residuals``,
+    which the verdict stage holds to the pairs' noise), and a focal length, which the distortion alone never
+    fixes (see the module): ``options.priors.focal_guess``, stated as such.
+
+    Raises
+    ------
+    DegenerateError
+        ``Reason.UNDETERMINED_PARAMETER``: the centre without an uncertainty or not determined (``cx, cy``), or no focal
+        guess (``fx, fy``).
+    """
     model = stage.model
-    f0 = float(model.f(np.array([0.0]))[0])
+    size = stage.correspondences.image_size
     cx, cy = (float(v) for v in model.centre)
+    sd = {n: float(model.stddev[n]) for n in ("cx", "cy") if n in model.stddev}
+    if len(sd) < 2:
+        raise DegenerateError(
+            f"the lens is undetermined: its distortion centre has no stated uncertainty ({model.source})",
+            code=Reason.UNDETERMINED_PARAMETER,
+            parameters=("cx", "cy"),
+        )
+    require_determined(sd, {"cx": cx, "cy": cy}, size, why=f"the lens's distortion centre ({stage.source})")
+    fit = f"fit RMS {model.rms:.2f} px" if model.rms is not None else "no fit residual"
+    focal = options.priors.focal_guess
+    if focal is None:
+        raise DegenerateError(
+            f"the data do not determine fx, fy: the lens is determined (distortion centre ({cx:.1f}, {cy:.1f}) "
+            f"±{max(sd.values()):.2g} px, {fit}, from {stage.source}) but {stage.source} fix its distortion function "
+            "only up to scale, not the focal length (Tardif-Sturm-Roy 4.3); give --focal-guess, or calibrate "
+            "with two or more views of a moving or rotating camera",
+            code=Reason.UNDETERMINED_PARAMETER,
+            parameters=("fx", "fy"),
+        )
+    note = Note(
+        Reason.UNDETERMINED_PARAMETER,
+        f"the focal length {focal:g} px is the focal guess, f(0) of the lens model scaled to it: the "
+        f"distortion ({stage.source}) fixes f(r) only up to scale, and no motion was used",
+        parameters=("fx", "fy"),
+    )
     return Answer(
-        intrinsics=Intrinsics(f0, f0, cx, cy),
+        intrinsics=Intrinsics(float(focal), float(focal), cx, cy),
+        stddev=sd,
+        rms=model.rms,
+        # the estimators return the fit's RMS, not per-point residuals: the verdict compares its RMS
+        residuals=None if model.rms is None else np.array([float(model.rms)]),
         reasons=(
-            f"distortion only: the radial model ({model.source}); the intrinsics are its virtual pinhole",
+            f"distortion only: the radial model ({model.source}, {fit}); the intrinsics are its virtual "
+            f"pinhole at the distortion centre, the focal the given guess",
         ),
-        warnings=tuple(model.warnings),
+        warnings=(*model.warnings, note),
     )

@@ -2,6 +2,16 @@
 displacements give a start, then ``selfcal.motion.calibrate_global`` refines the intrinsics, the motions and the
 scene (global refinement, then bundle adjustment) on the multi-view tracks of the pairs' inliers.
 
+The view graph (:func:`view_graph`): an edge per pair with an accepted geometry (a general F, or a homography: a
+plane seen by the moving camera, whose matches make tracks but give no F). Its largest connected component is
+calibrated and the other views named in a ``Reason.NO_OVERLAP`` note. The initial solve takes the views joined
+by general pairs; the others are registered onto it (``selfcal.motion.register_views``: PnP with the refined
+intrinsics and lens, triangulation), then one bundle adjustment covers every registered view; a view that cannot
+be registered is named in a ``Reason.TOO_FEW`` note and left out. A walk among planar facades, where too few
+pairs are general for the Kruppa equations, starts from the focal length whose pinhole bundle adjustment fits
+best (:data:`PLANAR_START_FOCALS`; views of several planes, or of one plane from several poses, determine the
+intrinsics once bundle-adjusted).
+
 Pixels as OpenCV; ``x2^T F x1 = 0``; a camera maps ``X`` to ``x ~ K (R X + t)``.
 """
 
@@ -9,7 +19,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from ... import kruppa, motion
 from ...camera import Intrinsics
@@ -24,12 +37,24 @@ from ..progress import Progress
 from ..tracks import build_tracks
 from .answer import Answer
 
-__all__ = ["MovingStage", "run", "check_plausible_start", "centre", "MAX_KRUPPA_PAIRS", "MAX_TRACKS"]
+__all__ = [
+    "MovingStage",
+    "run",
+    "view_graph",
+    "check_plausible_start",
+    "centre",
+    "MAX_KRUPPA_PAIRS",
+    "MAX_TRACKS",
+    "MIN_EDGE_INLIERS",
+]
 
 #: Kruppa takes the fundamental matrices of the best-supported pairs, at most this many.
 MAX_KRUPPA_PAIRS = 30
-#: Bundle adjustment takes at most this many tracks (the longest ones).
+#: Bundle adjustment takes at most this many tracks (the longest ones; with more views, the longest of each view).
 MAX_TRACKS = 1500
+#: A pair is an edge of the view graph when its accepted geometry (F, or H for a plane seen by the moving
+#: camera) keeps at least this many inliers.
+MIN_EDGE_INLIERS = 15
 #: A focal length outside this range of image diagonals (a field of view wider than ~170 degrees or narrower
 #: than ~0.6 degrees for a pinhole) is not a camera but a root of a near-critical motion.
 PLAUSIBLE_FOCAL = (0.05, 100.0)
@@ -45,7 +70,8 @@ class MovingStage(Answer):
     Attributes
     ----------
     start : str
-        ``"kruppa"`` or ``"focal guess"``: where the refinement started.
+        ``"kruppa"``, ``"focal guess"`` or ``"homographies"`` (a walk among planes: the focal sweep of
+        :func:`_planar_start`): where the refinement started.
     bundle : bool
         Whether bundle adjustment gave the final estimate.
     """
@@ -90,7 +116,8 @@ def run(
     rng,
     bar: Progress,
 ) -> MovingStage:
-    """Kruppa for a start, then the global refinement and bundle adjustment.
+    """Kruppa for a start, then the global refinement and bundle adjustment, over the largest component of the
+    view graph (the other views registered onto the initial solve).
 
     Raises
     ------
@@ -109,7 +136,27 @@ def run(
         and p.F is not None
         and not is_pure_translation(p, threshold=options.two_view.threshold)
     ]
+    edges = view_graph(pairs, corr.n_views, threshold=options.two_view.threshold)
+    component = _largest_component(edges, corr.n_views)
+    others = [v for v in range(corr.n_views) if v not in component]
+    if others and len(component) >= 2:
+        warnings.append(
+            Note(
+                Reason.NO_OVERLAP,
+                f"{_names(corr, others)} share no accepted geometry with the largest group of overlapping views "
+                f"({len(component)} of {corr.n_views}): left out",
+            )
+        )
+    general = [p for p in general if p.i in component]
     general.sort(key=lambda p: -p.n_inliers)
+    core = [v for v in _largest_component([(p, None) for p in general], corr.n_views) if v in component]
+    planes = sum(p.configuration is Configuration.PLANAR for p, _ in edges if p.i in component)
+    if (
+        focal_guess_intrinsics(options, size) is None
+        and len(core) < max(3, len(component) // 2)
+        and planes >= 2
+    ):
+        return _planar_walk(corr, matches, edges, component, options, size, reasons, warnings, bar)
     # A ring or turntable repeats the same displacement between every pair of consecutive views: keep one of
     # each (the best supported, as sorted) rather than let the Kruppa stage refuse the repeats.
     covs_all = [p.F_covariance for p in general]
@@ -165,20 +212,25 @@ def run(
         start, start_how = init, "focal guess"
     if fix_pp:
         start = Intrinsics(start.fx, start.fy, *centre(size), start.skew)
-    inl = {(p.i, p.j): matches[(p.i, p.j)][p.F_inliers] for p in general}
-    obs = build_tracks(corr.keypoints, inl, min_length=2)[:, :MAX_TRACKS]
+    inl = {(p.i, p.j): matches[(p.i, p.j)][mask] for p, mask in edges if p.i in component}
+    obs_all = build_tracks(corr.keypoints, inl, min_length=2)
+    # the initial solve: the views joined by general pairs (the other edges, planes seen by the moving camera,
+    # carry tracks but no fundamental matrix); the rest of the component is registered onto it
+    core = core or sorted(component)
+    # the initial solve takes the longest tracks among its views (as it always has)
+    length = np.sum(np.all(np.isfinite(obs_all[core]), axis=2), axis=0)
+    cols = np.flatnonzero(length >= 2)
+    cols = np.sort(cols[np.argsort(-length[cols], kind="stable")][:MAX_TRACKS])
+    obs = obs_all[:, cols]
     if obs.shape[1] < 8:
         raise DegenerateError(
             f"too few consistent tracks across views ({obs.shape[1]}) for the global refinement",
             code=Reason.TOO_FEW,
         )
-    seen = np.any(np.all(np.isfinite(obs), axis=2), axis=1)
-    if not np.all(seen):
-        dropped = [corr.names[v] for v in np.nonzero(~seen)[0]]
-        warnings.append(
-            Note(Reason.SKIPPED_INPUT, f"no track reaches {', '.join(dropped)}: left out of the refinement")
-        )
+    seen = np.zeros(corr.n_views, bool)
+    seen[core] = np.any(np.all(np.isfinite(obs[core]), axis=2), axis=1)
     obs_used = obs[seen]
+    lens_option = "auto" if options.distortion == "auto" else "none"
     with bar.stage("global refinement"):
         gl = motion.calibrate_global(
             obs_used,
@@ -186,9 +238,9 @@ def run(
             init=start,
             fix_principal_point=fix_pp,
             zero_skew=zero_skew,
-            lens="auto" if options.distortion == "auto" else "none",
+            lens=lens_option,
             square_pixels=square_pixels(options.priors.aspect),
-            jackknife=True,
+            covariance="cluster",
             rng=rng,
         )
     warnings.extend(gl.warnings)
@@ -198,36 +250,341 @@ def run(
         f"moving camera: started from the {'Kruppa equations' if start_how == 'kruppa' else 'focal guess'}, "
         "then global refinement" + (" and bundle adjustment" if gl.bundle else "")
     )
+    views = [int(v) for v in np.nonzero(seen)[0]]
+    rest = [v for v in sorted(component) if v not in views]
+    fit = _Fit(
+        gl.intrinsics,
+        gl.stddev,
+        gl.covariance,
+        gl.parameter_names,
+        gl.rms,
+        gl.poses,
+        gl.points,
+        obs_used,
+        gl.inliers,
+        gl.rms_per_view,
+        gl.lens,
+        gl.square_pixels,
+    )
+    if rest:
+        with bar.stage("registration of the other views"):
+            fit, views, notes, said = _grow(corr, obs_all, cols, views, rest, fit, options, lens_option, size)
+        warnings.extend(notes)
+        reasons.extend(said)
+    return _answer(fit, views, reasons, warnings, options, start_how, gl.bundle, candidates, kr_residuals)
+
+
+@dataclass(frozen=True)
+class _Fit:
+    """What the stage answers from: the initial solve's, or the bundle adjustment's over the grown graph."""
+
+    intrinsics: Intrinsics
+    stddev: dict
+    covariance: np.ndarray
+    parameter_names: tuple
+    rms: float
+    poses: tuple
+    points: np.ndarray
+    observations: np.ndarray
+    inliers: np.ndarray
+    rms_per_view: np.ndarray
+    lens: object
+    square_pixels: bool
+
+
+def _answer(
+    fit, views, reasons, warnings, options, start_how, bundle, candidates, kr_residuals
+) -> MovingStage:
+    """The stage's answer from the final fit over the registered ``views``."""
     if options.distortion == "auto":
-        reasons.extend(gl.lens.reasons)
+        reasons.extend(fit.lens.reasons)
     else:
         reasons.append("pinhole camera, as asked (--distortion none)")
-    if gl.square_pixels and options.priors.aspect is None:
+    if fit.square_pixels and options.priors.aspect is None:
         reasons.append("square pixels (fx = fy): the evidence does not support a separate fy")
     reasons.append(
-        "the stated standard deviations are the larger of the covariance's (at the robust residual scale) and a "
-        "leave-one-view-out jackknife's"
+        "the stated standard deviations are the larger of the covariance's (at the robust residual scale) and "
+        "the per-view cluster-robust (sandwich) covariance's"
     )
-    poses = tuple((np.asarray(R), np.asarray(t)) for R, t in gl.poses)
+    poses = tuple((np.asarray(R), np.asarray(t)) for R, t in fit.poses)
     return MovingStage(
-        intrinsics=gl.intrinsics,
-        stddev={k: float(v) for k, v in gl.stddev.items()},
-        covariance=_cov_by_names(gl.covariance, gl.parameter_names),
-        rms=float(gl.rms),
+        intrinsics=fit.intrinsics,
+        stddev={k: float(v) for k, v in fit.stddev.items()},
+        covariance=_cov_by_names(fit.covariance, fit.parameter_names),
+        rms=float(fit.rms),
         poses=poses,
-        points=gl.points,
-        views=tuple(int(v) for v in np.nonzero(seen)[0]),
+        points=fit.points,
+        views=tuple(views),
         reasons=tuple(reasons),
         warnings=tuple(warnings),
         start=start_how,
-        bundle=bool(gl.bundle),
+        bundle=bool(bundle),
         kruppa_candidates=candidates,
         kruppa_residuals=kr_residuals,
-        observations=obs_used,
-        residuals=reprojection_errors(gl.intrinsics, poses, gl.points, obs_used, gl.inliers, gl.lens),
-        rms_per_view=np.asarray(gl.rms_per_view, dtype=np.float64),
-        lens=gl.lens,
+        observations=fit.observations,
+        residuals=reprojection_errors(
+            fit.intrinsics, poses, fit.points, fit.observations, fit.inliers, fit.lens
+        ),
+        rms_per_view=np.asarray(fit.rms_per_view, dtype=np.float64),
+        lens=fit.lens,
     )
+
+
+def view_graph(pairs, n_views: int, *, threshold: float = 1.0) -> list:
+    """The edges of the view graph: ``(pair, inlier mask)`` of every pair with an accepted geometry — a general
+    epipolar geometry (F, not a pure translation) or a homography (a plane seen by the moving camera, which
+    carries tracks but no F) — keeping at least :data:`MIN_EDGE_INLIERS` inliers.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from selfcal.records import PairGeometry
+    >>> x = np.zeros((20, 2))
+    >>> p = PairGeometry(0, 1, x, x, Configuration.PLANAR, H=np.eye(3), H_inliers=np.ones(20, bool))
+    >>> [(e.i, e.j, int(m.sum())) for e, m in view_graph([p], 3)]
+    [(0, 1, 20)]
+    """
+    edges = []
+    for p in pairs:
+        if not (0 <= p.i < n_views and 0 <= p.j < n_views):
+            continue
+        if p.configuration is Configuration.GENERAL and p.F is not None and p.F_inliers is not None:
+            if is_pure_translation(p, threshold=threshold):
+                continue
+            mask = np.asarray(p.F_inliers, bool)
+        elif p.configuration in (Configuration.PLANAR, Configuration.PANORAMIC) and p.H_inliers is not None:
+            mask = np.asarray(p.H_inliers, bool)
+        else:
+            continue
+        if mask.sum() >= MIN_EDGE_INLIERS:
+            edges.append((p, mask))
+    return edges
+
+
+def _largest_component(edges, n_views: int) -> list:
+    """The views of the largest connected component of the edges (the most inliers on a tie), sorted."""
+    if not edges:
+        return []
+    ij = np.array([(p.i, p.j) for p, _ in edges])
+    graph = coo_matrix((np.ones(len(ij)), (ij[:, 0], ij[:, 1])), shape=(n_views, n_views))
+    _, label = connected_components(graph, directed=False)
+    support = np.zeros(n_views)
+    for p, _ in edges:
+        support[label[p.i]] += p.n_inliers
+    size = np.bincount(label[ij.ravel()], minlength=n_views)
+    best = max(set(label[ij.ravel()].tolist()), key=lambda c: (size[c], support[c]))
+    return [int(v) for v in np.flatnonzero(label == best)]
+
+
+def _names(corr, views) -> str:
+    return ", ".join(str(corr.names[v]) for v in views)
+
+
+def _select_tracks(obs, views, limit: int) -> np.ndarray:
+    """Columns of about ``limit`` tracks seen at least twice among ``views``: the longest half of them, and the
+    longest of each view for the other half (so that a view at the end of a long walk keeps its share)."""
+    seen = np.all(np.isfinite(obs[views]), axis=2)
+    length = seen.sum(axis=0)
+    ok = np.flatnonzero(length >= 2)
+    order = ok[np.argsort(-length[ok], kind="stable")]
+    keep = set(order[: limit // 2].tolist())
+    quota = max(limit // (2 * max(len(views), 1)), 20)
+    for r in range(len(views)):
+        keep.update(order[seen[r, order]][:quota].tolist())
+    return np.array(sorted(keep), dtype=np.int64)
+
+
+def _grow(corr, obs_all, cols, views, rest, fit: _Fit, options, lens_option, size):
+    """Register the views of ``rest`` onto the initial solve (its tracks the columns ``cols``; PnP with its K and lens, triangulation), then
+    bundle-adjust every registered view: ``(fit, views, notes, reasons)``; views that cannot be placed are
+    named in a ``Reason.TOO_FEW`` note and left out."""
+    V, N = obs_all.shape[:2]
+    Rs, ts = np.full((V, 3, 3), np.nan), np.full((V, 3), np.nan)
+    for v, (R, t) in zip(views, fit.poses, strict=True):
+        Rs[v], ts[v] = R, t
+    X = np.full((N, 3), np.nan)
+    X[cols] = np.where(fit.inliers.sum(axis=0)[:, None] >= 2, fit.points, np.nan)
+    want = sorted([*views, *rest])
+    reg = motion.register_views(obs_all[want], fit.intrinsics, Rs[want], ts[want], X, lens=fit.lens.params)
+    notes, said = [], []
+    failed = [want[r] for r in sorted(reg.failed)]
+    if failed:
+        notes.append(
+            Note(
+                Reason.TOO_FEW,
+                f"{_names(corr, failed)} could not be registered onto the others "
+                f"({'; '.join(reg.failed[r] for r in sorted(reg.failed))}): left out",
+            )
+        )
+    placed = sorted(want[r] for r in reg.registered)
+    if not reg.added:  # nothing new: the initial solve stands
+        return fit, views, notes, said
+    Rs[want], ts[want] = reg.rotations, reg.translations
+    X = reg.points
+    said.append(
+        f"{len(placed) - len(views)} more view(s) registered by PnP with the refined intrinsics and lens, "
+        f"their points triangulated, then bundle adjustment over all {len(placed)} registered views"
+    )
+    fit, more_notes, more_said = _final_bundle(
+        obs_all, placed, Rs, ts, X, fit.intrinsics, fit.parameter_names, options, lens_option, size
+    )
+    return fit, placed, notes + more_notes, said + more_said
+
+
+def _final_bundle(obs_all, placed, Rs, ts, X, K, free, options, lens_option, size):
+    """Bundle adjustment (the lens ladder, the per-view covariance) over the registered views ``placed`` from poses
+    ``Rs, ts`` (indexed by view) and points ``X``, judged as ``calibrate_global`` judges its own:
+    ``(fit, notes, reasons)``."""
+    # gauge of the bundle adjustment: the first registered view at (I, 0)
+    R0, t0 = Rs[placed[0]].copy(), ts[placed[0]].copy()
+    Rg = Rs[placed] @ R0.T
+    tg = ts[placed] - np.einsum("vij,j->vi", Rg, t0)
+    Xg = X @ R0.T + t0
+    obs = np.where(np.isfinite(Xg).all(axis=1)[None, :, None], obs_all[placed], np.nan)
+    cols = _select_tracks(obs, list(range(len(placed))), MAX_TRACKS)
+    obs = obs[:, cols]
+    ba = motion.bundle_adjust(
+        obs,
+        K,
+        Rg,
+        tg,
+        Xg[cols],
+        free=free,
+        lens=lens_option,
+        square_pixels=square_pixels(options.priors.aspect),
+        covariance="cluster",
+        image_size=size,
+    )
+    layout, _, weak = motion.judge_layout(ba.stddev, ba.intrinsics, size, ba.rotations, ba.translations)
+    fit = _Fit(
+        ba.intrinsics,
+        ba.stddev,
+        ba.covariance,
+        ba.parameter_names,
+        ba.rms,
+        tuple(zip(ba.rotations, ba.translations, strict=True)),
+        ba.points,
+        obs,
+        ba.inliers,
+        ba.rms_per_view,
+        ba.lens,
+        ba.square_pixels,
+    )
+    return fit, list(weak), [f"layout of the {len(placed)} registered views: {layout}"]
+
+
+#: Focal lengths (in image widths) the start of a plane-dominated walk is tried from (see :func:`_planar_start`).
+PLANAR_START_FOCALS = (0.5, 0.7, 1.0, 1.5)
+#: The start's bundle adjustments take this many tracks (the longest of each view) and evaluations.
+PLANAR_START_TRACKS, PLANAR_START_NFEV = 300, 25
+
+
+def _planar_walk(corr, matches, edges, component, options, size, reasons, warnings, bar) -> MovingStage:
+    """The moving path of a walk among planes (few pairs with a general epipolar geometry, homographies
+    joining the views): :func:`_planar_start`, every view registered, then the full bundle adjustment."""
+    fix_pp, zero_skew = options.priors.fix_principal_point, options.priors.zero_skew
+    free = tuple(
+        n
+        for n in motion.INTRINSIC_NAMES
+        if not ((n in ("cx", "cy") and fix_pp) or (n == "skew" and zero_skew))
+    )
+    inl = {(p.i, p.j): matches[(p.i, p.j)][mask] for p, mask in edges if p.i in component}
+    obs_all = build_tracks(corr.keypoints, inl, min_length=2)
+    with bar.stage("start from the homographies"):
+        found = _planar_start(obs_all, component, edges, free, size)
+    if found is None:
+        raise DegenerateError(
+            "a moving camera among planes: no focal length places three views from the pairs' homographies "
+            "(too few general pairs for the Kruppa equations); give --focal-guess",
+            code=Reason.TOO_FEW,
+        )
+    K, Rs, ts, X, placed, _ = found
+    # the start's adjustment held a few tracks: every track of the registered views, triangulated at its poses,
+    # and a longer pinhole adjustment before the lens ladder (which starts from it)
+    X = motion.triangulate(obs_all[placed], motion.projection_matrices(K, Rs[placed], ts[placed]))
+    obs = np.where(np.isfinite(X).all(axis=1)[None, :, None], obs_all[placed], np.nan)
+    cols = _select_tracks(obs, list(range(len(placed))), MAX_TRACKS // 2)
+    with bar.stage("pinhole bundle adjustment"):
+        ba = motion.bundle_adjust(
+            obs[:, cols], K, Rs[placed], ts[placed], X[cols], free=free, max_nfev=100, image_size=size
+        )
+    K = ba.intrinsics
+    Rs[placed], ts[placed] = ba.rotations, ba.translations
+    X = motion.triangulate(obs_all[placed], motion.projection_matrices(K, Rs[placed], ts[placed]))
+    reasons.append(
+        f"{len(placed)} views joined mostly by homographies (planes seen by the moving camera, too few general "
+        "pairs for the Kruppa equations): started from the focal length whose pinhole bundle adjustment fits "
+        f"best among {', '.join(f'{r:g}' for r in PLANAR_START_FOCALS)} image widths ({K.fx:.1f} px after it)"
+    )
+    lens_option = "auto" if options.distortion == "auto" else "none"
+    rest = [v for v in component if v not in placed]
+    notes = []
+    if rest:
+        notes.append(
+            Note(Reason.TOO_FEW, f"{_names(corr, rest)} could not be registered onto the others: left out")
+        )
+    with bar.stage("bundle adjustment"):
+        fit, more, said = _final_bundle(obs_all, placed, Rs, ts, X, K, free, options, lens_option, size)
+    warnings.extend([*notes, *more])
+    reasons.extend(said)
+    return _answer(fit, placed, reasons, warnings, options, "homographies", True, (), None)
+
+
+def _planar_start(obs_all, component, edges, free, size):
+    """A start where too few pairs have a general epipolar geometry for the Kruppa equations but homographies
+    join the views (planar facades seen by a moving camera, which determine the intrinsics once several planes
+    or views are bundle-adjusted): for each focal of :data:`PLANAR_START_FOCALS`, the best-supported pair's
+    essential matrix, every other view registered by PnP, and a pinhole bundle adjustment; the lowest RMS
+    wins. Returns ``(K, Rs, ts, X, placed, rms)`` or None when no focal places three views."""
+    best = None
+    p = max((e for e, _ in edges if e.i in component and e.j in component), key=lambda e: e.n_inliers)
+    a, b = p.i, p.j
+    both = np.all(np.isfinite(obs_all[[a, b]]), axis=(0, 2))
+    if both.sum() < 8:
+        return None
+    V = obs_all.shape[0]
+    for ratio in PLANAR_START_FOCALS:
+        f = ratio * size[0]
+        K = Intrinsics(f, f, *centre(size))
+        x1, x2 = obs_all[a, both], obs_all[b, both]
+        E, mask = cv2.findEssentialMat(x1, x2, K.K, method=cv2.RANSAC, prob=0.999, threshold=1.0)
+        if E is None or E.shape != (3, 3):
+            continue
+        _, R, t, _ = cv2.recoverPose(E, x1, x2, K.K, mask=mask)
+        Rs, ts = np.full((V, 3, 3), np.nan), np.full((V, 3), np.nan)
+        Rs[a], ts[a], Rs[b], ts[b] = np.eye(3), np.zeros(3), R, t.ravel()
+        P = motion.projection_matrices(K, Rs[[a, b]], ts[[a, b]])
+        X = np.full((obs_all.shape[1], 3), np.nan)
+        X[both] = motion.triangulate(obs_all[[a, b]][:, both], P)
+        try:
+            reg = motion.register_views(obs_all[component], K, Rs[component], ts[component], X)
+        except DegenerateError:
+            continue
+        placed = sorted(component[r] for r in reg.registered)
+        if len(placed) < 3:
+            continue
+        Rs[component], ts[component] = reg.rotations, reg.translations
+        R0, t0 = Rs[placed[0]].copy(), ts[placed[0]].copy()
+        Rg = Rs[placed] @ R0.T
+        tg = ts[placed] - np.einsum("vij,j->vi", Rg, t0)
+        Xg = reg.points @ R0.T + t0
+        obs = np.where(np.isfinite(Xg).all(axis=1)[None, :, None], obs_all[placed], np.nan)
+        cols = _select_tracks(obs, list(range(len(placed))), PLANAR_START_TRACKS)
+        try:
+            ba = motion.bundle_adjust(
+                obs[:, cols], K, Rg, tg, Xg[cols], free=free, max_nfev=PLANAR_START_NFEV, image_size=size
+            )
+        except DegenerateError:
+            continue
+        score = ba.rms * (1.0 + (V - len(placed)))  # a start that places fewer views is worse
+        if best is None or score < best[-1]:
+            Xs = np.full_like(Xg, np.nan)
+            Xs[cols] = ba.points
+            # back to the gauge of view placed[0] (the bundle adjustment's)
+            Rb, tb = np.full((V, 3, 3), np.nan), np.full((V, 3), np.nan)
+            Rb[placed], tb[placed] = ba.rotations, ba.translations
+            best = (ba.intrinsics, Rb, tb, Xs, placed, score)
+    return best
 
 
 def square_pixels(aspect):

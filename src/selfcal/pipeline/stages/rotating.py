@@ -11,6 +11,12 @@ its homographies ``K_j R_j R_i^T K_i^-1`` transfer the inliers of every pair (i,
 cameras, 5.7x for a rotating camera fitted to a rendered moving one); otherwise ``Reason.PLANAR_SCENE``, and ``selfcal.calibrate`` tries the moving
 path.
 
+With ``--distortion auto`` the maximum-likelihood refinement on the matches estimates the radial lens with the
+per-frame intrinsics (``selfcal.rotating.calibrate(lens="auto")``: the lens ladder chosen by BIC, ``k1``
+following the zoom when the evidence asks); the lens goes into ``CalibrationResult.lens`` (frame 0's) and
+``frame_lenses``, and the transfer checks undistort the matches first. ``--distortion none`` holds a pinhole
+(``lens`` stays None, as on a video, whose KLT tracks get no maximum-likelihood refinement).
+
 ``x_k ~ H_k x_0`` with ``H_k = K_k R_k K_0^-1``; pixels as OpenCV.
 """
 
@@ -23,6 +29,7 @@ import numpy as np
 
 from ... import rotating
 from ...errors import DegenerateError, SelfCalError
+from ...lens import undistort_pixels
 from ...reasons import Note, Reason
 from ...records import Configuration, PairGeometry, Verdict
 from ...twoview.transfer import transfer_errors
@@ -147,24 +154,33 @@ def _ml_matches(pairs, views, rng):
     return out
 
 
-def _transfer_errors(pairs, views, Hs_model) -> np.ndarray:
-    """``|x_k - H_k x_0|`` of the inliers of each direct pair (0, k), pixels."""
+def _pinhole(x, K, lens):
+    """Pixels ``x`` of a frame through ``lens`` (a ``selfcal.lens.LensModel`` or None) as its pinhole ``K``'s."""
+    return x if lens is None or not lens.params else undistort_pixels(x, K, lens.params)
+
+
+def _transfer_errors(pairs, views, Hs_model, frames=None, lenses=None) -> np.ndarray:
+    """``|x_k - H_k x_0|`` of the inliers of each direct pair (0, k), pixels (undistorted by the frames' lenses
+    first when ``lenses`` are given; ``frames``, ``lenses`` follow ``[0, *views]``)."""
     direct = {p.j: p for p in pairs if p.i == 0 and p.H_inliers is not None}
     out = []
-    for v, H in zip(views, Hs_model, strict=True):
+    for k, (v, H) in enumerate(zip(views, Hs_model, strict=True)):
         p = direct.get(v)
         if p is None:
             continue
         a, b = p.x1[p.H_inliers], p.x2[p.H_inliers]
+        if lenses is not None:
+            a, b = _pinhole(a, frames[0], lenses[0]), _pinhole(b, frames[k + 1], lenses[k + 1])
         q = np.c_[a, np.ones(len(a))] @ np.asarray(H).T
         out.append(np.linalg.norm(q[:, :2] / q[:, 2:] - b, axis=1))
     return np.concatenate(out) if out else np.zeros(0)
 
 
-def pair_transfer_rms(pairs, views, intrinsics, rotations) -> list[tuple[PairGeometry, float]]:
+def pair_transfer_rms(pairs, views, intrinsics, rotations, lenses=None) -> list[tuple[PairGeometry, float]]:
     """``[(pair, rms), ...]``: for every pair (i, j) of two modelled views with homography inliers, the RMS of the
     forward and backward transfer distances (pixels, as ``PairGeometry.H_rms``) of its inliers under the rotating
-    camera's homography ``K_j R_j R_i^T K_i^-1`` (``intrinsics``, ``rotations`` follow ``views``)."""
+    camera's homography ``K_j R_j R_i^T K_i^-1`` (``intrinsics``, ``rotations`` and the optional per-frame
+    ``lenses``, by which the inliers are undistorted first, follow ``views``)."""
     frame = {v: k for k, v in enumerate(views)}
     out = []
     for p in pairs:
@@ -172,7 +188,10 @@ def pair_transfer_rms(pairs, views, intrinsics, rotations) -> list[tuple[PairGeo
             continue
         a, b = frame[p.i], frame[p.j]
         H = intrinsics[b].K @ rotations[b] @ rotations[a].T @ intrinsics[a].K_inv
-        d = transfer_errors(H, p.x1[p.H_inliers], p.x2[p.H_inliers])
+        x1, x2 = p.x1[p.H_inliers], p.x2[p.H_inliers]
+        if lenses is not None:
+            x1, x2 = _pinhole(x1, intrinsics[a], lenses[a]), _pinhole(x2, intrinsics[b], lenses[b])
+        d = transfer_errors(H, x1, x2)
         out.append((p, float(np.sqrt(np.mean(d**2)))))
     return out
 
@@ -263,6 +282,8 @@ def run(
     weighted = len(covs) == len(Hs) and all(c is not None for c in covs)
     ml = _ml_matches(pairs, views[1:], rng) if weighted and ml_refine else None
     planar = configuration is Configuration.PLANAR
+    lens = "auto" if options.distortion == "auto" else "none"
+    lenses = None
     with bar.stage("rotating camera"):
         try:
             rr = rotating.calibrate(
@@ -280,11 +301,15 @@ def run(
         if ml is not None:
             try:  # the maximum-likelihood estimate (issue 5) from the weighted one: the same H, plus the matches
                 rr = rotating.calibrate(
-                    Hs, model=model, image_size=size, aspect=aspect, matches=ml, refine="ml"
+                    Hs, model=model, image_size=size, aspect=aspect, matches=ml, refine="ml", lens=lens
                 )
                 reasons.append(
                     f"maximum-likelihood refinement on {sum(len(a) for a, _ in ml)} matches (reprojection error)"
+                    + (f", the lens {rr.lens.model}" if lens == "auto" else ", a pinhole (no lens, as asked)")
                 )
+                reasons.extend(str(n) for n in rr.lens.reasons)
+                # --distortion none: no lens model (the pairs' evidence of distortion stays a warning)
+                lenses = rr.frame_lenses if lens == "auto" else None
             except SelfCalError as exc:
                 warnings.append(
                     Note(
@@ -292,7 +317,10 @@ def run(
                         f"the maximum-likelihood refinement failed ({exc}); kept the weighted fit",
                     )
                 )
-    if planar and whitened is not None and whitened > PLANAR_RMS:
+    distorts = lenses is not None and bool(lenses[0].params)
+    # the weighted fit is a pinhole's: a lens the ML refinement found explains its misfit (the transfer check
+    # below, through the lens, still judges the rotating camera)
+    if planar and whitened is not None and whitened > PLANAR_RMS and not distorts:
         raise DegenerateError(
             f"planar scene: the homographies between views do not come from one rotating camera (whitened "
             f"residual RMS {whitened:.2f}); a moving camera looking at a plane leaves the Kruppa equations undetermined",
@@ -300,7 +328,7 @@ def run(
         )
     frames = tuple(rr.intrinsics)
     if planar:
-        transfer = pair_transfer_rms(pairs, views, frames, rr.rotations)
+        transfer = pair_transfer_rms(pairs, views, frames, rr.rotations, lenses)
         check_rotating_camera(rr, transfer, corr.names)
         worst = max((rms / max(p.H_rms, TRANSFER_FLOOR) for p, rms in transfer), default=float("nan"))
         reasons.append(
@@ -319,5 +347,7 @@ def run(
         warnings=tuple(warnings),
         model=model,
         frame_stddev=tuple(frame_stddev(rr.stddev, k) for k in range(len(frames))),
-        residuals=_transfer_errors(pairs, views[1:], rr.homographies()),
+        residuals=_transfer_errors(pairs, views[1:], rr.homographies(), frames, lenses),
+        lens=None if lenses is None else rr.lens,
+        frame_lenses=lenses,
     )

@@ -25,11 +25,12 @@ In this order, each refusal a ``DegenerateError`` with its code that names the n
 - ``WEAK`` parameters become ``Reason.WEAK_PARAMETER`` notes (unless a stage already said so).
 - ``distortion="auto"`` with the pairs' evidence of lens distortion (a ``Reason.LENS_DISTORTION`` note) and a
   final residual beyond the pinhole's: refused (``Reason.LENS_DISTORTION``), the focal would be biased. Only a
-  path without a lens model gets that note: the moving path's bundle adjustment refines the lens with the
-  intrinsics (``CalibrationResult.lens``), so there the pairs' misfit is no evidence against the answer.
+  path without a lens model gets that note: the moving path's bundle adjustment and the rotating path's
+  maximum-likelihood refinement refine the lens with the intrinsics (``CalibrationResult.lens``), so there the
+  pairs' misfit is no evidence against the answer.
 
 The stated uncertainty already covers systematic misfit where a path can measure it: the moving path states the
-larger of a robust-scale covariance and a leave-one-view-out jackknife; the rotating path's maximum-likelihood
+larger of a robust-scale covariance and the per-view cluster-robust (sandwich) covariance; the rotating path's maximum-likelihood
 covariance is scaled by its own residual noise estimate.
 """
 
