@@ -148,8 +148,8 @@ def test_calibrate_on_correspondences_through_a_lens_returns_the_lens(tmp_path):
     assert any("chosen by BIC" in r for r in res.reasons)
     # calibration.json carries each frame's lens beside its intrinsics
     back = read_calibration(write_calibration(res, tmp_path / "calibration.json"))
-    assert [x.params for x in back.frame_lenses] == pytest.approx(
-        [x.params for x in res.frame_lenses], abs=1e-12
+    np.testing.assert_allclose(
+        [x.params for x in back.frame_lenses], [x.params for x in res.frame_lenses], rtol=0, atol=1e-12
     )
     assert back.frame_lenses[0].model == res.lens.model and len(back.frames) == z.n_frames
     # --distortion none holds a pinhole: through this lens it leaves the focal undetermined, refused
