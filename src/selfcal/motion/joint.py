@@ -337,6 +337,20 @@ def judge_layout(stddev, K: Intrinsics, image_size, rotations, translations):
 
     Raises ``DegenerateError`` when a parameter is without information (``Reason.CRITICAL_MOTION`` for a
     planar motion or a ring, else ``Reason.UNDETERMINED_PARAMETER``; the parameters named).
+
+    Examples
+    --------
+    >>> from selfcal.motion.joint import judge_layout
+    >>> from selfcal.simulate import multi_view
+    >>> s = multi_view(0, n_views=4)
+    >>> sd = {"fx": 2.0, "fy": 2.0, "cx": 1.5, "cy": 1.5}
+    >>> layout, levels, notes = judge_layout(sd, s.K, s.image_size, s.rotations, s.translations)
+    >>> layout, sorted(v.name for v in levels.values()), notes
+    ('general', ['DETERMINED', 'DETERMINED', 'DETERMINED', 'DETERMINED'], ())
+    >>> judge_layout({**sd, "fx": 1e6}, s.K, s.image_size, s.rotations, s.translations)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.DegenerateError: the data do not determine fx (±1e+06 px on 640.1, over 5%)
     """
     layout = describe_layout(rotations, translations)
     why = LAYOUTS[layout]
