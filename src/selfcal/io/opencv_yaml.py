@@ -39,7 +39,7 @@ UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10
 
 
 def opencv_distortion(result: CalibrationResult) -> tuple[str, np.ndarray, float | None]:
-    """``(distortion_model, coefficients, fit_rms_px)``: the lens's own ``("plumb_bob", (k1, k2, 0, 0, 0),
+    """``(distortion_model, coefficients, fit_rms_px)``: the lens's own ``("plumb_bob", (k1, k2, 0, 0, k3),
     None)`` when ``result.lens`` distorts (exact, no fit), else the OpenCV model best holding
     ``result.distortion`` (:func:`selfcal.distortion.sampling.best_opencv`), else ``("none", zeros(5), None)``.
 

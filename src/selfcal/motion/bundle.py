@@ -3,10 +3,10 @@ Luong–Faugeras section 5.3) with ``scipy.optimize.least_squares`` (``trf``, ``
 a robust pass (soft-L1 loss) finds the outlying observations, a plain least-squares pass on the others gives the
 maximum-likelihood estimate under Gaussian noise and the covariance of the intrinsics from its Jacobian.
 
-The lens (:mod:`selfcal.lens`) is refined jointly: ``lens="none" | "k1" | "k1k2"`` holds a pinhole or estimates
-OpenCV's radial ``k1`` (``k1, k2``) on the normalised coordinates; ``lens="auto"`` climbs the nested ladder
-none -> k1 -> k1k2 and ``square_pixels="auto"`` tests ``fx = fy`` the same way (see :func:`bundle_adjust`,
-"Model choice"). The stated covariance covers systematic misfit: it is scaled by the larger of the residuals'
+The lens (:mod:`selfcal.lens`) is refined jointly: ``lens="none" | "k1" | "k1k2" | "k1k2k3"`` holds a pinhole
+or estimates OpenCV's radial ``k1`` (``k1, k2``; ``k1, k2, k3``) on the normalised coordinates; ``lens="auto"``
+climbs the nested ladder none -> k1 -> k1k2 -> k1k2k3 and ``square_pixels="auto"`` tests ``fx = fy`` the same
+way (see :func:`bundle_adjust`, "Model choice"). The stated covariance covers systematic misfit: it is scaled by the larger of the residuals'
 RMS and robust (MAD) scales and, with ``covariance="cluster"``, raised to the per-view cluster-robust
 ("sandwich") covariance where that is larger: a misfit that the views share grows it, as a view jackknife
 would.
