@@ -183,9 +183,12 @@ def test_force_without_report_removes_the_old_report(minimal_result, tmp_path):
 
 #: A child that writes three files, the second slowly (a content callable), and says when it is in there.
 _CHILD = """
-import sys, time, types
+import signal, sys, time, types
 from pathlib import Path
 import selfcal
+# Ctrl-C as an interactive Python has it: a parent started without job control (a script's "cmd &") passes
+# SIGINT on ignored, and Python then installs no KeyboardInterrupt handler
+signal.signal(signal.SIGINT, signal.default_int_handler)
 # selfcal.io.atomic without the writers the package's __init__ loads (OpenCV, SciPy): a fast start
 io = types.ModuleType("selfcal.io")
 io.__path__ = [str(Path(selfcal.__file__).parent / "io")]
