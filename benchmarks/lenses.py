@@ -10,8 +10,10 @@ at least 3 views see it (about 190 points, 1350 observations). Then ``selfcal.mo
 image_size, lens="auto", square_pixels="auto", covariance="cluster", rng=seed)`` from its own start (Kruppa, eq. 23,
 then the bundle adjustment): no perturbed-truth start. Cases: no lens; OpenCV polynomials k1 = -0.3 .. +0.1 with
 a realistic k2 (f = 640, the image corner at 38 degrees); the webcam's k1, k2, k3 (OpenCV's calibration of the
-chessboard camera in ../shared/data; its k3 is outside selfcal's k1, k2 model); Kannala-Brandt lenses of 90 and
-120 degrees diagonal field of view (outside the model too). Per run: the focal error %, the distortion-field
+chessboard camera in ../shared/data); Kannala-Brandt lenses of 90 and 120 degrees diagonal field of view
+(OpenCV's fisheye model, the bundle adjustment's fisheye branch, k1 0.02, k2 -0.01, k3 0.002; for a wide lens
+the field error below is dominated by the focal's: at 120 degrees a corner's displacement is ~320 px, so
+0.1 % of focal is 0.3 px). Per run: the focal error %, the distortion-field
 error (max over a 41x31 grid over the image of ``|delta_est(x) - delta_true(x)|``, with ``x`` the ray the true
 camera images at the grid pixel and ``delta = distorted pixel - pinhole pixel`` of that ray, each camera with its
 own intrinsics), the projection error (max over the grid of ``|selfcal's pixel of x - grid pixel|``: focal,
@@ -160,7 +162,7 @@ def observations(case: str, seed: int) -> np.ndarray:
 
 def field_errors(case: str, K: Intrinsics, k) -> tuple[float, float]:
     """``(distortion-field error, projection error)``, max over a 41x31 grid over the image, pixels (module
-    docstring); ``K``, ``k`` are selfcal's intrinsics and lens coefficients."""
+    docstring); ``K``, ``k`` are selfcal's intrinsics and lens (a ``selfcal.lens.LensModel``, either branch)."""
     lens, _ = CASES[case]
     Kt = true_K(case)
     u, v = np.meshgrid(np.linspace(0, SIZE[0] - 1, 41), np.linspace(0, SIZE[1] - 1, 31))
@@ -191,7 +193,7 @@ def run_library(case: str, seed: int) -> dict:
         return row
     seconds = time.perf_counter() - t0
     fx, sd = r.intrinsics.fx, r.stddev.get("fx", np.nan)
-    field, proj = field_errors(case, r.intrinsics, r.lens.params)
+    field, proj = field_errors(case, r.intrinsics, r.lens)
     row.update(
         ok=True,
         focal_pct=100 * (fx / K.fx - 1),

@@ -3,11 +3,16 @@ import numpy as np
 import pytest
 
 from selfcal.camera import Intrinsics
+from selfcal.errors import InputError
 from selfcal.lens import (
     LensModel,
     distort,
     distort_jacobian,
     distort_pixels,
+    fisheye_from_radial,
+    fisheye_project,
+    fisheye_project_jacobian,
+    fisheye_rays,
     undistort,
     undistort_pixels,
 )
@@ -98,3 +103,77 @@ def test_bic_choice_takes_the_simplest_model_within_the_margin():
     assert bic_choice([10.0, 10.0], [4, 4], n, 1.0, rank=[1, 0])[0] == 1
     with pytest.raises(InputError, match="noise_variance and n_residuals must be positive"):
         bic_choice(rss, [4, 5, 6], n, 0.0)
+
+
+# ------------------------------------------------------------------------------------ the fisheye model
+KB = (0.02, -0.01, 0.002, -0.0005)  # the Kannala-Brandt coefficients of benchmarks/lenses.py's lenses
+
+
+def _wide_rays(n, max_deg, seed):
+    """``n`` camera-frame rays (not unit) up to ``max_deg`` off the axis."""
+    rng = np.random.default_rng(seed)
+    theta = np.deg2rad(rng.uniform(0.0, max_deg, n))
+    phi = rng.uniform(0.0, 2 * np.pi, n)
+    d = np.column_stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+    return d * rng.uniform(0.5, 5.0, (n, 1))
+
+
+@pytest.mark.parametrize("k", [(), (0.1,), KB[:2], KB])
+def test_fisheye_is_cv2_fisheye(k):
+    X = _wide_rays(300, 89.0, 3)
+    D = np.array([*k, 0.0, 0.0, 0.0, 0.0][:4])
+    ref, _ = cv2.fisheye.projectPoints(X[:, None], np.zeros(3), np.zeros(3), K.K, D)
+    ours = fisheye_project(X, k) @ K.K[:2, :2].T + K.K[:2, 2]
+    np.testing.assert_allclose(ours, ref[:, 0], atol=1e-6)
+    # undistorted: OpenCV's pinhole pixels of the same rays; ours through the LensModel
+    lens = LensModel("OPENCV_FISHEYE", D)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
+    back = cv2.fisheye.undistortPoints(ref, K.K, D, P=K.K, criteria=crit)[:, 0]
+    mine = undistort_pixels(ref[:, 0], K, lens)
+    inside = np.hypot(*fisheye_project(X, k).T) < np.pi / 2  # where OpenCV does not clamp theta_d to pi / 2
+    assert inside.mean() > 0.8
+    np.testing.assert_allclose(mine[inside], back[inside], rtol=1e-9, atol=1e-6)
+    pin = X[:, :2] / X[:, 2:] @ K.K[:2, :2].T + K.K[:2, 2]
+    np.testing.assert_allclose(distort_pixels(pin, K, lens), ref[:, 0], atol=1e-6)
+
+
+def test_fisheye_past_ninety_degrees_and_back():
+    X = _wide_rays(200, 170.0, 4)
+    k = (0.05, -0.002)  # increasing up to 270 degrees (KB folds back before 170)
+    xd = fisheye_project(X, k)
+    assert np.all(np.isfinite(xd))
+    rays = fisheye_rays(xd, k)
+    np.testing.assert_allclose(rays, X / np.linalg.norm(X, axis=1, keepdims=True), atol=1e-10)
+    lens = LensModel("OPENCV_FISHEYE", (*k, 0.0, 0.0))
+    back = undistort(xd, lens)
+    assert np.all(np.isnan(back[X[:, 2] < 0])) and np.all(np.isfinite(back[X[:, 2] > 1e-9]))
+    assert lens.opencv == (*k, 0.0, 0.0) and lens.colmap_id == 5
+    # where the polynomial folds back, no ray: NaN
+    assert np.isnan(fisheye_rays([[4.0, 0.0]], KB)).all()
+
+
+def test_fisheye_jacobian_by_differences():
+    X = np.vstack([_wide_rays(60, 150.0, 5), [[1e-7, -2e-7, 2.0], [0.0, 0.0, 1.5]]])  # and next to the axis
+    J, Jk = fisheye_project_jacobian(X, KB[:3])
+    h = 1e-6
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = h
+        num = (fisheye_project(X + e, KB[:3]) - fisheye_project(X - e, KB[:3])) / (2 * h)
+        np.testing.assert_allclose(J[:, :, i], num, atol=1e-7)
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = h
+        num = (fisheye_project(X, np.add(KB[:3], e)) - fisheye_project(X, np.subtract(KB[:3], e))) / (2 * h)
+        np.testing.assert_allclose(Jk[:, :, i], num, atol=1e-7)
+
+
+def test_fisheye_from_radial_matches_the_radial_lens():
+    k = (-0.3, 0.1)
+    c = fisheye_from_radial(k, 0.8)
+    r = np.linspace(0.01, 0.8, 50)
+    x = np.column_stack([r, 0 * r])
+    fish = LensModel("OPENCV_FISHEYE", c)
+    assert np.max(np.abs(distort(x, fish) - distort(x, k))) < 1e-3  # 0.6 px at f 640
+    with pytest.raises(InputError, match="at most 4"):
+        fisheye_project([[0.1, 0.0, 1.0]], [0.1] * 5)

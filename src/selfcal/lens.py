@@ -19,10 +19,24 @@ PINHOLE        ()         1
 SIMPLE_RADIAL  (k1,)      2
 RADIAL         (k1, k2)   3
 RADIAL3        (k1,k2,k3) 6 (FULL_OPENCV)
+OPENCV_FISHEYE (k1..k4)   5
 ============== ========== ==============
 
 ``LENS_CHOICES`` maps the short option names used by the refinements (``"none"``, ``"k1"``, ``"k1k2"``,
 ``"k1k2k3"``) to them.
+
+The fisheye model (Kannala-Brandt; OpenCV's ``cv2.fisheye``, COLMAP's ``OPENCV_FISHEYE``) is a second branch for
+wide lenses. It maps the camera-frame RAY ``X_c = (a, b, z)``, not ``X_c / Z_c``, so rays at or past 90 degrees
+project::
+
+    theta = atan2(r, z),  r = |(a, b)|,   theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8),
+    x_d = (theta_d / r) (a, b),   pixel = K [x_d, 1]^T
+
+(:func:`fisheye_project`, its Jacobian :func:`fisheye_project_jacobian`, the inverse :func:`fisheye_rays`).
+``FISHEYE_CHOICES`` names its rungs (``"fisheye-k1"`` .. ``"fisheye-k1k2k3k4"``: the first coefficients fitted,
+the others held at 0); each is an ``OPENCV_FISHEYE`` lens with its four coefficients.
+:func:`distort`, :func:`undistort`, :func:`distort_pixels` and :func:`undistort_pixels` take a :class:`LensModel`
+for ``k`` too, of either branch.
 
 The refinements that climb the ladder (``selfcal.motion.bundle_adjust``, ``selfcal.rotating.calibrate``) share
 its criterion here: :func:`bic_choice` (BIC on the refined residuals, the simplest model within
@@ -42,7 +56,13 @@ from .reasons import Reason
 __all__ = [
     "MODELS",
     "LENS_CHOICES",
+    "FISHEYE",
+    "FISHEYE_CHOICES",
     "LensModel",
+    "fisheye_project",
+    "fisheye_project_jacobian",
+    "fisheye_rays",
+    "fisheye_from_radial",
     "distort",
     "distort_jacobian",
     "undistort",
@@ -60,9 +80,19 @@ MODELS: dict[str, tuple[str, ...]] = {
     "SIMPLE_RADIAL": ("k1",),
     "RADIAL": ("k1", "k2"),
     "RADIAL3": ("k1", "k2", "k3"),
+    "OPENCV_FISHEYE": ("k1", "k2", "k3", "k4"),
 }
 #: COLMAP's camera model ids.
-COLMAP_IDS = {"PINHOLE": 1, "SIMPLE_RADIAL": 2, "RADIAL": 3, "RADIAL3": 6}
+COLMAP_IDS = {"PINHOLE": 1, "SIMPLE_RADIAL": 2, "RADIAL": 3, "RADIAL3": 6, "OPENCV_FISHEYE": 5}
+#: The fisheye model's name (a key of :data:`MODELS`).
+FISHEYE = "OPENCV_FISHEYE"
+#: The fisheye branch's option names -> how many of its coefficients are fitted (the rest held at 0).
+FISHEYE_CHOICES: dict[str, int] = {
+    "fisheye-k1": 1,
+    "fisheye-k1k2": 2,
+    "fisheye-k1k2k3": 3,
+    "fisheye-k1k2k3k4": 4,
+}
 #: The refinements' option names -> model names, in ladder order.
 LENS_CHOICES: dict[str, str] = {
     "none": "PINHOLE",
@@ -83,10 +113,16 @@ def distort(x, k) -> np.ndarray:
     """Distorted normalised points ``(..., 2)`` of normalised points ``x`` ``(..., 2)``; ``k`` = ``()``,
     ``(k1,)``, ``(k1, k2)`` or ``(k1, k2, k3)``.
 
+    ``k`` may be a :class:`LensModel` (either branch: a fisheye lens maps the ray ``(x, 1)``).
+
     >>> distort([[0.5, 0.0]], [-0.2]).round(6).tolist()
     [[0.475, 0.0]]
     """
     x = np.asarray(x, dtype=np.float64)
+    if isinstance(k, LensModel):
+        if k.model == FISHEYE:
+            return fisheye_project(np.concatenate([x, np.ones_like(x[..., :1])], axis=-1), k.params)
+        k = k.params
     k1, k2, k3 = _coeffs(k)
     r2 = np.sum(x * x, axis=-1, keepdims=True)
     return x * (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)))
@@ -114,8 +150,19 @@ def undistort(xd, k, *, iterations: int = 30, tol: float = 1e-14) -> np.ndarray:
     >>> x = np.array([[0.3, -0.2]])
     >>> bool(np.allclose(undistort(distort(x, [-0.2, 0.05]), [-0.2, 0.05]), x))
     True
+
+    ``k`` may be a :class:`LensModel`; for a fisheye lens the rays of :func:`fisheye_rays` as normalised points,
+    NaN at or past 90 degrees (no pinhole point).
     """
     xd = np.asarray(xd, dtype=np.float64)
+    if isinstance(k, LensModel):
+        if k.model == FISHEYE:
+            rays = fisheye_rays(xd, k.params)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                x = rays[..., :2] / rays[..., 2:]
+            x[~(rays[..., 2] > 0)] = np.nan
+            return x
+        k = k.params
     if not np.any(_coeffs(k)):
         return xd.copy()
     x = xd.copy()
@@ -129,6 +176,115 @@ def undistort(xd, k, *, iterations: int = 30, tol: float = 1e-14) -> np.ndarray:
     bad = ~(np.abs(distort(x, k) - xd).max(axis=-1) < 1e-9)
     x[bad] = np.nan
     return x
+
+
+def _fisheye_coeffs(k) -> np.ndarray:
+    k = np.asarray(k, dtype=np.float64).ravel()
+    if k.size > 4:
+        raise InputError(f"a fisheye lens has at most 4 coefficients (k1..k4), got {k.size}")
+    return np.concatenate([k, np.zeros(4 - k.size)])
+
+
+def _theta_d(theta, k):
+    """``(theta_d, d theta_d / d theta)`` of the fisheye polynomial, ``k`` the 4 coefficients."""
+    k1, k2, k3, k4 = k
+    t2 = theta * theta
+    theta_d = theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+    slope = 1.0 + t2 * (3.0 * k1 + t2 * (5.0 * k2 + t2 * (7.0 * k3 + t2 * 9.0 * k4)))
+    return theta_d, slope
+
+
+def fisheye_project(rays, k) -> np.ndarray:
+    """Distorted normalised points ``(..., 2)`` of camera-frame rays ``(..., 3)`` (any length, any direction
+    but straight back) through the fisheye lens ``k`` = ``(k1, .., k4)`` (fewer: the rest 0): OpenCV's
+    ``cv2.fisheye.projectPoints`` on the normalised plane, past 90 degrees too.
+
+    >>> fisheye_project([[1.0, 0.0, 0.0]], []).round(6).tolist()  # a ray at 90 degrees, equidistant
+    [[1.570796, 0.0]]
+    """
+    rays = np.asarray(rays, dtype=np.float64)
+    kk = _fisheye_coeffs(k)
+    p, z = rays[..., :2], rays[..., 2]
+    r = np.hypot(p[..., 0], p[..., 1])
+    theta_d, _ = _theta_d(np.arctan2(r, z), kk)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(r > 0, theta_d / np.where(r > 0, r, 1.0), 1.0 / z)
+    return p * s[..., None]
+
+
+def fisheye_project_jacobian(rays, k) -> tuple[np.ndarray, np.ndarray]:
+    """Derivatives of :func:`fisheye_project` at ``rays`` ``(..., 3)``: by the ray, ``(..., 2, 3)``, and by the
+    coefficients given, ``(..., 2, len(k))``.
+
+    With ``s = theta_d / r`` the point is ``s (a, b)``; ``d s / d r`` at fixed ``z`` is
+    ``(theta_d' z r / rho^2 - theta_d) / r^2`` (``rho^2 = r^2 + z^2``), which near the axis loses its digits
+    to cancellation: there (``r < 1e-4 |z|``) its series ``(2 k1 - 2/3) r / z^3``.
+    """
+    rays = np.asarray(rays, dtype=np.float64)
+    n_k = np.asarray(k).size
+    kk = _fisheye_coeffs(k)
+    p, z = rays[..., :2], rays[..., 2]
+    r = np.hypot(p[..., 0], p[..., 1])
+    rho2 = r * r + z * z
+    theta = np.arctan2(r, z)
+    theta_d, slope = _theta_d(theta, kk)
+    near = r < 1e-4 * np.abs(z)
+    rs = np.where(r > 0, r, 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        theta_over_r = np.where(r > 0, theta / rs, 1.0 / z)
+        s = np.where(r > 0, theta_d / rs, 1.0 / z)
+        # (d s / d r) / r: the Jacobian's p p^T term
+        dsr = np.where(near, (2.0 * kk[0] - 2.0 / 3.0) / z**3, (slope * z * rs / rho2 - theta_d) / rs**3)
+    Jp = s[..., None, None] * np.eye(2) + dsr[..., None, None] * (p[..., :, None] * p[..., None, :])
+    Jz = p * (-slope / rho2)[..., None]
+    J_ray = np.concatenate([Jp, Jz[..., None]], axis=-1)
+    t2 = theta * theta
+    Jk = np.stack([p * (theta_over_r * t2**i)[..., None] for i in range(1, n_k + 1)], axis=-1)
+    return J_ray, Jk.reshape(*p.shape, n_k)
+
+
+def fisheye_rays(xd, k, *, iterations: int = 30, tol: float = 1e-14) -> np.ndarray:
+    """Unit rays ``(..., 3)`` of distorted normalised points ``xd`` ``(..., 2)`` through the fisheye lens ``k``
+    (Newton on ``theta_d(theta) = |xd|`` from ``theta = |xd|``, over ``[0, pi]``); NaN where it does not converge
+    (where the polynomial folds back).
+
+    >>> r = fisheye_rays(fisheye_project([[0.3, -0.1, 0.2]], [0.02, -0.01]), [0.02, -0.01])
+    >>> bool(np.allclose(r, np.array([0.3, -0.1, 0.2]) / np.linalg.norm([0.3, -0.1, 0.2])))
+    True
+    """
+    xd = np.asarray(xd, dtype=np.float64)
+    kk = _fisheye_coeffs(k)
+    td = np.hypot(xd[..., 0], xd[..., 1])
+    theta = td.copy()
+    for _ in range(iterations):
+        f, slope = _theta_d(theta, kk)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            step = (f - td) / slope
+        theta = np.clip(theta - step, 0.0, np.pi)
+        if np.nanmax(np.abs(step), initial=0.0) < tol:
+            break
+    f, slope = _theta_d(theta, kk)
+    theta[~((np.abs(f - td) < 1e-12 * np.maximum(1.0, td)) & (slope > 0))] = np.nan
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(td > 0, np.sin(theta) / np.where(td > 0, td, 1.0), 1.0)
+    return np.concatenate([xd * u[..., None], np.cos(theta)[..., None]], axis=-1)
+
+
+def fisheye_from_radial(k, r_max: float, n: int = 4) -> np.ndarray:
+    """The first ``n`` fisheye coefficients whose lens best matches the radial lens ``k`` (the same distorted
+    radius of each ray, least squares over pinhole radii ``0 .. r_max``): a start for a fisheye fit from a
+    radial one, the same camera where the radial fit holds.
+
+    >>> fisheye_from_radial([], 1.0, 2).round(3).tolist()  # the pinhole itself, theta_d = tan(theta)
+    [0.319, 0.199]
+    """
+    if not (np.isfinite(r_max) and r_max > 0) or not 1 <= int(n) <= 4:
+        raise InputError(f"need r_max > 0 and 1 <= n <= 4, got {r_max}, {n}")
+    r = np.linspace(0.0, float(r_max), 101)[1:]
+    r_d = distort(np.column_stack([r, np.zeros_like(r)]), k)[:, 0]
+    theta = np.arctan(r)
+    A = np.column_stack([theta ** (2 * i + 1) for i in range(1, int(n) + 1)])
+    return np.linalg.lstsq(A, r_d - theta, rcond=None)[0]
 
 
 def _K(K) -> np.ndarray:
@@ -149,7 +305,8 @@ def distort_pixels(pix, K, k) -> np.ndarray:
 
 def undistort_pixels(pix, K, k) -> np.ndarray:
     """Pixels through the lens ``k`` ``(N, 2)`` -> the pixels of the pinhole camera ``K`` (NaN where the
-    inversion fails); ``cv2.undistortPoints(pix, K, (k1, k2, 0, 0), P=K)``."""
+    inversion fails); ``cv2.undistortPoints(pix, K, (k1, k2, 0, 0), P=K)`` (for a fisheye :class:`LensModel`,
+    ``cv2.fisheye.undistortPoints(pix, K, (k1, .., k4), P=K)``, NaN at or past 90 degrees)."""
     K = _K(K)
     pix = np.asarray(pix, dtype=np.float64)
     h = np.column_stack([pix, np.ones(len(pix))]) @ np.linalg.inv(K).T
@@ -191,7 +348,10 @@ class LensModel:
 
     @property
     def opencv(self) -> tuple[float, ...]:
-        """OpenCV's ``distCoeffs`` ``(k1, k2, p1, p2, k3)``."""
+        """OpenCV's ``distCoeffs`` ``(k1, k2, p1, p2, k3)``; of a fisheye lens ``cv2.fisheye``'s ``D``,
+        ``(k1, k2, k3, k4)``."""
+        if self.model == FISHEYE:
+            return self.params
         k1, k2, k3 = _coeffs(self.params)
         return (float(k1), float(k2), 0.0, 0.0, float(k3))
 

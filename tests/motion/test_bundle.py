@@ -162,3 +162,64 @@ def test_auto_chooses_the_lens_and_square_pixels(wide):
     assert ba.intrinsics.fx == ba.intrinsics.fy and abs(ba.intrinsics.fx / 640 - 1) < 0.01
     z = (ba.intrinsics.fx - 640) / ba.stddev["fx"]
     assert abs(z) < 3 and set(ba.cluster_stddev) >= {"f", "k1"}
+
+
+# ------------------------------------------------------------------------------------- the fisheye branch
+def _fisheye_scene(seed, half_fov_deg, f, n_views=6, per_view=30, noise=0.5):
+    """A moving camera through a Kannala-Brandt lens (``selfcal.simulate.FisheyeLens``, the coefficients of
+    benchmarks/lenses.py's): each view sees points along rays up to ``half_fov_deg`` off its axis, 4-9 m away;
+    ``(K, obs, rotations, translations, points)``, the points seen by 3 views or more."""
+    from selfcal.simulate import FisheyeLens, random_rotation
+
+    lens = FisheyeLens(0.02, -0.01, 0.002, 0.0, fov_deg=2 * half_fov_deg)
+    K = Intrinsics(f, f, 403.0, 296.0)
+    rng = np.random.default_rng(seed)
+    poses = [(np.eye(3), np.zeros(3))]
+    for _ in range(1, n_views):
+        R = random_rotation(rng, rng.uniform(10.0, 25.0))
+        poses.append((R, -R @ rng.uniform(-1.5, 1.5, 3)))
+    X = []
+    for R, t in poses:
+        th = np.arccos(rng.uniform(np.cos(np.deg2rad(half_fov_deg)), 1.0, per_view))
+        ph = rng.uniform(0, 2 * np.pi, per_view)
+        d = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+        X.append((d * rng.uniform(4.0, 9.0, (per_view, 1)) - t) @ R)
+    X = np.vstack(X)
+    obs = np.full((n_views, len(X), 2), np.nan)
+    for v, (R, t) in enumerate(poses):
+        Xc = X @ R.T + t
+        r = np.hypot(Xc[:, 0], Xc[:, 1])
+        th = np.arctan2(r, Xc[:, 2])
+        ok = th < lens.max_angle
+        m = Xc[ok, :2] * (lens.radius(th[ok]) / r[ok])[:, None]
+        obs[v, ok] = m * f + [K.cx, K.cy]
+    keep = np.isfinite(obs[..., 0]).sum(axis=0) >= 3
+    obs = obs[:, keep] + rng.normal(scale=noise, size=obs[:, keep].shape)
+    return K, obs, np.array([R for R, _ in poses]), np.array([t for _, t in poses]), X[keep]
+
+
+def test_auto_climbs_the_fisheye_branch_on_a_120_degree_lens():
+    # 120 degrees across: the polynomial ladder cannot hold it (benchmarks/lenses.py: RADIAL3's focal -0.33 %,
+    # its distortion field 21 px off); the fisheye branch wins by BIC.
+    K, obs, Rs, ts, X = _fisheye_scene(0, 60.0, 475.0)
+    K0 = Intrinsics(K.fx * 1.02, K.fy * 1.02, K.cx + 3, K.cy - 3)
+    ba = bundle_adjust(obs, K0, Rs, ts, X, lens="auto", square_pixels=True)
+    assert ba.lens.model == "OPENCV_FISHEYE" and len(ba.lens.params) == 4 and ba.lens.colmap_id == 5
+    assert abs(ba.intrinsics.fx / K.fx - 1) < 0.006  # the benchmark's median |error| ~0.1 %, plus a margin
+    assert abs(ba.lens.params[0] - 0.02) < 0.01 and ba.rms < 0.8
+    assert any("fisheye branch tried" in r for r in ba.lens.reasons)
+    assert any(r.startswith("RADIAL3") for r in ba.choice) and any("OPENCV_FISHEYE" in r for r in ba.choice)
+
+
+def test_fisheye_refines_rays_past_ninety_degrees():
+    # 200 degrees across: a pinhole projection cannot hold the rays behind the image plane; the fisheye maps rays
+    K, obs, Rs, ts, X = _fisheye_scene(1, 100.0, 300.0, per_view=25)
+    seen = np.isfinite(obs[..., 0])
+    behind = np.array([(X @ R.T + t)[:, 2] < 0 for R, t in zip(Rs, ts, strict=True)]) & seen
+    assert behind.sum() > 50
+    K0 = Intrinsics(K.fx * 1.03, K.fy * 1.03, K.cx + 4, K.cy - 4)
+    ba = bundle_adjust(obs, K0, Rs, ts, X + 0.02, lens="fisheye-k1k2k3", square_pixels=True)
+    assert abs(ba.intrinsics.fx / K.fx - 1) < 0.003 and ba.rms < 0.8
+    assert ba.inliers[behind].mean() > 0.95
+    np.testing.assert_allclose(ba.lens.params[:3], (0.02, -0.01, 0.002), atol=0.003)
+    assert ba.lens.params[3] == 0.0 and ba.lens.covariance.shape == (4, 4) and ba.lens.covariance[3, 3] == 0

@@ -16,10 +16,10 @@ Layout (every number finite; ``null`` or absent where a field is unknown)::
      "distortion": {"model", "centre": [x, y], "radii": [...], "f": [...], "coefficients": [...],
                     "native": {...},            # the RadialModel's own form (kind, centre, coeffs | values)
                     "opencv": {"model", "coefficients", "rms_px", "max_px"}} | null,
-     "lens": {"model": "PINHOLE" | "SIMPLE_RADIAL" | "RADIAL", "colmap_id": int,   # the moving camera's
-              "params": {"k1": float, ...}, "stddev": {name: float},                # radial lens
+     "lens": {"model": "PINHOLE" | "SIMPLE_RADIAL" | "RADIAL" | "RADIAL3" | "OPENCV_FISHEYE",  # the moving
+              "colmap_id": int, "params": {"k1": float, ...}, "stddev": {name: float},  # camera's lens
               "covariance": {"parameters": [name], "matrix": n x n} | null,
-              "opencv": [k1, k2, 0, 0, 0], "reasons": [str]} | null,
+              "opencv": [k1, k2, 0, 0, k3] | [k1, k2, k3, k4] (cv2.fisheye's D), "reasons": [str]} | null,
      "frame_lenses": [{"model", ...}, ...] | null,  # per frame of a zoom, beside "frames" (as "lens")
      "poses": [{"image": str, "R": 3x3, "t": [3]}, ...] | null,
      "method": "moving" | "rotating" | "distortion",
@@ -370,7 +370,7 @@ def _lens(obj, where: str) -> LensModel:
             f"{where}.colmap_id is {obj['colmap_id']!r}, but {model} is COLMAP model {lens.colmap_id}"
         )
     if "opencv" in obj:
-        cv = _array(obj["opencv"], (5,), f"{where}.opencv")
+        cv = _array(obj["opencv"], (len(lens.opencv),), f"{where}.opencv")
         if not np.allclose(cv, lens.opencv, rtol=1e-12, atol=0.0):
             raise InputError(f"{where}.opencv {cv.tolist()} does not match params {params}")
     return lens

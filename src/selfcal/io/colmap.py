@@ -30,7 +30,7 @@ from scipy.spatial.transform import Rotation
 from ..camera import Intrinsics
 from ..distortion.sampling import best_opencv
 from ..errors import InputError
-from ..lens import LensModel, distort
+from ..lens import FISHEYE, LensModel, distort, fisheye_project
 from ..records import CalibrationResult
 from ..report.views import posed_views, radial_lens
 from .atomic import write_atomically
@@ -82,7 +82,8 @@ def colmap_camera(
 
     - a lens that distorts: ``SIMPLE_RADIAL`` (f, cx, cy, k1) or ``RADIAL`` (f, cx, cy, k1, k2) when ``fx == fy``
       (COLMAP ties them), else ``OPENCV`` (fx, fy, cx, cy, k1, k2, p1 = p2 = 0), and ``FULL_OPENCV`` (the
-      tangential and rational terms zero) for a ``k3``: the same function, exactly;
+      tangential and rational terms zero) for a ``k3``: the same function, exactly; an ``OPENCV_FISHEYE`` lens
+      as ``OPENCV_FISHEYE`` (fx, fy, cx, cy, k1..k4), exactly;
     - a ``distortion``: the best OpenCV fit (:func:`selfcal.distortion.sampling.best_opencv`) as ``OPENCV``
       (k1, k2, p1, p2 when k3 = 0), ``FULL_OPENCV`` (k3 and zero rational terms) or ``OPENCV_FISHEYE`` (k1..k4);
     - neither (or a ``PINHOLE`` lens): ``PINHOLE``.
@@ -97,6 +98,8 @@ def colmap_camera(
     ('OPENCV', [500.0, 510.0, 320.0, 240.0, -0.1, 0.0, 0.0, 0.0])
     """
     fx, fy, cx, cy = intr.fx, intr.fy, intr.cx + _SHIFT, intr.cy + _SHIFT
+    if lens is not None and lens.model == FISHEYE:
+        return FISHEYE, [fx, fy, cx, cy, *lens.params]
     if lens is not None and lens.model != "PINHOLE":
         k1, k2, _, _, k3 = lens.opencv
         if k3 != 0.0:
@@ -151,12 +154,16 @@ def _posed_observations(result: CalibrationResult, n_poses: int, pts) -> np.ndar
 
 
 def _reprojection_error(K: np.ndarray, lens: LensModel | None, Xc: np.ndarray, x: np.ndarray) -> float:
-    """Pixel distance from ``x`` to the camera-frame point ``Xc`` seen through ``K`` and ``lens`` (0 behind)."""
-    if Xc[2] <= 0:
+    """Pixel distance from ``x`` to the camera-frame point ``Xc`` seen through ``K`` and ``lens`` (0 behind a
+    lens that is not a fisheye: a fisheye images rays past 90 degrees)."""
+    if lens is not None and lens.model == FISHEYE:
+        xn = fisheye_project(Xc, lens.params)
+    elif Xc[2] <= 0:
         return 0.0
-    xn = Xc[:2] / Xc[2]
-    if lens is not None:
-        xn = distort(xn, lens.params)
+    else:
+        xn = Xc[:2] / Xc[2]
+        if lens is not None:
+            xn = distort(xn, lens.params)
     p = K @ np.r_[xn, 1.0]
     return float(np.hypot(*(p[:2] - x)))
 
@@ -271,7 +278,8 @@ class ColmapCamera:
     @property
     def lens(self) -> LensModel | None:
         """The radial lens of ``SIMPLE_PINHOLE`` / ``PINHOLE`` (``PINHOLE``), ``SIMPLE_RADIAL``, ``RADIAL`` and of
-        ``OPENCV`` with ``p1 = p2 = 0`` (``RADIAL``) as a :class:`selfcal.lens.LensModel`; ``None`` for the
+        ``OPENCV`` with ``p1 = p2 = 0`` (``RADIAL``), ``FULL_OPENCV`` with only ``k3`` more (``RADIAL3``) and
+        ``OPENCV_FISHEYE`` as a :class:`selfcal.lens.LensModel`; ``None`` for the
         other models (not on selfcal's ladder)."""
         if self.model in ("SIMPLE_PINHOLE", "PINHOLE"):
             return LensModel("PINHOLE")
@@ -282,6 +290,8 @@ class ColmapCamera:
         e = self.extra
         if self.model == "FULL_OPENCV" and len(e) == 8 and not np.any(e[2:4]) and not np.any(e[5:]):
             return LensModel("RADIAL3", (e[0], e[1], e[4]))
+        if self.model == FISHEYE and len(e) == 4:
+            return LensModel(FISHEYE, tuple(e))
         return None
 
 

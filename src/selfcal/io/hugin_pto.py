@@ -146,7 +146,7 @@ def _lens_line(result: CalibrationResult, k: Intrinsics, f: float, w: int, h: in
     corner = float(np.max(np.hypot([k.cx, w - 1 - k.cx], [k.cy, h - 1 - k.cy])))
     if lens is not None:
         r_n = np.linspace(0.0, corner / f, 200)
-        r_d = f * distort(np.column_stack([r_n, 0 * r_n]), lens.params)[:, 0]
+        r_d = f * distort(np.column_stack([r_n, 0 * r_n]), lens)[:, 0]
         what = f"lens {lens.model} {dict(zip(lens.names, lens.params, strict=True))}"
     else:
         radii, values = sample_radial(result.distortion, (w, h))

@@ -12,6 +12,10 @@ Which lens the coefficients hold:
   (``SIMPLE_RADIAL`` / ``RADIAL``). ``cv2.undistortPoints(x, camera_matrix, distortion_coefficients,
   P=camera_matrix, criteria=UNDISTORT_CRITERIA)`` is :func:`selfcal.lens.undistort_pixels` (OpenCV's default of 5
   iterations stops short: 7e-3 px in the corners of a webcam's lens).
+- ``result.lens`` when it is ``OPENCV_FISHEYE`` (the bundle adjustment's fisheye branch, a wide lens):
+  ``distortion_model: fisheye`` with its ``(k1, k2, k3, k4)``, exact: ``cv2.fisheye.undistortPoints(x,
+  camera_matrix, distortion_coefficients, P=camera_matrix)`` is :func:`selfcal.lens.undistort_pixels` for rays
+  under 90 degrees (``cv2.fisheye.undistortImage`` rectifies an image).
 - else ``result.distortion`` (a general ``RadialModel``): the best-fitting OpenCV model, with
   ``distortion_fit_rms_px`` the fit's residual and ``distortion_centre`` selfcal's distortion centre (OpenCV's
   models distort about the principal point of ``camera_matrix``; they are exact only where the two coincide).
@@ -28,6 +32,7 @@ import numpy as np
 from ..camera import Intrinsics
 from ..distortion.sampling import OPENCV_NAMES, best_opencv, radial_model
 from ..errors import InputError, SelfCalError
+from ..lens import FISHEYE
 from ..records import CalibrationResult
 from ..report.views import radial_lens
 from .atomic import write_atomically
@@ -40,7 +45,8 @@ UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10
 
 def opencv_distortion(result: CalibrationResult) -> tuple[str, np.ndarray, float | None]:
     """``(distortion_model, coefficients, fit_rms_px)``: the lens's own ``("plumb_bob", (k1, k2, 0, 0, k3),
-    None)`` when ``result.lens`` distorts (exact, no fit), else the OpenCV model best holding
+    None)`` when ``result.lens`` distorts (exact, no fit; ``("fisheye", (k1, k2, k3, k4), None)`` for an
+    ``OPENCV_FISHEYE`` lens), else the OpenCV model best holding
     ``result.distortion`` (:func:`selfcal.distortion.sampling.best_opencv`), else ``("none", zeros(5), None)``.
 
     Examples
@@ -53,10 +59,15 @@ def opencv_distortion(result: CalibrationResult) -> tuple[str, np.ndarray, float
     >>> model, coeffs, _ = opencv_distortion(r)
     >>> model, coeffs.tolist()
     ('plumb_bob', [-0.2, 0.05, 0.0, 0.0, 0.0])
+    >>> import dataclasses
+    >>> model, coeffs, _ = opencv_distortion(dataclasses.replace(r, lens=LensModel(FISHEYE, (0.02, -0.01, 0, 0))))
+    >>> model, coeffs.tolist()
+    ('fisheye', [0.02, -0.01, 0.0, 0.0])
     """
     lens = radial_lens(result)
     if lens is not None:
-        return OPENCV_NAMES["opencv"], np.asarray(lens.opencv, dtype=np.float64), None
+        kind = "fisheye" if lens.model == FISHEYE else "opencv"
+        return OPENCV_NAMES[kind], np.asarray(lens.opencv, dtype=np.float64), None
     if result.distortion is None:
         return "none", np.zeros(5), None
     best = best_opencv(result.distortion, result.intrinsics.fx)
@@ -86,7 +97,10 @@ def opencv_writer(result: CalibrationResult):
                     f"selfcal lens {lens.model} ({', '.join(lens.names)}) about the principal point, exact:"
                 )
                 fs.writeComment(
-                    "cv2.undistortPoints(x, camera_matrix, distortion_coefficients, P=camera_matrix, "
+                    "cv2.fisheye.undistortPoints(x, camera_matrix, distortion_coefficients, P=camera_matrix) "
+                    "rectifies as selfcal does (rays under 90 degrees; cv2.fisheye.undistortImage for images)"
+                    if lens.model == FISHEYE
+                    else "cv2.undistortPoints(x, camera_matrix, distortion_coefficients, P=camera_matrix, "
                     "criteria=(COUNT + EPS, 50, 1e-10)) rectifies as selfcal does"
                 )
                 fs.write("lens_model", lens.model)

@@ -5,8 +5,9 @@ maximum-likelihood estimate under Gaussian noise and the covariance of the intri
 
 The lens (:mod:`selfcal.lens`) is refined jointly: ``lens="none" | "k1" | "k1k2" | "k1k2k3"`` holds a pinhole
 or estimates OpenCV's radial ``k1`` (``k1, k2``; ``k1, k2, k3``) on the normalised coordinates; ``lens="auto"``
-climbs the nested ladder none -> k1 -> k1k2 -> k1k2k3 and ``square_pixels="auto"`` tests ``fx = fy`` the same
-way (see :func:`bundle_adjust`, "Model choice"). The stated covariance covers systematic misfit: it is scaled by the larger of the residuals'
+climbs the nested ladder none -> k1 -> k1k2 -> k1k2k3, then, for a wide lens, the fisheye branch (OpenCV's
+``cv2.fisheye`` / COLMAP's ``OPENCV_FISHEYE``, projecting the camera-frame rays, so rays past 90 degrees refine),
+and ``square_pixels="auto"`` tests ``fx = fy`` the same way (see :func:`bundle_adjust`, "Model choice"). The stated covariance covers systematic misfit: it is scaled by the larger of the residuals'
 RMS and robust (MAD) scales and, with ``covariance="cluster"``, raised to the per-view cluster-robust
 ("sandwich") covariance where that is larger: a misfit that the views share grows it, as a view jackknife
 would.
@@ -29,6 +30,9 @@ from ..camera import Intrinsics
 from ..determinacy import assess, principal_point_inside, verdict_from
 from ..errors import DegenerateError, InputError
 from ..lens import (
+    BIC_MARGIN,
+    FISHEYE,
+    FISHEYE_CHOICES,
     LENS_CHOICES,
     MAX_LENS_FOCAL_REL_STD,
     MODELS,
@@ -37,6 +41,9 @@ from ..lens import (
     check_lens_focal,
     distort,
     distort_jacobian,
+    fisheye_from_radial,
+    fisheye_project,
+    fisheye_project_jacobian,
 )
 from ..reasons import Reason
 from ..records import Verdict, stddev_from
@@ -119,10 +126,11 @@ class BundleResult:
     cluster_stddev: dict | None = None
 
 
-def _project(Kp, kl, rvecs, ts, X, cam, pt):
+def _project(Kp, kl, rvecs, ts, X, cam, pt, fisheye=False):
     R = Rotation.from_rotvec(rvecs[cam]).as_matrix()
     Xc = np.einsum("oij,oj->oi", R, X[pt]) + ts[cam]
-    x = distort(Xc[:, :2] / Xc[:, 2:3], kl)
+    # the fisheye maps the ray itself (rays past 90 degrees project), the polynomial the pinhole point
+    x = fisheye_project(Xc, kl) if fisheye else distort(Xc[:, :2] / Xc[:, 2:3], kl)
     u = Kp[0] * x[:, 0] + Kp[4] * x[:, 1] + Kp[2]
     v = Kp[1] * x[:, 1] + Kp[3]
     return np.column_stack([u, v])
@@ -152,7 +160,7 @@ def _right_jacobians(w):
     return np.eye(3) - a[:, None, None] * W + b[:, None, None] * (W @ W)
 
 
-def _project_jacobian(Kp, A, kl, rvecs, ts, X, cam, pt):
+def _project_jacobian(Kp, A, kl, rvecs, ts, X, cam, pt, fisheye=False):
     """``(M, 2, k + l + 9)`` derivatives of each projection by the ``k`` free intrinsic parameters (the columns
     of ``A``: ``q = q_fixed + A p``), the ``l`` lens coefficients ``kl``, the view's rotation vector and
     translation, and the point."""
@@ -161,10 +169,20 @@ def _project_jacobian(Kp, A, kl, rvecs, ts, X, cam, pt):
     Xw = X[pt]
     Xc = np.einsum("oij,oj->oi", Ro, Xw) + ts[cam]
     z = Xc[:, 2]
-    xn = Xc[:, :2] / z[:, None]
-    xd = distort(xn, kl)
-    Dx, Dk = distort_jacobian(xn, kl)  # (M, 2, 2), (M, 2, l)
     one, zero = np.ones_like(z), np.zeros_like(z)
+    if fisheye:
+        xd = fisheye_project(Xc, kl)
+        Dc, Dk = fisheye_project_jacobian(Xc, kl)  # (M, 2, 3) by the ray, (M, 2, l)
+    else:
+        xn = Xc[:, :2] / z[:, None]
+        xd = distort(xn, kl)
+        Dx, Dk = distort_jacobian(xn, kl)  # (M, 2, 2), (M, 2, l)
+        # d xn / d Xc
+        N = np.stack(
+            [np.stack([1 / z, zero, -xn[:, 0] / z], axis=1), np.stack([zero, 1 / z, -xn[:, 1] / z], axis=1)],
+            axis=1,
+        )
+        Dc = Dx @ N
     Jq = np.stack(
         [
             np.stack([xd[:, 0], zero], axis=1),
@@ -177,18 +195,49 @@ def _project_jacobian(Kp, A, kl, rvecs, ts, X, cam, pt):
     )  # (M, 2, 5) by fx, fy, cx, cy, skew
     fx, fy, s = Kp[0], Kp[1], Kp[4]
     Kl = np.array([[fx, s], [0.0, fy]])
-    # d xn / d Xc
-    N = np.stack(
-        [np.stack([1 / z, zero, -xn[:, 0] / z], axis=1), np.stack([zero, 1 / z, -xn[:, 1] / z], axis=1)],
-        axis=1,
-    )
-    A3 = np.einsum("ij,ojk,okl->oil", Kl, Dx, N)  # (M, 2, 3) d(u, v) / d Xc
+    A3 = np.einsum("ij,ojk->oik", Kl, Dc)  # (M, 2, 3) d(u, v) / d Xc
     dw = -np.einsum("oij,ojk,okl->oil", Ro, _skews(Xw), _right_jacobians(rvecs)[cam])
     return np.concatenate([Jq @ A, np.einsum("ij,ojk->oik", Kl, Dk), A3 @ dw, A3, A3 @ Ro], axis=2)
 
 
-#: Options of ``lens=``: the ladder's rungs (see :data:`selfcal.lens.LENS_CHOICES`) and ``"auto"``.
-LENS_OPTIONS = ("auto", *LENS_CHOICES)
+#: Options of ``lens=``: the ladder's rungs (see :data:`selfcal.lens.LENS_CHOICES`), the fisheye branch's
+#: (:data:`selfcal.lens.FISHEYE_CHOICES`) and ``"auto"``.
+LENS_OPTIONS = ("auto", *LENS_CHOICES, *FISHEYE_CHOICES)
+#: ``lens="auto"`` tries the fisheye branch when an inlier observation lies farther than this many focal lengths
+#: from the principal point (45 degrees off the axis for a pinhole, 57 for an equidistant lens), or when the
+#: polynomial ladder chose its top rung.
+WIDE_RADIUS = 1.0
+
+
+def _n_lens(rung: str) -> int:
+    return FISHEYE_CHOICES[rung] if rung in FISHEYE_CHOICES else len(MODELS[LENS_CHOICES[rung]])
+
+
+def _lens_names(rung: str) -> tuple[str, ...]:
+    return MODELS[FISHEYE][: FISHEYE_CHOICES[rung]] if rung in FISHEYE_CHOICES else MODELS[LENS_CHOICES[rung]]
+
+
+def _label(rung: str) -> str:
+    return f"{FISHEYE} ({', '.join(_lens_names(rung))})" if rung in FISHEYE_CHOICES else LENS_CHOICES[rung]
+
+
+def _pinhole_radius(mask, cams, X) -> float:
+    """The largest pinhole radius ``|X_c[:2]| / Z_c`` of the observations in ``mask`` in front of their view."""
+    cam, pt = np.nonzero(mask)
+    Xc = np.einsum("oij,oj->oi", Rotation.from_rotvec(cams[cam, :3]).as_matrix(), X[pt]) + cams[cam, 3:]
+    front = Xc[:, 2] > 0
+    r = np.hypot(Xc[front, 0], Xc[front, 1]) / Xc[front, 2]
+    return float(np.nanmax(r, initial=1e-3))
+
+
+def _image_radius(obs, mask, q) -> float:
+    """The largest distance of an observation in ``mask`` from the principal point, in focal lengths."""
+    K = Intrinsics.from_params(q)
+    x = obs[mask]
+    y = (x[:, 1] - K.cy) / K.fy
+    return float(np.max(np.hypot((x[:, 0] - K.cx - K.skew * y) / K.fx, y), initial=0.0))
+
+
 # ``lens="auto"``: the criterion is selfcal.lens's (bic_choice with BIC_MARGIN; check_lens_focal refuses a
 # lens whose focal relative standard deviation exceeds MAX_LENS_FOCAL_REL_STD while the pinhole's does not).
 
@@ -244,9 +293,10 @@ def bundle_adjust(
         Starting points, NaN for points left out.
     free : tuple of str
         Refined intrinsic names from ``("fx", "fy", "cx", "cy", "skew")``.
-    lens : {"none", "k1", "k1k2", "k1k2k3", "auto"}, default "none"
-        The radial lens (:mod:`selfcal.lens`, started at 0): a pinhole, ``k1``, ``k1, k2``, ``k1, k2, k3``, or
-        the ladder's choice (below).
+    lens : {"none", "k1", "k1k2", "k1k2k3", "fisheye-k1", .., "fisheye-k1k2k3k4", "auto"}, default "none"
+        The radial lens (:mod:`selfcal.lens`, started at 0): a pinhole, ``k1``, ``k1, k2``, ``k1, k2, k3``, a
+        fisheye (``OPENCV_FISHEYE``) with its first 1-4 coefficients free (the others 0; started equidistant,
+        k = 0, at ``K``'s focal), or the ladder's choice (below).
     square_pixels : bool or "auto", default False
         ``True`` imposes ``fx = fy`` (one focal parameter), ``"auto"`` tests it (below); only with ``fx`` and
         ``fy`` both free.
@@ -280,7 +330,20 @@ def bundle_adjust(
     the aspect free and with ``fx = fy``; the simplest candidate (fewest parameters, then the lower rung, then
     square pixels) whose score is within :data:`selfcal.lens.BIC_MARGIN` of the lowest wins (a richer model
     must earn its parameters: "positive evidence", Kass & Raftery 1995; :func:`selfcal.lens.bic_choice`), and
-    ``choice`` lists every candidate's RMS, score and focal. A chosen lens whose focal's relative standard
+    ``choice`` lists every candidate's RMS, score and focal.
+
+    The fisheye branch (``lens="auto"``) is tried when the polynomial ladder chose its top rung (``k1k2k3``: the
+    series has not settled) or the view is wide (an inlier observation beyond :data:`WIDE_RADIUS` focal lengths
+    from the principal point); otherwise it costs nothing. Its start is the richest polynomial fit with the lens
+    turned into the fisheye that images the same rays at the same pixels (:func:`selfcal.lens.fisheye_from_radial`
+    over the observed radii), so the fit starts where the polynomial holds. Its fisheye ``k1..k3`` rung is fitted
+    first; the branch then goes down (``k1, k2``; ``k1``; each with ``fx = fy``) only while a rung below could
+    still come within the margin (branch and bound: a rung fits no better than a richer one, so with ``p``
+    parameters under a fit of residual sum ``RSS`` it scores at least ``RSS / s^2 + p ln(n)``), and up to ``k4``
+    only when ``k1..k3`` wins; every fitted candidate of both branches is scored together, ``s^2`` then the
+    smaller of the two richest fits' residual variances. Measured (benchmarks/lenses.py): a webcam lens (RADIAL3
+    chosen) pays one fisheye fit; a polynomial lens the ladder holds with fewer coefficients pays nothing.
+    A chosen lens whose focal's relative standard
     deviation exceeds :data:`selfcal.lens.MAX_LENS_FOCAL_REL_STD` while the pinhole's does not is refused: the
     lens and the focal cannot be told apart.
 
@@ -351,6 +414,7 @@ def bundle_adjust(
         [False, True] if square_pixels == "auto" and can_square else [bool(square_pixels) and can_square]
     )
     rungs = list(LENS_CHOICES) if lens == "auto" else [lens]
+    order = rungs + [r for r in FISHEYE_CHOICES if r not in rungs]  # the rungs' rank: polynomial first
     seen = np.isfinite(obs).all(axis=2) & np.isfinite(X0).all(axis=1)[None, :]
     # Scale gauge: hold the largest translation coordinate of the view farthest from view 0.
     far = 1 + int(np.argmax(np.linalg.norm(ts[1:], axis=1)))
@@ -362,16 +426,26 @@ def bundle_adjust(
     if squares[0]:
         q[:2] = np.sqrt(q[0] * q[1])
 
-    def n_lens(rung):
-        return len(MODELS[LENS_CHOICES[rung]])
-
     # Robust pass with the richest candidate: its outliers are not the lens's periphery.
     rich = rungs[-1], squares[0]
     names, A = _intrinsic_map(free, rich[1])
+    fish = rich[0] in FISHEYE_CHOICES
+    # a fisheye asked for starts equidistant (k = 0) at the start's focal
     q, kl, cams, X, _ = _solve(
-        obs, seen, q, A, np.zeros(n_lens(rich[0])), cams, cam_free, X0, "soft_l1", loss_scale, max_nfev
+        obs,
+        seen,
+        q,
+        A,
+        np.zeros(_n_lens(rich[0])),
+        cams,
+        cam_free,
+        X0,
+        "soft_l1",
+        loss_scale,
+        max_nfev,
+        fisheye=fish,
     )
-    err = _errors(obs, q, kl, cams, X)
+    err = _errors(obs, q, kl, cams, X, fish)
     if outlier_threshold is None:
         # Median of a 2D Gaussian error norm is sigma sqrt(2 ln 2).
         sigma_r = np.nanmedian(err[seen]) / np.sqrt(2 * np.log(2))
@@ -388,9 +462,23 @@ def bundle_adjust(
         q0 = q0.copy()
         if square:
             q0[:2] = np.sqrt(q0[0] * q0[1])
-        kl0 = np.concatenate([kl0, np.zeros(3)])[: n_lens(rung)]
+        kl0 = np.concatenate([kl0, np.zeros(4)])[: _n_lens(rung)]
         names, A = _intrinsic_map(free, square)
-        out = _solve(obs, inl, q0, A, kl0, cams0, cam_free, X0_, "linear", loss_scale, max_nfev, ftol=ftol)
+        out = _solve(
+            obs,
+            inl,
+            q0,
+            A,
+            kl0,
+            cams0,
+            cam_free,
+            X0_,
+            "linear",
+            loss_scale,
+            max_nfev,
+            ftol=ftol,
+            fisheye=rung in FISHEYE_CHOICES,
+        )
         fits[(rung, square)] = (names, A, *out)
         return out[:4]
 
@@ -407,45 +495,104 @@ def bundle_adjust(
         if float(np.sum(before[-1].fun ** 2)) < rss(outer):
             fits[outer] = before
 
-    start = fit(rich[0], rich[1], (q, kl, cams, X))
-    for rung in rungs[-2::-1]:  # down the ladder, each from the richer rung's solution
-        fit(rung, rich[1], start)
-    for lower, upper in zip(rungs, rungs[1:], strict=False):
-        nested((lower, rich[1]), (upper, rich[1]))
+    def ladder(branch, start):
+        """Down ``branch`` from ``start`` (a fit of its top rung), each from the richer rung's solution, then
+        each rung with ``fx = fy``."""
+        for rung in branch[-2::-1]:
+            fit(rung, rich[1], start)
+        for lower, upper in zip(branch, branch[1:], strict=False):
+            nested((lower, rich[1]), (upper, rich[1]))
+        for rung in branch:
+            for sq in squares[1:]:
+                fit(rung, sq, fits[(rung, rich[1])][2:6])
+                nested((rung, sq), (rung, rich[1]))
+
+    ladder(rungs, fit(rich[0], rich[1], (q, kl, cams, X)))
     n_res = 2 * int(inl.sum())
 
     def n_par(key):
-        return len(fits[key][0]) + n_lens(key[0])
+        return len(fits[key][0]) + _n_lens(key[0])
 
-    for rung in rungs:
-        for sq in squares[1:]:
-            fit(rung, sq, fits[(rung, rich[1])][2:6])
-            nested((rung, sq), (rung, rich[1]))
-    dof = max(n_res - (len(fits[rich][-1].x)), 1)
-    s2_ref = rss(rich) / dof
-    # the simplest candidate within BIC_MARGIN of the lowest score (selfcal.lens.bic_choice)
-    keys = list(fits)
-    i_best, scores = bic_choice(
-        [rss(key) for key in keys],
-        [n_par(key) for key in keys],
-        n_res,
-        s2_ref,
-        rank=[(n_par(key), rungs.index(key[0]), not key[1]) for key in keys],
-    )
-    best = keys[i_best]
+    def choose(s2):
+        """The simplest candidate within BIC_MARGIN of the lowest score (selfcal.lens.bic_choice)."""
+        keys = list(fits)
+        i, scores = bic_choice(
+            [rss(key) for key in keys],
+            [n_par(key) for key in keys],
+            n_res,
+            s2,
+            rank=[(n_par(key), order.index(key[0]), not key[1]) for key in keys],
+        )
+        return keys[i], dict(zip(keys, scores, strict=True))
 
-    def bic(key):
-        return scores[keys.index(key)]
+    def s2_of(key):  # the residual variance of a candidate
+        return rss(key) / max(n_res - len(fits[key][-1].x), 1)
+
+    s2_ref = s2_of(rich)
+    best, bic = choose(s2_ref)
+    fisheye_note = ()
+    radius = _image_radius(obs, inl, fits[best][2])
+    if lens == "auto" and (best[0] == rungs[-1] or radius > WIDE_RADIUS):
+        # The fisheye branch, from the richest polynomial fit turned into the fisheye imaging its points alike.
+        why_try = (
+            f"the view is wide, an observation {radius:.2f} focal lengths from the principal point"
+            if radius > WIDE_RADIUS
+            else f"the polynomial ladder chose its top rung, {LENS_CHOICES[rungs[-1]]}"
+        )
+        branch = list(FISHEYE_CHOICES)
+        probe = branch[-2], rich[1]  # k1..k3: k4 is tried only when k1..k3 wins (below)
+        q_r, kl_r, cams_r, X_r = fits[rich][2:6]
+        kl_f = fisheye_from_radial(kl_r, _pinhole_radius(inl, cams_r, X_r), _n_lens(probe[0]))
+        fit(*probe, (q_r, kl_f, cams_r, X_r))
+        s2_ref = min(s2_ref, s2_of(probe))
+        best, bic = choose(s2_ref)
+        # Branch and bound: a rung fits no better than a richer one (nested), so a candidate with p parameters
+        # below a fit of residual sum `low` scores at least low / s2 + p ln(n); the branch goes down only while
+        # some rung below could still come within the margin of the chosen one.
+        fewest = min(len(_intrinsic_map(free, sq)[0]) for sq in squares) + 1
+
+        def can_win(low, p):
+            return low / s2_ref + p * np.log(n_res) - bic[best] <= BIC_MARGIN
+
+        def with_square(rung):
+            for sq in squares[1:]:
+                if can_win(rss((rung, rich[1])), n_par((rung, rich[1])) - 1):
+                    fit(rung, sq, fits[(rung, rich[1])][2:6])
+                    nested((rung, sq), (rung, rich[1]))
+
+        tried = [probe[0]]
+        for rung in branch[-3::-1]:
+            if not can_win(rss((tried[-1], rich[1])), fewest):
+                break
+            fit(rung, rich[1], fits[(tried[-1], rich[1])][2:6])
+            nested((rung, rich[1]), (tried[-1], rich[1]))
+            best, bic = choose(s2_ref)
+            tried.append(rung)
+        for rung in tried:
+            with_square(rung)
+        best, bic = choose(s2_ref)
+        if best[0] == probe[0]:  # the branch's top chosen: one more coefficient
+            fit(branch[-1], rich[1], fits[probe][2:6])
+            nested(probe, (branch[-1], rich[1]))
+            with_square(branch[-1])
+            tried.insert(0, branch[-1])
+            best, bic = choose(s2_ref)
+        fisheye_note = (
+            f"fisheye branch tried, {why_try}: {', '.join(_label(r) for r in tried)} fitted"
+            + ("" if len(tried) == len(branch) else "; the other rungs could not come within the BIC margin"),
+        )
+
     choice = tuple(
-        f"{LENS_CHOICES[r]}{', fx = fy' if sq else ''}: RMS {np.sqrt(rss((r, sq)) / n_res * 2):.3f} px, "
-        f"BIC {bic((r, sq)) - bic(best):+.1f} against the chosen one, fx {fits[(r, sq)][2][0]:.2f} px, "
+        f"{_label(r)}{', fx = fy' if sq else ''}: RMS {np.sqrt(rss((r, sq)) / n_res * 2):.3f} px, "
+        f"BIC {bic[(r, sq)] - bic[best]:+.1f} against the chosen one, fx {fits[(r, sq)][2][0]:.2f} px, "
         f"fy {fits[(r, sq)][2][1]:.2f} px"
-        for r, sq in sorted(fits, key=lambda key: (rungs.index(key[0]), key[1]))
+        for r, sq in sorted(fits, key=lambda key: (order.index(key[0]), key[1]))
     )
 
     fit(*best, fits[best][2:6], ftol=_FINAL_FTOL)  # the chosen model polished to the default tolerance
     names, A, q, kl, cams, X, res = fits[best]
-    lens_names = MODELS[LENS_CHOICES[best[0]]]
+    fish = best[0] in FISHEYE_CHOICES
+    lens_names = _lens_names(best[0])
     all_names = names + lens_names
     cov, sigma2 = parameter_covariance(res.jac, res.fun, all_names, n_points=n_pts, why=why)
     s_mad = 1.4826 * float(np.median(np.abs(res.fun)))
@@ -484,7 +631,7 @@ def bundle_adjust(
         up = np.sqrt(np.maximum(1.0, np.diag(cov_a) / np.maximum(np.diag(cov_int), 1e-300)))
         up[[i for i, f in enumerate(free) if f not in ("fx", "fy")]] = 1.0
         cov_int = cov_int * np.outer(up, up)
-    err = _errors(obs, q, kl, cams, X)
+    err = _errors(obs, q, kl, cams, X, fish)
     e_in = np.where(inl, err, np.nan)
     counts = inl.sum(axis=1)
     if np.any(counts == 0):
@@ -495,10 +642,14 @@ def bundle_adjust(
     R_out = Rotation.from_rotvec(cams[:, :3]).as_matrix()
     R_out[0] = np.eye(3)
     why_lens = (
-        (f"lens {LENS_CHOICES[best[0]]} and {'square' if best[1] else 'free-aspect'} pixels chosen by BIC",)
+        (f"lens {_label(best[0])} and {'square' if best[1] else 'free-aspect'} pixels chosen by BIC",)
         if len(fits) > 1
         else ()
-    )
+    ) + fisheye_note
+    if fish:  # an OPENCV_FISHEYE lens carries its four coefficients, those not fitted 0 (their variance too)
+        n_k = len(kl)
+        kl = np.concatenate([kl, np.zeros(4 - n_k)])
+        lens_cov = np.pad(lens_cov, (0, 4 - n_k))
     Kf = Intrinsics.from_params(q)
     names = tuple(free)
     stddev = stddev_from(cov_int, names)
@@ -520,7 +671,12 @@ def bundle_adjust(
         rms_per_view=rms_v,
         sigma=sigma,
         success=bool(res.success),
-        lens=LensModel(LENS_CHOICES[best[0]], tuple(kl), lens_cov if lens_names else None, why_lens + choice),
+        lens=LensModel(
+            FISHEYE if fish else LENS_CHOICES[best[0]],
+            tuple(kl),
+            lens_cov if lens_names else None,
+            why_lens + choice,
+        ),
         square_pixels=bool(best[1]),
         choice=choice,
         cluster_stddev={n: float(v) for n, v in clustered.items()} if covariance == "cluster" else None,
@@ -545,10 +701,12 @@ def _lens_vs_focal(fits, best, cov, all_names, rungs, free, obs, inl, n_pts, why
     cov0, _ = parameter_covariance(res0.jac, res0.fun, names0, n_points=n_pts, why=why)
     i0 = names0.index("f" if best[1] else "fx")
     rel0 = np.sqrt(cov0[i0, i0]) / abs(fits[("none", best[1])][2][0])
-    check_lens_focal(rel, rel0, MODELS[LENS_CHOICES[best[0]]], ("f",) if best[1] else ("fx", "fy"), why)
+    check_lens_focal(rel, rel0, _lens_names(best[0]), ("f",) if best[1] else ("fx", "fy"), why)
 
 
-def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev, *, ftol=1e-8):
+def _solve(
+    obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev, *, ftol=1e-8, fisheye=False
+):
     """One ``least_squares`` pass over the observations in ``mask``; parameters: the free intrinsics
     ``p`` (``q = q_fixed + A p``), the lens coefficients, the free pose entries, then the points with an
     observation (the point columns last, as the Schur step expects)."""
@@ -575,7 +733,7 @@ def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev
 
     def fun(p):
         qq, kl, cams, X = unpack(p)
-        return (_project(qq, kl, cams[:, :3], cams[:, 3:], X, cam, pt) - uv).ravel()
+        return (_project(qq, kl, cams[:, :3], cams[:, 3:], X, cam, pt, fisheye) - uv).ravel()
 
     # Each observation's two residuals depend on the intrinsics and lens, its view's free entries and its point.
     col_cam = -np.ones((V, 6), dtype=int)
@@ -591,7 +749,7 @@ def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev
 
     def jac(p):
         qq, kl, cams, X = unpack(p)
-        vals = _project_jacobian(qq, A, kl, cams[:, :3], cams[:, 3:], X, cam, pt)[keep]
+        vals = _project_jacobian(qq, A, kl, cams[:, :3], cams[:, 3:], X, cam, pt, fisheye)[keep]
         return sp.csr_matrix((vals, (rows, cols)), shape=(2 * m, n_par))
 
     p0 = np.concatenate([p_int0, np.asarray(kl0, dtype=np.float64), cams0[cam_free], X0[pts].ravel()])
@@ -611,10 +769,10 @@ def _solve(obs, mask, q, A, kl0, cams0, cam_free, X0, loss, loss_scale, max_nfev
     return qq, np.asarray(kl).copy(), cams, X, res
 
 
-def _errors(obs, q, kl, cams, X):
+def _errors(obs, q, kl, cams, X, fisheye=False):
     V, N = obs.shape[:2]
     cam, pt = np.meshgrid(np.arange(V), np.arange(N), indexing="ij")
     cam, pt = cam.ravel(), pt.ravel()
     with np.errstate(invalid="ignore", divide="ignore"):
-        proj = _project(q, kl, cams[:, :3], cams[:, 3:], X, cam, pt).reshape(V, N, 2)
+        proj = _project(q, kl, cams[:, :3], cams[:, 3:], X, cam, pt, fisheye).reshape(V, N, 2)
     return np.linalg.norm(proj - obs, axis=2)

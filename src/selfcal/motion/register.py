@@ -15,7 +15,7 @@ import numpy as np
 
 from ..camera import Intrinsics
 from ..errors import DegenerateError, InputError
-from ..lens import undistort_pixels
+from ..lens import LensModel, undistort_pixels
 from ..reasons import Reason
 from .reconstruction import projection_matrices, triangulate
 
@@ -78,9 +78,10 @@ def register_views(
         The registered views' poses, NaN (any entry) for the views to register.
     points : (N, 3) array
         The triangulated points, NaN where unknown.
-    lens : sequence of float, default ()
-        The radial coefficients (``k1, k2, k3`` prefix, :mod:`selfcal.lens`); the observations are undistorted
-        with them before PnP and triangulation.
+    lens : sequence of float or LensModel, default ()
+        The radial coefficients (``k1, k2, k3`` prefix, :mod:`selfcal.lens`), or a :class:`selfcal.lens.LensModel`
+        of either branch (a fisheye's observations at or past 90 degrees have no pinhole pixel and are left
+        out); the observations are undistorted with it before PnP and triangulation.
     threshold : float, default 4.0
         RANSAC inlier threshold of PnP (``cv2.solvePnPRansac``), pixels.
     min_points : int, default :data:`MIN_PNP_POINTS`
@@ -132,7 +133,7 @@ def register_views(
         raise InputError(f"K must be an Intrinsics, got {type(K).__name__}")
     if int(min_points) < 6:
         raise InputError(f"min_points must be at least 6 (PnP), got {min_points}")
-    k = np.asarray(lens, dtype=np.float64).ravel()
+    k = lens if isinstance(lens, LensModel) else np.asarray(lens, dtype=np.float64).ravel()
     done = [v for v in range(V) if np.isfinite(Rs[v]).all() and np.isfinite(ts[v]).all()]
     if not done:
         raise InputError("no view is registered: give the poses of the calibrated views")
@@ -147,7 +148,9 @@ def register_views(
     # PnP and the linear triangulation work on pinhole pixels: the lens undistorted once, up front
     pin = np.full_like(obs, np.nan)
     for v in range(V):
-        pin[v, seen[v]] = undistort_pixels(obs[v, seen[v]], K, k) if k.size else obs[v, seen[v]]
+        pin[v, seen[v]] = (
+            undistort_pixels(obs[v, seen[v]], K, k) if np.size(getattr(k, "params", k)) else obs[v, seen[v]]
+        )
     seen &= np.isfinite(pin).all(axis=2)
     Rs[[v for v in range(V) if v not in done]] = np.nan
     ts[[v for v in range(V) if v not in done]] = np.nan

@@ -24,7 +24,7 @@ from ..camera import Intrinsics
 from ..determinacy import Determinacy
 from ..distortion.sampling import OPENCV_NAMES, best_opencv, radial_model, sample_radial
 from ..errors import SelfCalError
-from ..lens import LensModel, undistort_pixels
+from ..lens import FISHEYE, LensModel, undistort_pixels
 from ..reasons import Note, Reason
 from ..records import PARAMETER_NAMES, CalibrationResult, Configuration
 from ..rotating.mosaic import mosaic
@@ -552,7 +552,7 @@ def _lens_curve(result: CalibrationResult, lens: LensModel) -> tuple[np.ndarray,
     corners = np.array([[0.0, 0.0], [w - 1.0, 0.0], [0.0, h - 1.0], [w - 1.0, h - 1.0]])
     far = corners[np.argmax(np.hypot(*(corners - c).T))]
     observed = c + np.linspace(0.0, 1.0, 129)[:, None] * (far - c)
-    rectified = undistort_pixels(observed, i.K, lens.params)
+    rectified = undistort_pixels(observed, i.K, lens)  # either branch; a fisheye: NaN from 90 degrees
     r = np.hypot(*(observed - c).T)
     return r, np.hypot(*(rectified - c).T) - r
 
@@ -566,6 +566,8 @@ def _lens_rectified(result: CalibrationResult, lens: LensModel):
     img = np.asarray(thumbs[0])
     s = img.shape[1] / result.image_size[0]
     K = _scaled(result.intrinsics, s).K  # the normalised coordinates, which the lens distorts, stay
+    if lens.model == FISHEYE:
+        return img, cv2.fisheye.undistortImage(img, K, np.asarray(lens.opencv), Knew=K)
     return img, cv2.undistort(img, K, np.asarray(lens.opencv), newCameraMatrix=K)
 
 
@@ -603,7 +605,8 @@ def _lens(result: CalibrationResult) -> str:
         + f"<div><p>Chosen: <b>{esc(lens.model)}</b> (COLMAP model {lens.colmap_id}), on the coordinates "
         "normalised about the principal point.</p>"
         f"{table}<p class='note'>opencv.yaml: distortion_coefficients ({esc(coeffs)}), exact; "
-        "cameras.txt: the same lens (SIMPLE_RADIAL / RADIAL, OPENCV when fx ≠ fy, FULL_OPENCV with k3).</p></div></div>"
+        "cameras.txt: the same lens (SIMPLE_RADIAL / RADIAL, OPENCV when fx ≠ fy, FULL_OPENCV with k3, "
+        "OPENCV_FISHEYE for a fisheye: cv2.fisheye).</p></div></div>"
         f'<h3 style="font-size:15px;margin:14px 0 6px">Why this model</h3><ul class="reasons">{why}</ul>'
     )
     orig, rect = _lens_rectified(result, lens)

@@ -405,7 +405,7 @@ def _grow(corr, obs_all, cols, views, rest, fit: _Fit, options, lens_option, siz
     X = np.full((N, 3), np.nan)
     X[cols] = np.where(fit.inliers.sum(axis=0)[:, None] >= 2, fit.points, np.nan)
     want = sorted([*views, *rest])
-    reg = motion.register_views(obs_all[want], fit.intrinsics, Rs[want], ts[want], X, lens=fit.lens.params)
+    reg = motion.register_views(obs_all[want], fit.intrinsics, Rs[want], ts[want], X, lens=fit.lens)
     notes, said = [], []
     failed = [want[r] for r in sorted(reg.failed)]
     if failed:
@@ -606,7 +606,7 @@ def reprojection_errors(K: Intrinsics, poses, points, observations, inliers, len
         front = c[:, 2] > 0
         xn = c[front, :2] / c[front, 2:]
         if lens is not None:
-            xn = distort(xn, lens.params)
+            xn = distort(xn, lens)  # a LensModel of either branch
         pix = xn @ K.K[:2, :2].T + K.K[:2, 2]
         out.append(np.linalg.norm(pix - observations[v][keep][front], axis=1))
     return np.concatenate(out) if out else np.zeros(0)
