@@ -164,15 +164,18 @@ def test_each_rotating_check_alone_refuses_that_fit(monkeypatch, moving_small):
     monkeypatch.setattr(pipeline, "choose_mode", forced("rotating", C.PLANAR))
     monkeypatch.setattr(pipeline.moving, "run", refuse(Reason.TOO_FEW))
     monkeypatch.setattr(rotating, "PLANAR_RMS", np.inf)
-    with pytest.raises(DegenerateError, match=r"transfer RMS .* px is [4-9].* times the pair's own") as exc:
+    with pytest.raises(DegenerateError, match=r"transfer RMS .* px is [3-9].* times the pair's own") as exc:
         calibrate(list(moving_small.images), progress=False)
     assert exc.value.code is Reason.PLANAR_SCENE and "the moving path refused too: stub refusal" in str(
         exc.value
     )
     monkeypatch.setattr(rotating, "TRANSFER_FACTOR", np.inf)
     # the pinhole fit: with --distortion auto a per-frame k1 soaks up enough parallax that the aspects agree
-    # within their (wider) uncertainty, and the transfer check above is the guard that remains
-    with pytest.raises(DegenerateError, match=r"not one lens: the aspect fx/fy of frame \d") as exc:
+    # within their (wider) uncertainty, and the transfer check above is the guard that remains; square pixels
+    # (the rotating path's BIC choice here) leave no per-frame aspect, and the residual check refuses
+    with pytest.raises(
+        DegenerateError, match=r"not one lens: the aspect fx/fy of frame \d|the model does not explain the matches"
+    ) as exc:
         calibrate(list(moving_small.images), progress=False, distortion="none")
     assert exc.value.code is Reason.INCONSISTENT
 

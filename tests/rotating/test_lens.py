@@ -152,7 +152,8 @@ def test_calibrate_on_correspondences_through_a_lens_returns_the_lens(tmp_path):
         [x.params for x in back.frame_lenses], [x.params for x in res.frame_lenses], rtol=0, atol=1e-12
     )
     assert back.frame_lenses[0].model == res.lens.model and len(back.frames) == z.n_frames
-    # --distortion none holds a pinhole: through this lens it leaves the focal undetermined, refused
+    # --distortion none holds a pinhole, whose focal lengths this lens biases (15 % at a stated 2.7 %): the
+    # matches ask for k1 (BIC), refused naming it and the focal lengths
     with pytest.raises(DegenerateError) as exc:
         selfcal.calibrate(path, progress=False, seed=0, mode="rotating", distortion="none")
-    assert exc.value.code is Reason.UNDETERMINED_PARAMETER and "fy" in exc.value.parameters
+    assert exc.value.code is Reason.LENS_DISTORTION and exc.value.parameters[:2] == ("k1", "f[0]")

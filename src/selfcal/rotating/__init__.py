@@ -1,8 +1,9 @@
 """``selfcal.rotating``: a camera rotating about its centre with per-frame intrinsics (Seo & Hong 1999).
 
 - :func:`calibrate` — per-frame K and rotations from the homographies frame 0 -> k (models ``"varying"``,
-  ``"shared-pp"``, ``"shared-pp-known-aspect"``, ``"constant"``), with a maximum-likelihood refinement on matches
-  that can hold the radial lens (``lens="auto"``: the ladder of :mod:`selfcal.lens` chosen by BIC, ``k1`` shared or
+  ``"varying-known-aspect"``, ``"shared-pp"``, ``"shared-pp-known-aspect"``, ``"constant"``), with a
+  maximum-likelihood refinement on the matches of any pairs of frames (:func:`chain_from_first` chains their
+  homographies into the start) that can hold the radial lens (``lens="auto"``: the ladder of :mod:`selfcal.lens` chosen by BIC, ``k1`` shared or
   following the zoom; :mod:`.lens_fit`).
 - :func:`track` — a sequence of frames or frame-to-frame matches in, per-frame focal, principal point and
   pan/tilt/roll out, unreliable frames flagged.
@@ -11,7 +12,7 @@
 """
 
 from .angles import pan_tilt_roll, rotation_from_pan_tilt_roll
-from .calibration import MIN_HOMOGRAPHIES, MODELS, RotatingResult, calibrate
+from .calibration import MIN_HOMOGRAPHIES, MODELS, RotatingResult, calibrate, chain_from_first
 from .mosaic import mosaic
 from .track import TrackResult, track
 
@@ -20,6 +21,7 @@ __all__ = [
     "MIN_HOMOGRAPHIES",
     "RotatingResult",
     "calibrate",
+    "chain_from_first",
     "pan_tilt_roll",
     "rotation_from_pan_tilt_roll",
     "TrackResult",

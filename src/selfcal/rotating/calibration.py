@@ -28,7 +28,7 @@ from .params import MIN_HOMOGRAPHIES, MODELS, matrices_from_params, parameter_na
 from .refine import refine as _refine
 from .search import axis_row_weights, search_principal_points, solve_at
 
-__all__ = ["RotatingResult", "calibrate", "MODELS", "MIN_HOMOGRAPHIES"]
+__all__ = ["RotatingResult", "calibrate", "chain_from_first", "MODELS", "MIN_HOMOGRAPHIES"]
 
 SEARCHES = ("lm", "area")
 REFINEMENTS = ("auto", "none", "transfer", "weighted", "ml")
@@ -77,6 +77,9 @@ class RotatingResult:
     frame_lenses : one :class:`selfcal.lens.LensModel` per frame (all equal unless ``lens_variation`` varies).
     lens_variation : how ``k1`` follows the zoom: ``"shared"``, ``"inverse-focal"`` or ``"per-frame"``
         (:data:`selfcal.rotating.refine.LENS_VARIATIONS`).
+    ssr, n_residuals, n_parameters : ``"ml"`` only (else 0): the sum of squared reprojection residuals (px²),
+        their number, and the camera and lens parameters fitted (the points' excluded), for comparing models of
+        the same matches (e.g. :func:`selfcal.lens.bic_choice`).
     """
 
     intrinsics: tuple
@@ -96,6 +99,9 @@ class RotatingResult:
     lens: LensModel = LensModel()
     frame_lenses: tuple[LensModel, ...] = ()
     lens_variation: str = "shared"
+    ssr: float = 0.0
+    n_residuals: int = 0
+    n_parameters: int = 0
 
     @property
     def focal_lengths(self) -> np.ndarray:
@@ -184,12 +190,70 @@ def _verdict(
     return verdict, tuple(notes)
 
 
-def _check_matches(matches, n):
+def _check_matches(matches, n) -> list[tuple[int, int, np.ndarray, np.ndarray]]:
+    """``[(i, j, x_i, x_j), ...]`` (pixels) of ``matches``: N pairs ``(x0, xk)`` (frames 0 and k = 1..N) or a
+    mapping ``{(i, j): (x_i, x_j)}`` of any pairs of the ``n + 1`` frames that reaches every frame."""
+    if isinstance(matches, dict):
+        out = []
+        for key, m in matches.items():
+            if not (
+                isinstance(key, tuple)
+                and len(key) == 2
+                and all(isinstance(v, (int, np.integer)) for v in key)
+            ):
+                raise InputError(f"matches keys must be frame pairs (i, j), got {key!r}")
+            i, j = (int(v) for v in key)
+            if not (0 <= i <= n and 0 <= j <= n and i != j):
+                raise InputError(f"matches pair {key!r}: frames must differ and lie in 0..{n}")
+            out.append((i, j, *as_point_pairs(m[0], m[1], min_count=4)))
+        unseen = sorted(set(range(n + 1)) - {v for i, j, _, _ in out for v in (i, j)})
+        if unseen:
+            raise InputError(f"matches give no pair with frame(s) {unseen}")
+        return out
     if len(matches) != n:
         raise InputError(
             f"matches must hold one (x0, xk) pair per homography: {n} expected, got {len(matches)}"
         )
-    return [as_point_pairs(m[0], m[1], min_count=4) for m in matches]
+    return [(0, k + 1, *as_point_pairs(m[0], m[1], min_count=4)) for k, m in enumerate(matches)]
+
+
+def chain_from_first(pair_homographies: dict, n_frames: int) -> list[np.ndarray]:
+    """``H_k`` (``x_k ~ H_k x_0``, unit norm) of frames k = 1..n_frames-1 along the fewest-hop chain of the
+    pairs ``{(i, j): H_ij}`` (``x_j ~ H_ij x_i``), breadth first from frame 0.
+
+    Raises
+    ------
+    InputError
+        a frame the pairs do not connect to frame 0.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from selfcal.rotating import chain_from_first
+    >>> H01, H12 = np.diag([2.0, 2.0, 1.0]), np.diag([1.0, 3.0, 1.0])
+    >>> H02 = chain_from_first({(0, 1): H01, (1, 2): H12}, 3)[1]
+    >>> bool(np.allclose(H02 / H02[2, 2], np.diag([2.0, 6.0, 1.0])))
+    True
+    >>> chain_from_first({(0, 1): H01}, 3)
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.InputError: no chain of matched pairs links frame(s) [2] to frame 0
+    """
+    links: dict[int, list] = {v: [] for v in range(n_frames)}
+    for (i, j), Hij in pair_homographies.items():
+        links[i].append((j, Hij))
+        links[j].append((i, np.linalg.inv(Hij)))
+    H0, queue = {0: np.eye(3)}, [0]
+    for u in queue:
+        for v, Huv in links[u]:
+            if v not in H0:
+                H0[v] = Huv @ H0[u]
+                H0[v] /= np.linalg.norm(H0[v])
+                queue.append(v)
+    lost = sorted(set(range(n_frames)) - set(H0))
+    if lost:
+        raise InputError(f"no chain of matched pairs links frame(s) {lost} to frame 0")
+    return [H0[k] for k in range(1, n_frames)]
 
 
 def calibrate(
@@ -212,18 +276,21 @@ def calibrate(
     Parameters
     ----------
     Hs : sequence of N (3, 3) arrays; ``Hs[k-1]`` maps frame 0 to frame k (``x_k ~ H_k x_0``, eq. 1).
-    model : ``"varying"`` (everything but the skew varies, sections 3 and 6, N >= 4), ``"shared-pp"`` (one
+    model : ``"varying"`` (everything but the skew varies, sections 3 and 6, N >= 4), ``"varying-known-aspect"``
+        (per-frame focal and principal point, ``fx = aspect * fy``, N >= 2), ``"shared-pp"`` (one
         principal point shared by every frame and estimated, per-frame scale factors, section 5, N >= 2),
         ``"shared-pp-known-aspect"`` (the shared principal point, ``fx = aspect * fy``, section 4, N >= 1) or
         ``"constant"`` (Hartley's constant K, N >= 2).
     image_size : ``(width, height)`` in pixels.
-    aspect : ``fx / fy`` for ``"shared-pp-known-aspect"`` (default 1.0); ignored by the other models.
+    aspect : ``fx / fy`` for the ``"...-known-aspect"`` models (default 1.0); ignored by the others.
     search : ``"lm"`` (Levenberg–Marquardt on eq. 8 from the image centre, default) or ``"area"`` (the paper's
         area search, a vectorised grid of the principal point within ``window`` of the centre). ``"constant"``
         needs no search (linear).
-    matches : optional ``[(x0, xk), ...]`` (each (M_k, 2), pixels), the inlier matches behind each homography: the
-        estimate is then refined by maximum likelihood (reprojection error). Identical ``x0`` rows in different
-        pairs are taken as the same scene point.
+    matches : optional ``[(x0, xk), ...]`` (each (M_k, 2), pixels), the inlier matches behind each homography, or
+        ``{(i, j): (x_i, x_j), ...}``, the matches of any pairs of frames (e.g. the neighbours of a panning
+        sweep whose late frames do not overlap frame 0; every frame in some pair): the estimate is then refined
+        by maximum likelihood (reprojection error) on all of them. Identical rows of one frame in different
+        pairs are taken as the same scene point (a track; :func:`selfcal.rotating.refine.observations`).
     covariances : optional N (9, 9) covariances of ``vec(H_k)`` (row-major, pixels): a whitened fit of the
         homographies when ``matches`` are not given.
     refine : ``"auto"`` (default: ``"ml"`` with matches, ``"weighted"`` with covariances, else ``"transfer"``,
@@ -308,7 +375,7 @@ def calibrate(
     s = 1.0 / T[0, 0]
     Hn = T @ H @ Ti
     Hn /= np.linalg.norm(Hn, axis=(1, 2), keepdims=True)
-    known_aspect = float(aspect) if model == "shared-pp-known-aspect" else None
+    known_aspect = float(aspect) if model.endswith("known-aspect") else None
     model_aspect = known_aspect or 1.0
 
     if model == "constant":
@@ -318,6 +385,9 @@ def calibrate(
         R_alg = Mk / np.cbrt(np.linalg.det(Mk))[:, None, None]
         search_used = "linear"
     else:
+        # "varying-known-aspect" starts from one shared principal point (section 4) and the refinement frees them:
+        # eq. (8)'s per-frame principal points trade against the rotations and, on homographies biased by a lens,
+        # slid into explaining them away (measured: k1 -0.3, the rotations shrank to 0.01 degrees)
         shared = model != "varying"
         opts = dict(shared_pp=shared, aspect=known_aspect, window=(window, window))
         weights = None
@@ -326,7 +396,7 @@ def calibrate(
         start = solve_at(Hn, np.zeros(2), aspect=known_aspect or 1.0)
         R_start = np.array([project_to_so3(r) for r in start.R])
         _check_degenerate(model, np.concatenate([np.eye(3)[None], R_start]))
-        if model == "shared-pp-known-aspect":
+        if known_aspect is not None:
             weights = axis_row_weights(R_start)
         sol = search_principal_points(Hn, search=search, row_weights=weights, **opts)
         Kn = np.zeros((n_frames, 3, 3))
@@ -344,7 +414,9 @@ def calibrate(
         kw = {}
         if kind == "ml":
             pairs = _check_matches(matches, len(H))
-            kw["matches"] = [(a @ T[:2, :2].T + T[:2, 2], b @ T[:2, :2].T + T[:2, 2]) for a, b in pairs]
+            kw["matches"] = [
+                (i, j, a @ T[:2, :2].T + T[:2, 2], b @ T[:2, :2].T + T[:2, 2]) for i, j, a, b in pairs
+            ]
         elif kind == "weighted":
             if len(covariances) != len(H):
                 raise InputError(
@@ -368,13 +440,12 @@ def calibrate(
                 Kp = Ti @ matrices_from_params(model, fit.p, n_frames, model_aspect)
                 C = fit.coefficients
                 try:
-                    und = [
-                        (undistort_pixels(a, Kp[0], C[0]), undistort_pixels(b, Kp[k + 1], C[k + 1]))
-                        for k, (a, b) in enumerate(pairs)
-                    ]
-                    H2 = [
-                        homography_dlt(*(x[np.isfinite(a + b).all(axis=1)] for x in (a, b))) for a, b in und
-                    ]
+                    Hij = {}
+                    for i, j, a, b in pairs:
+                        a, b = undistort_pixels(a, Kp[i], C[i]), undistort_pixels(b, Kp[j], C[j])
+                        ok = np.isfinite(a + b).all(axis=1)
+                        Hij[(i, j)] = homography_dlt(a[ok], b[ok])
+                    H2 = chain_from_first(Hij, n_frames)
                     r = calibrate(
                         H2,
                         model=model,
@@ -458,4 +529,7 @@ def calibrate(
         lens=LensModel() if lens_fit is None else lens_fit.lens,
         frame_lenses=(LensModel(),) * n_frames if lens_fit is None else lens_fit.frame_lenses,
         lens_variation="shared" if lens_fit is None else lens_fit.variation,
+        ssr=0.0 if lens_fit is None else float(lens_fit.refined.ssr * s**2),
+        n_residuals=0 if lens_fit is None else lens_fit.refined.n_residuals,
+        n_parameters=0 if lens_fit is None else len(p) + len(lens_fit.refined.lens_params),
     )

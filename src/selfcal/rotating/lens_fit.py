@@ -27,7 +27,7 @@ from ..lens import (
     check_lens_focal,
 )
 from ..reasons import Note, Reason
-from .params import matrices_from_params
+from .params import matrices_from_params, params_from_matrices
 from .refine import LENS_VARIATIONS, MAX_ML_ITER, Refined, coefficient_covariances, refine
 
 __all__ = ["LensFit", "fit_lens", "ZOOM_MIN", "LENS_OPTIONS", "VARIATION_OPTIONS"]
@@ -43,6 +43,9 @@ ZOOM_MIN = 0.05
 RESEED_ITER = 15
 #: Iterations of the pinhole fit on the ladder (see :func:`fit_lens`).
 BASE_ITER = 30
+#: Models with a principal point per frame, whose first lens fit starts on :data:`COARSE_MODEL`'s shared one.
+PER_FRAME_PP = ("varying", "varying-known-aspect")
+COARSE_MODEL = "shared-pp-known-aspect"
 
 
 @dataclass(frozen=True)
@@ -93,8 +96,20 @@ def fit_lens(
     rungs = list(LENS_CHOICES) if lens == "auto" else [lens]
     n_frames = len(R0)
 
-    def ml(**kw) -> Refined:
-        return refine("ml", model, p0, R0, aspect=aspect, matches=matches, **kw)
+    def ml(start=None, **kw) -> Refined:
+        """The ML fit of ``start``'s model (``model`` without a start)."""
+        m = model if start is None else start.model
+        return refine("ml", m, p0, R0, aspect=aspect, matches=matches, start=start, **kw)
+
+    def _as_model(fit: Refined, to: str = model) -> Refined:
+        """``fit`` as a start of the model ``to`` (shared entries averaged, per-frame ones copied)."""
+        if fit.model == to:
+            return fit
+        K = matrices_from_params(fit.model, fit.p, n_frames, aspect)
+        p = params_from_matrices(to, K, aspect)
+        return Refined(
+            p, fit.R, fit.rms, None, False, coefficients=fit.coefficients, points=fit.points, model=to
+        )
 
     # the pinhole: converged when no lens is asked; on the ladder its score only has to lose to a lens it cannot
     # explain (its LM crawls along the lens-biased valley), so it gets BASE_ITER iterations
@@ -116,11 +131,16 @@ def fit_lens(
         if prev is base and reseed is not None:
             # the pinhole's intrinsics are biased by the lens, and the lens fit would crawl from them along the
             # valley of the focal scale: a short fit of the lens, then the closed form on the matches it
-            # undistorts restarts near the answer
-            rough = ml(lens=(n_k, "shared"), start=base, max_iter=RESEED_ITER)
+            # undistorts restarts near the answer. With per-frame principal points both run on one shared
+            # principal point first (COARSE_MODEL): from the pinhole's start the free ones walked out of the
+            # image (measured: k1 -0.3 on a 40-degree sweep, the principal point 118 % of the width off)
+            coarse = model if model not in PER_FRAME_PP else COARSE_MODEL
+            rough = _as_model(ml(lens=(n_k, "shared"), start=_as_model(base, coarse), max_iter=RESEED_ITER))
             seeded = reseed(rough)
             if seeded is not None:
-                prev = Refined(*seeded, rough.rms, None, False, coefficients=rough.coefficients)
+                prev = Refined(*seeded, rough.rms, None, False, coefficients=rough.coefficients, model=model)
+                if coarse != model:
+                    prev = _as_model(ml(lens=(n_k, "shared"), start=_as_model(prev, coarse)))
         # each rung from the one below (a shared lens), each variation from its rung's shared lens
         prev = ml(lens=(n_k, "shared"), start=prev)
         for v in variations:

@@ -20,13 +20,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import OptimizeResult, least_squares
 from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
 from ..lens import distort, distort_jacobian, distort_pixels, undistort_pixels
 from .params import matrices_from_params
 
-__all__ = ["Refined", "refine", "LENS_VARIATIONS", "coefficient_covariances"]
+__all__ = ["Refined", "refine", "observations", "LENS_VARIATIONS", "coefficient_covariances"]
 
 # A well-posed refinement converges in a few tens of iterations; a degenerate one would wander far longer.
 MAX_NFEV = 300
@@ -59,6 +60,8 @@ class Refined:
     ssr: float = 0.0
     n_residuals: int = 0
     noise_variance: float = 0.0
+    #: the model ``p`` belongs to (:data:`selfcal.rotating.params.MODELS`)
+    model: str = ""
 
 
 class _Model:
@@ -160,22 +163,19 @@ class _MLProblem:
     """Reprojection residuals of the matches through the lens and their analytic sparse Jacobian.
 
     Unknowns ``[p, l, w, u]``: model parameters, lens parameters (:class:`_Lens`), rotation vectors (frames
-    1..N), and each scene point's noise-free undistorted frame-0 position ``u_i``. Residuals, one pair per
-    observation (frame 0's first, then the matches frame by frame): ``D_k(pi(H_k [u_i, 1])) - x`` with ``D_k``
+    1..N), and each scene point's noise-free undistorted frame-0 position ``u_i`` (its ray ``K_0^-1 [u_i, 1]``,
+    also for a point frame 0 does not see). Residuals, one pair per observation (:func:`observations`, frame
+    by frame): ``D_k(pi(H_k [u_i, 1])) - x`` with ``D_k``
     the lens of frame k applied about its principal point (:func:`selfcal.lens.distort_pixels`; the identity
     without a lens). ``dH/d[p, w]`` is a central difference of the 3x3 matrices (cheap, accurate to ~1e-10);
     the chain rule through the projection and the lens is analytic, so one Jacobian costs about two residual
     evaluations instead of the ~``len(p) + 5`` of a grouped finite difference.
     """
 
-    def __init__(self, mdl, lens, n_p, n_w, u0, point_of, frame, obs):
-        self.mdl, self.lens, self.n_p, self.n_w, self.u0 = mdl, lens, n_p, n_w, u0
-        n_u, n_l = len(u0), lens.n_l
-        self.frame = np.concatenate([np.zeros(n_u, dtype=int), frame])
-        self.point_of = np.concatenate([np.arange(n_u), point_of])
-        self.obs = np.concatenate([u0, obs])
-        if np.any(np.diff(self.frame) < 0):
-            raise ValueError("the matches must come frame by frame")
+    def __init__(self, mdl, lens, n_p, n_w, n_u, point_of, frame, obs):
+        self.mdl, self.lens, self.n_p, self.n_w = mdl, lens, n_p, n_w
+        n_l = lens.n_l
+        self.frame, self.point_of, self.obs = frame, point_of, obs
         edges = np.searchsorted(self.frame, np.arange(mdl.n + 1))
         self.slices = [slice(edges[k], edges[k + 1]) for k in range(mdl.n)]
         n_o, n_cam = len(self.obs), n_p + n_l + n_w
@@ -361,7 +361,11 @@ def _normal_blocks(J, n_cam):
 def _reduced(A, Bb, Dblk, lam):
     """The reduced camera matrix ``S = A' - B D'^-1 B^T`` with Marquardt damping ``lam`` of both diagonals;
     also ``B D'^-1`` and ``D'^-1``."""
-    Di = np.linalg.inv(Dblk + lam * Dblk * np.eye(2))
+    D = Dblk + lam * Dblk * np.eye(2)
+    try:
+        Di = np.linalg.inv(D)
+    except np.linalg.LinAlgError:  # a point its views no longer constrain (a false match run off): no pull
+        Di = np.linalg.pinv(D)
     BDi = np.einsum("cmi,mij->cmj", Bb, Di)
     n_cam = len(A)
     return A + lam * np.diag(np.diag(A)) - BDi.reshape(n_cam, -1) @ Bb.reshape(n_cam, -1).T, BDi, Di
@@ -416,6 +420,43 @@ def _schur_lm(fun, jac, x0, n_cam, max_iter=MAX_ML_ITER):
     return OptimizeResult(x=x, fun=r, jac=J, success=success, nfev=nfev)
 
 
+def observations(matches) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The scene points behind pairwise matches ``[(i, j, x_i, x_j), ...]`` (frames ``i != j``): a point is a
+    connected set of (frame, pixel) nodes, identical pixels of one frame in different pairs being one node (a
+    track through neighbouring frames, or frame 0's pixel matched to several frames). Returns ``frame``,
+    ``point_of`` (M,), ``obs`` (M, 2), one row per node sorted by frame, and the number of points."""
+    nodes = np.concatenate(
+        [np.column_stack([np.full(len(a), f), a]) for i, j, a, b in matches for f, a in ((i, a), (j, b))]
+    )
+    keys, node_of = np.unique(nodes, axis=0, return_inverse=True)  # sorted by frame first
+    node_of = node_of.ravel()
+    sizes = np.array([len(a) for _, _, a, _ in matches])
+    starts = np.concatenate([[0], np.cumsum(2 * sizes)[:-1]])
+    first = np.concatenate([s + np.arange(m) for s, m in zip(starts, sizes, strict=True)])
+    second = np.concatenate([s + m + np.arange(m) for s, m in zip(starts, sizes, strict=True)])
+    n = len(keys)
+    edges = csr_matrix((np.ones(len(first)), (node_of[first], node_of[second])), shape=(n, n))
+    n_u, point_of = connected_components(edges, directed=False)
+    return keys[:, 0].astype(int), point_of, keys[:, 1:], int(n_u)
+
+
+def _points_from(mdl, p, w, C, frame, point_of, obs, n_u) -> np.ndarray:
+    """``(n_u, 2)`` start of every point's frame-0 position ``u``: its first observation (lowest frame)
+    undistorted by that frame's lens ``C`` (``None``: none) and mapped to frame 0 by ``H_f^-1``."""
+    first = np.unique(point_of, return_index=True)[1]
+    H, _ = mdl.homographies(p, w)
+    K = mdl.matrices(p)
+    u = np.empty((n_u, 2))
+    for f in np.unique(frame[first]):
+        rows = first[frame[first] == f]
+        x = obs[rows]
+        if C is not None and C.shape[1]:
+            v = undistort_pixels(x, K[f], C[f])
+            x = np.where(np.isfinite(v), v, x)
+        u[point_of[rows]] = _project(np.linalg.inv(H[f]), x)
+    return u
+
+
 def refine(
     kind: str,
     model: str,
@@ -433,37 +474,33 @@ def refine(
 ) -> Refined:
     """Minimise the error ``kind`` (``"ml"``, ``"weighted"`` or ``"transfer"``) from ``p0``, ``R0`` (N+1, 3, 3).
 
-    ``matches``: conditioned ``[(x0, xk), ...]`` for ``"ml"``; ``covariances``: 9x9 of each conditioned
+    ``matches``: conditioned ``[(i, j, x_i, x_j), ...]`` for ``"ml"`` (any pairs of frames, see
+    :func:`observations`); ``covariances``: 9x9 of each conditioned
     ``Hn[k]`` for ``"weighted"``; ``bounds``: ``(lo, hi)`` corners of the conditioned image for ``"transfer"``.
     ``"ml"`` only: ``lens = (n_k, variation)`` estimates ``n_k`` radial coefficients varying as ``variation``
     (:data:`LENS_VARIATIONS`) says; ``start``, a simpler ``"ml"`` fit of the same matches, warm-starts the
     parameters, the points (``start.points``; ``None``: the frame-0 matches undistorted by its lens) and the
     lens (``p0``, ``R0`` are then ignored); ``max_iter``: of its Levenberg–Marquardt.
     """
+    if start is not None:
+        p0, R0 = start.p, start.R
     n_frames = len(R0)
     mdl = _Model(model, n_frames, aspect)
     w0 = Rotation.from_matrix(R0[1:]).as_rotvec().ravel()
     n_p, n_w = len(p0), w0.size
 
     if kind == "ml":
-        # Scene points: identical frame-0 positions across the pairs are one point.
-        x0_all = np.concatenate([m[0] for m in matches])
-        u0, point_of = np.unique(x0_all, axis=0, return_inverse=True)
-        point_of = point_of.ravel()
-        frame = np.concatenate([np.full(len(m[0]), k + 1) for k, m in enumerate(matches)])
-        obs = np.concatenate([m[1] for m in matches])
+        frame, point_of, obs, n_u = observations(matches)
         lm = _Lens(lens[0], lens[1], n_frames)
-        ml = _MLProblem(mdl, lm, n_p, n_w, u0, point_of, frame, obs)
-        u_start, l0 = u0, lm.start(())
+        ml = _MLProblem(mdl, lm, n_p, n_w, n_u, point_of, frame, obs)
+        l0, C0, u_start = lm.start(()), None, None
         if start is not None:
-            p0, w0, u_start = start.p, Rotation.from_matrix(start.R[1:]).as_rotvec().ravel(), start.points
-            l0 = lm.start(start.coefficients[0] if start.coefficients is not None else ())
-            if u_start is None:  # the frame-0 points through the start's lens
-                K0 = mdl.matrices(p0)[0]
-                k0 = () if start.coefficients is None else start.coefficients[0]
-                u_start = np.where(np.isfinite(v := undistort_pixels(u0, K0, k0)), v, u0)
-            if start.coefficients is not None and start.coefficients.shape[1] and lm.variation == "per-frame":
-                l0[:n_frames] = start.coefficients[:, 0]
+            u_start, C0 = start.points, start.coefficients
+            l0 = lm.start(C0[0] if C0 is not None else ())
+            if C0 is not None and C0.shape[1] and lm.variation == "per-frame":
+                l0[:n_frames] = C0[:, 0]
+        if u_start is None:  # each point from its first observation, through the start's lens
+            u_start = _points_from(mdl, p0, w0.reshape(-1, 3), C0, frame, point_of, obs, n_u)
         # Small dense products in a loop: threaded BLAS only oversubscribes the cores (seconds on a loaded machine).
         with threadpool_limits(limits=1, user_api="blas"):
             sol = _schur_lm(
@@ -526,8 +563,9 @@ def refine(
             ssr=ssr,
             n_residuals=int(r.size),
             noise_variance=s2,
+            model=model,
         )
     _, R = mdl.homographies(sol.x[:n_p], sol.x[n_p : n_p + n_w].reshape(-1, 3))
     # whitened residuals; for "transfer" the covariance a unit (conditioned) noise would give
     cov = _covariance(sol.jac, 1.0, n_p)
-    return Refined(sol.x[:n_p].copy(), R, float(np.sqrt(np.mean(r**2))), cov, bool(sol.success))
+    return Refined(sol.x[:n_p].copy(), R, float(np.sqrt(np.mean(r**2))), cov, bool(sol.success), model=model)

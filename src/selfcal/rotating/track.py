@@ -25,8 +25,13 @@ from ..records import Verdict
 from ..twoview import homography as fit_homography
 from .angles import pan_tilt_roll
 from .calibration import MIN_HOMOGRAPHIES, MODELS, calibrate
+from .lens_fit import LENS_OPTIONS, VARIATION_OPTIONS
 
-__all__ = ["TrackResult", "track"]
+__all__ = ["TrackResult", "track", "LENS_THRESHOLD_FACTOR"]
+
+#: With a lens, the links' homography inlier threshold and RMS limit are this many times ``threshold`` and
+#: ``max_rms``: a pinhole homography misfits the distorted periphery that the lens fit needs.
+LENS_THRESHOLD_FACTOR = 3.0
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,8 @@ class TrackResult:
         (``GOOD`` or ``WEAK``; ``IMPLAUSIBLE`` and ``INCONSISTENT`` windows are flagged unreliable), ``None``
         where none did.
     model : the camera model used per window.
+    frame_lenses : tuple of F :class:`selfcal.lens.LensModel` (``PINHOLE`` with ``lens="none"``), each frame's
+        lens from its window's maximum-likelihood fit; ``None`` where the frame was not estimated.
     """
 
     focal_lengths: np.ndarray
@@ -62,6 +69,7 @@ class TrackResult:
     inliers: np.ndarray
     verdict: tuple
     model: str
+    frame_lenses: tuple = ()
 
     @property
     def n_frames(self) -> int:
@@ -104,17 +112,19 @@ def _refusal(exc: SelfCalError, words: str) -> Note:
 
 
 def _link(x1, x2, *, threshold, min_inliers, min_inlier_ratio, max_rms, rng, homography):
-    """Frame-to-frame homography ``x2 ~ H x1`` and ``(H, n_inliers, flag)``; flag is None when reliable."""
+    """Frame-to-frame homography ``x2 ~ H x1``: ``(H, n_inliers, flag, (x1, x2) of the inliers)``; flag is None
+    when reliable."""
     if len(x1) < max(min_inliers, 4):
         return (
             None,
             len(x1),
             Note(Reason.TOO_FEW, f"{len(x1)} matches, at least {max(min_inliers, 4)} needed"),
+            None,
         )
     if homography == "opencv":
         H, mask = cv2.findHomography(x1, x2, cv2.USAC_MAGSAC, threshold)
         if H is None:
-            return None, 0, Note(Reason.NO_OVERLAP, "no homography found")
+            return None, 0, Note(Reason.NO_OVERLAP, "no homography found"), None
         inl = mask.ravel().astype(bool)
         y = cv2.perspectiveTransform(x1[inl].reshape(-1, 1, 2), H).reshape(-1, 2)
         rms = float(np.sqrt(np.mean(np.sum((y - x2[inl]) ** 2, axis=1)))) if inl.any() else np.inf
@@ -122,7 +132,7 @@ def _link(x1, x2, *, threshold, min_inliers, min_inlier_ratio, max_rms, rng, hom
         try:
             r = fit_homography(x1, x2, robust=True, threshold=threshold, rng=rng, classify=False)
         except SelfCalError as exc:
-            return None, 0, _refusal(exc, "homography failed")
+            return None, 0, _refusal(exc, "homography failed"), None
         H, inl, rms = r.H, r.inliers, r.rms
     n = int(inl.sum())
     if n < min_inliers or n < min_inlier_ratio * len(x1):
@@ -134,14 +144,16 @@ def _link(x1, x2, *, threshold, min_inliers, min_inlier_ratio, max_rms, rng, hom
                 f"{n} homography inliers of {len(x1)} matches, at least {min_inliers} and {min_inlier_ratio:.0%} "
                 "needed",
             ),
+            None,
         )
     if not rms <= max_rms:
         return (
             None,
             n,
             Note(Reason.INCONSISTENT, f"homography transfer RMS {rms:.2f} px exceeds {max_rms} px"),
+            None,
         )
-    return H / np.linalg.norm(H), n, None
+    return H / np.linalg.norm(H), n, None, (x1[inl], x2[inl])
 
 
 def track(
@@ -159,6 +171,8 @@ def track(
     refine: str = "transfer",
     n_features: int = 2000,
     rng=None,
+    lens: str = "none",
+    lens_variation: str = "auto",
 ) -> TrackResult:
     """Per-frame focal length, principal point and pan/tilt/roll of a rotating (zooming) camera over a sequence.
 
@@ -181,6 +195,13 @@ def track(
         accurate); see :func:`selfcal.rotating.calibrate`.
     n_features : ORB features per frame when frames are given.
     rng : seed of the robust sampler.
+    lens : ``"none"`` (default: a pinhole, each window by ``refine``) or a lens of
+        :func:`selfcal.rotating.calibrate` (``"auto"``, ``"k1"``, ...): each window is then refined by maximum
+        likelihood on its links' inlier matches with the lens, ``k1`` following the zoom as ``lens_variation``
+        says (``"auto"``: chosen by the evidence), and every frame gets its lens (``frame_lenses``). The links'
+        inliers are then taken within :data:`LENS_THRESHOLD_FACTOR` times ``threshold``: a pinhole homography
+        misfits the distorted periphery that the lens fit needs.
+    lens_variation : see :func:`selfcal.rotating.calibrate`.
 
     Returns
     -------
@@ -211,6 +232,8 @@ def track(
     selfcal.errors.InputError: window must hold at least 4 homographies for model 'varying', got 3
     """
     check_choice(model, MODELS, "model")
+    check_choice(lens, LENS_OPTIONS, "lens")
+    check_choice(lens_variation, VARIATION_OPTIONS, "lens_variation")
     if refine not in ("transfer", "none"):
         raise InputError(f"refine must be 'transfer' or 'none', got {refine!r}")
     if homography not in ("selfcal", "opencv"):
@@ -219,14 +242,19 @@ def track(
     if int(window) < need:
         raise InputError(f"window must hold at least {need} homographies for model {model!r}, got {window}")
     rng = as_rng(rng)
+    with_lens = lens != "none"
     opts = dict(
-        threshold=threshold, min_inliers=min_inliers, min_inlier_ratio=min_inlier_ratio, max_rms=max_rms
+        threshold=threshold * (LENS_THRESHOLD_FACTOR if with_lens else 1.0),
+        min_inliers=min_inliers,
+        min_inlier_ratio=min_inlier_ratio,
+        max_rms=max_rms * (LENS_THRESHOLD_FACTOR if with_lens else 1.0),
     )
     opts.update(rng=rng, homography=homography)
-    focal, pp, rots, flag, seg, inl, verdict = [], [], [], [], [], [], []
+    focal, pp, rots, flag, seg, inl, verdict, lenses = [], [], [], [], [], [], [], []
 
-    # The current window: frame indices and chained homographies from its anchor (frame indices[0]).
-    state = {"idx": [], "H": [], "R_anchor": np.eye(3), "segment": 0, "prev": None}
+    # The current window: frame indices, chained homographies from its anchor (frame indices[0]) and the links'
+    # inlier matches.
+    state = {"idx": [], "H": [], "M": [], "R_anchor": np.eye(3), "segment": 0, "prev": None}
 
     def new_frame(k, note, n_inl):
         focal.append(np.full(2, np.nan))
@@ -236,15 +264,16 @@ def track(
         seg.append(state["segment"])
         inl.append(n_inl)
         verdict.append(None)
+        lenses.append(None)
 
     def flush(final=False):
-        idx, Hs, R_anchor = state["idx"], state["H"], state["R_anchor"]
+        idx, Hs, M, R_anchor = state["idx"], state["H"], state["M"], state["R_anchor"]
         fresh = len(idx)  # frames of this window not estimated yet: idx[1:] (and idx[0] at a segment start)
         if final and 0 < len(Hs) < window and state["prev"] is not None:
             # A short last window: prepend the previous window so the calibration sees enough rotation.
-            p_idx, p_H, p_R = state["prev"]
+            p_idx, p_H, p_M, p_R = state["prev"]
             Hs = p_H + [H @ p_H[-1] for H in Hs]
-            idx, R_anchor = p_idx + idx[1:], p_R
+            idx, M, R_anchor = p_idx + idx[1:], p_M + M, p_R
         if not Hs or len(Hs) < (need if final else window):
             for k in idx[1:]:
                 if flag[k] is None:
@@ -252,13 +281,23 @@ def track(
                         Reason.TOO_FEW, f"too few frames in the window for model {model!r} (needs {need + 1})"
                     )
             return
+        kw = dict(refine=refine)
+        if with_lens:  # the links' matches, window-local frames j -> j + 1
+            kw = dict(
+                refine="ml",
+                matches={(j, j + 1): m for j, m in enumerate(M)},
+                lens=lens,
+                lens_variation=lens_variation,
+            )
         try:
-            res = calibrate(Hs, model=model, image_size=size, aspect=aspect, refine=refine)
+            res = calibrate(Hs, model=model, image_size=size, aspect=aspect, **kw)
         except SelfCalError as exc:
             for k in idx:
                 if flag[k] is None:
                     flag[k] = _refusal(exc, "window calibration failed")
-            state.update(idx=[idx[-1]], H=[], R_anchor=np.eye(3), segment=state["segment"] + 1, prev=None)
+            state.update(
+                idx=[idx[-1]], H=[], M=[], R_anchor=np.eye(3), segment=state["segment"] + 1, prev=None
+            )
             return
         bad = res.verdict in (Verdict.IMPLAUSIBLE, Verdict.INCONSISTENT)
         for j, k in enumerate(idx):
@@ -272,7 +311,8 @@ def track(
             focal[k] = np.array([K.fx, K.fy])
             pp[k] = np.array([K.cx, K.cy])
             rots[k] = res.rotations[j] @ R_anchor
-        state.update(prev=(idx, Hs, R_anchor), idx=[idx[-1]], H=[], R_anchor=rots[idx[-1]])
+            lenses[k] = res.frame_lenses[j]
+        state.update(prev=(idx, Hs, M, R_anchor), idx=[idx[-1]], H=[], M=[], R_anchor=rots[idx[-1]])
 
     size = None if image_size is None else tuple(int(v) for v in image_size)
     features = None
@@ -301,11 +341,11 @@ def track(
             if not _is_match_pair(item):
                 raise InputError(f"source item {k - 1} is not a (x_prev, x_cur) pair of (M, 2) arrays")
             x1, x2 = as_point_pairs(item[0], item[1])
-            H, n, why = _link(x1, x2, **opts)
+            H, n, why, kept = _link(x1, x2, **opts)
             if H is None:
                 # Matches cannot skip a frame: the chain breaks and this frame anchors a new segment.
                 flush(final=True)
-                state.update(idx=[k], H=[], R_anchor=np.eye(3), segment=state["segment"] + 1, prev=None)
+                state.update(idx=[k], H=[], M=[], R_anchor=np.eye(3), segment=state["segment"] + 1, prev=None)
                 new_frame(
                     k,
                     Note(
@@ -321,7 +361,7 @@ def track(
             if tuple(cur[2]) != size:
                 raise InputError(f"frame {k} has size {tuple(cur[2])}, the sequence {size}")
             x1, x2 = features.match(prev, cur)
-            H, n, why = _link(x1, x2, **opts)
+            H, n, why, kept = _link(x1, x2, **opts)
             if H is not None:
                 prev = cur
         new_frame(k, why, n)
@@ -330,6 +370,7 @@ def track(
         last = state["H"][-1] if state["H"] else np.eye(3)
         state["idx"].append(k)
         state["H"].append(H @ last)
+        state["M"].append(kept)
         if len(state["H"]) >= window:
             flush()
     flush(final=True)
@@ -343,7 +384,17 @@ def track(
     if good.any():
         angles[good] = pan_tilt_roll(rots[good])
     return TrackResult(
-        focal, pp, angles, rots, reliable, tuple(flag), np.array(seg), np.array(inl), tuple(verdict), model
+        focal,
+        pp,
+        angles,
+        rots,
+        reliable,
+        tuple(flag),
+        np.array(seg),
+        np.array(inl),
+        tuple(verdict),
+        model,
+        tuple(lenses),
     )
 
 

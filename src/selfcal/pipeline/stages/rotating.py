@@ -15,7 +15,7 @@ With ``--distortion auto`` the maximum-likelihood refinement on the matches esti
 per-frame intrinsics (``selfcal.rotating.calibrate(lens="auto")``: the lens ladder chosen by BIC, ``k1``
 following the zoom when the evidence asks); the lens goes into ``CalibrationResult.lens`` (frame 0's) and
 ``frame_lenses``, and the transfer checks undistort the matches first. ``--distortion none`` holds a pinhole
-(``lens`` stays None, as on a video, whose KLT tracks get no maximum-likelihood refinement).
+(``lens`` stays None, as without the maximum-likelihood refinement).
 
 ``x_k ~ H_k x_0`` with ``H_k = K_k R_k K_0^-1``; pixels as OpenCV.
 """
@@ -29,7 +29,7 @@ import numpy as np
 
 from ... import rotating
 from ...errors import DegenerateError, SelfCalError
-from ...lens import undistort_pixels
+from ...lens import LENS_CHOICES, bic_choice, undistort_pixels
 from ...reasons import Note, Reason
 from ...records import Configuration, PairGeometry, Verdict
 from ...twoview.transfer import transfer_errors
@@ -58,6 +58,10 @@ PLANAR_RMS = 3.0
 #: this many times the pair's own homography fit (``PairGeometry.H_rms``, never below :data:`TRANSFER_FLOOR` px).
 TRANSFER_FACTOR = 2.0
 TRANSFER_FLOOR = 0.1
+#: With a lens, the maximum-likelihood refinement takes a pair's matches within this many times the two-view
+#: threshold of its (pinhole) homography, not only its inliers: the pinhole's RANSAC drops the distorted
+#: periphery that determines the lens.
+LENS_MATCH_FACTOR = 3.0
 #: Inlier matches per homography given to the maximum-likelihood refinement of a rotating camera (a random,
 #: seeded subset: its cost grows with the number of scene points, and a few hundred per frame pin the intrinsics).
 MAX_ML_MATCHES = 400
@@ -126,11 +130,15 @@ def choose_model(n_h: int, options: CalibrateOptions) -> tuple[str, str]:
     elif fix_pp or 2 <= n_h < 4:
         model = "shared-pp" if n_h >= 2 else "shared-pp-known-aspect"
     elif n_h >= 4:
-        model = "varying"
+        # square pixels first (the hypothesis run() tests against a per-frame aspect): a free aspect leaves each
+        # homography one constraint on the cameras and the focal lengths to the small tilts
+        model = "varying-known-aspect"
     else:
         model = "shared-pp-known-aspect"
     why = {
         "varying": f"{n_h} homographies: every frame's focal, aspect and principal point (Seo–Hong sections 3, 6)",
+        "varying-known-aspect": f"{n_h} homographies: every frame's focal and principal point, "
+        + ("square pixels (to be tested)" if aspect is None else f"aspect {aspect:g}"),
         "shared-pp": f"{n_h} homographies: one principal point shared by the frames, focal and aspect per frame",
         "shared-pp-known-aspect": f"{n_h} homograph{'y' if n_h == 1 else 'ies'}: one principal point shared by "
         "the frames and a known aspect, focal per frame",
@@ -138,20 +146,88 @@ def choose_model(n_h: int, options: CalibrateOptions) -> tuple[str, str]:
     return model, f"rotating model {model!r}: {why}"
 
 
-def _ml_matches(pairs, views, rng):
-    """``[(x0, xk), ...]``: the homography inliers of the direct pair (0, k) of each view k, at most
-    :data:`MAX_ML_MATCHES` each; ``None`` when a view has no direct pair or too few inliers."""
-    direct = {p.j: p for p in pairs if p.i == 0 and p.H_inliers is not None}
-    out = []
-    for v in views:
-        p = direct.get(v)
-        if p is None or p.H_inliers.sum() < MIN_MATCHES:
-            return None
-        idx = np.nonzero(p.H_inliers)[0]
+def _ml_matches(pairs, views, rng, loose: float = 0.0):
+    """``{(a, b): (x_a, x_b)}`` (frame indices in ``views``) of every pair of two modelled views with a
+    homography: its inliers, or with ``loose`` > 0 the matches within ``loose`` px (symmetric transfer) of its
+    homography, at most :data:`MAX_ML_MATCHES` each; ``None`` when a view is in no such pair."""
+    frame = {v: k for k, v in enumerate(views)}
+    out = {}
+    for p in pairs:
+        if p.i not in frame or p.j not in frame or p.H_inliers is None:
+            continue
+        keep = p.H_inliers if not loose else transfer_errors(p.H, p.x1, p.x2).max(axis=1) < loose
+        if keep.sum() < MIN_MATCHES:
+            continue
+        idx = np.nonzero(keep)[0]
         if len(idx) > MAX_ML_MATCHES:
             idx = np.sort(rng.choice(idx, MAX_ML_MATCHES, replace=False))
-        out.append((p.x1[idx], p.x2[idx]))
-    return out
+        out[(frame[p.i], frame[p.j])] = (p.x1[idx], p.x2[idx])
+    seen = {v for key in out for v in key}
+    return out if len(seen) == len(views) else None
+
+
+def _test_square_pixels(rr, Hs, size, ml, lens):
+    """Square pixels (``rr``, model ``"varying-known-aspect"``) against a per-frame aspect (``"varying"``, the
+    same lens rung and variation) by :func:`selfcal.lens.bic_choice` on the refined residuals: ``(result, model,
+    why)``; the free aspect must earn its parameters."""
+    rung = (
+        next((k for k, v in LENS_CHOICES.items() if v == rr.lens.model), "none") if lens != "none" else "none"
+    )
+    try:
+        free = rotating.calibrate(
+            Hs,
+            model="varying",
+            image_size=size,
+            matches=ml,
+            refine="ml",
+            lens=rung,
+            lens_variation=rr.lens_variation,
+        )
+    except SelfCalError as exc:
+        return rr, "varying-known-aspect", f"square pixels kept: a per-frame aspect fails ({exc})"
+    dof = max(free.n_residuals - free.n_parameters, 1)
+    i, bic = bic_choice(
+        [rr.ssr, free.ssr],
+        [rr.n_parameters, free.n_parameters],
+        free.n_residuals,
+        max(free.ssr / dof, 1e-300),
+    )
+    words = f"BIC {bic[1] - bic[0]:+.1f} for a per-frame aspect against square pixels"
+    if i == 1:
+        return free, "varying", f"a per-frame aspect chosen ({words})"
+    return rr, "varying-known-aspect", f"square pixels (fx = fy) chosen ({words})"
+
+
+def _missing_lens(rr, Hs, size, ml, model, aspect) -> DegenerateError | None:
+    """``--distortion none``: the refusal (``Reason.LENS_DISTORTION``) when the matches ask for a radial lens, a
+    shared ``k1`` winning over the pinhole ``rr`` by :func:`selfcal.lens.bic_choice`: the pinhole's focal lengths
+    would be biased (measured: 15 % at a stated 2.7 % through k1 -0.2 -> 0 on a zoom); else None."""
+    try:
+        k1 = rotating.calibrate(
+            Hs,
+            model=model,
+            image_size=size,
+            aspect=aspect,
+            matches=ml,
+            refine="ml",
+            lens="k1",
+            lens_variation="shared",
+        )
+    except SelfCalError:
+        return None
+    dof = max(k1.n_residuals - k1.n_parameters, 1)
+    i, bic = bic_choice(
+        [rr.ssr, k1.ssr], [rr.n_parameters, k1.n_parameters], k1.n_residuals, max(k1.ssr / dof, 1e-300)
+    )
+    if i != 1:
+        return None
+    focal = tuple(n for n in rr.parameter_names if n.startswith(("f[", "fx[", "fy[")))
+    return DegenerateError(
+        f"the matches ask for a radial lens (k1 {k1.lens.params[0]:+.3g}, BIC {bic[0] - bic[1]:+.1f} over the "
+        "pinhole) that --distortion none leaves out: the focal lengths would be biased (try --distortion auto)",
+        code=Reason.LENS_DISTORTION,
+        parameters=("k1", *focal),
+    )
 
 
 def _pinhole(x, K, lens):
@@ -248,8 +324,9 @@ def run(
     """Calibrate a rotating (and zooming) camera from the pairs' homographies.
 
     ``configuration`` is the dominant one of the decision: a PLANAR fit that no rotating camera explains
-    (:func:`check_rotating_camera`) is a planar scene. ``ml_refine=False`` keeps the weighted fit (a video's KLT tracks drift, so their errors are
-    not the independent pixel noise the maximum-likelihood refinement assumes).
+    (:func:`check_rotating_camera`) is a planar scene. ``ml_refine=False`` keeps the weighted fit (for matches whose errors are
+    not the independent pixel noise the maximum-likelihood refinement assumes, as drifting KLT tracks; a video's
+    keyframes are matched afresh, so ``calibrate`` always refines).
 
     Raises
     ------
@@ -261,6 +338,14 @@ def run(
     reasons: list[str] = []
     warnings: list[Note] = []
     pairs = tuple(add_homography(p, threshold=threshold, rng=rng) for p in pairs)
+    # where the homography pairs alone chain every view, a pair that a fundamental matrix explains better (or
+    # none) is a weak or spurious link: on a sweep, frames that no longer overlap match repeated structure (a
+    # facade's windows), and such a pair's homography was the fewest-hop link of the chain and its "inliers"
+    # went into the ML refinement (measured on a zoom made from a real photo: 16 inliers, 1700 px off)
+    kept = tuple(p for p in pairs if p.configuration not in (Configuration.GENERAL, Configuration.DEGENERATE))
+    reach = len(homographies_from_first(pairs, corr.n_views)[0])
+    if len(homographies_from_first(kept, corr.n_views)[0]) == reach:
+        pairs = kept
     H0, direct = homographies_from_first(pairs, corr.n_views)
     views = sorted(H0)
     if len(views) < 2:
@@ -280,10 +365,11 @@ def run(
     # none, and then the transfer error of a grid is refined instead
     covs = [direct[v] for v in views[1:] if v in direct]
     weighted = len(covs) == len(Hs) and all(c is not None for c in covs)
-    ml = _ml_matches(pairs, views[1:], rng) if weighted and ml_refine else None
     planar = configuration is Configuration.PLANAR
     lens = "auto" if options.distortion == "auto" else "none"
-    lenses = None
+    ml = _ml_matches(pairs, views, rng, LENS_MATCH_FACTOR * threshold if lens == "auto" else 0.0)
+    ml = ml if ml_refine else None
+    lenses = missing = None
     with bar.stage("rotating camera"):
         try:
             rr = rotating.calibrate(
@@ -304,10 +390,16 @@ def run(
                     Hs, model=model, image_size=size, aspect=aspect, matches=ml, refine="ml", lens=lens
                 )
                 reasons.append(
-                    f"maximum-likelihood refinement on {sum(len(a) for a, _ in ml)} matches (reprojection error)"
+                    f"maximum-likelihood refinement on {sum(len(a) for a, _ in ml.values())} matches of "
+                    f"{len(ml)} pairs (reprojection error)"
                     + (f", the lens {rr.lens.model}" if lens == "auto" else ", a pinhole (no lens, as asked)")
                 )
                 reasons.extend(str(n) for n in rr.lens.reasons)
+                if model == "varying-known-aspect" and options.priors.aspect is None:
+                    rr, model, why_aspect = _test_square_pixels(rr, Hs, size, ml, lens)
+                    reasons.append(why_aspect)
+                if options.distortion == "none":
+                    missing = _missing_lens(rr, Hs, size, ml, model, aspect)
                 # --distortion none: no lens model (the pairs' evidence of distortion stays a warning)
                 lenses = rr.frame_lenses if lens == "auto" else None
             except SelfCalError as exc:
@@ -317,6 +409,8 @@ def run(
                         f"the maximum-likelihood refinement failed ({exc}); kept the weighted fit",
                     )
                 )
+    if missing is not None:
+        raise missing
     distorts = lenses is not None and bool(lenses[0].params)
     # the weighted fit is a pinhole's: a lens the ML refinement found explains its misfit (the transfer check
     # below, through the lens, still judges the rotating camera)
