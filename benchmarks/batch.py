@@ -1,27 +1,33 @@
 """Benchmark of ``selfcal.batch`` (many sequences on dask.distributed) and of one calibration's features and
 matching on an executor.
 
-1. 24 rendered sequences (``selfcal.simulate.rotating_sequence``: 3 views of 320x240 of a panning camera
-   zooming 1x -> 1.3x, seeds 0..23, written as folders of PNGs): the wall time of ``selfcal.batch`` on a
-   ``LocalCluster`` of 1 and of 2 worker processes (goal: 2 workers >= 1.7x faster), and, in the same run, the
-   plain serial loop the batch replaces (``calibrate`` + ``write_outputs`` per sequence, in this process, as
-   ``selfcal calibrate`` does it): the overhead per sequence of the 1-worker batch over it (goal < 5 %). The
-   clusters are started and warmed (selfcal imported on the workers) before the clock starts; their start
-   is reported apart (a fixed cost per batch, not per sequence).
-2. One calibration's features + matching, 20 rendered views of 640x480 (``rotating_sequence``, seed 100):
-   SIFT detection of every image and the descriptor matching of every pair (190), through the functions and
-   the executor path ``calibrate(..., executor=...)`` uses, on a dask ``Client.get_executor()`` of 1 and of 2
-   workers (goal: 2 workers >= 1.6x faster), beside serial; the whole feature stage (with the pairs' robust
-   fits, which stay serial) is reported too.
+1. Sequences rendered by ``selfcal.simulate.rotating_sequence`` (3 views of 320x240 of a panning camera zooming
+   1x -> 1.3x, seeds 0, 1, ..., written as folders of PNGs): the wall time of ``selfcal.batch`` on a
+   ``LocalCluster`` of 1 and of 2 worker processes (goal: 2 workers >= 1.7x faster), and the plain serial loop
+   the batch replaces (``calibrate`` + ``write_outputs`` per sequence, in this process, as ``selfcal calibrate``
+   does it): the overhead per sequence of the 1-worker batch over it (goal < 5 %).
+2. One calibration's features + matching, rendered views of 640x480 (``rotating_sequence``, seed 100): every
+   image read and SIFT-detected, every pair matched (190 for 20 views), through the feature stage's own
+   functions (``image_features``, ``match_in_blocks``) as ``calibrate(..., executor=...)`` runs them, here
+   (serial) and on a dask ``Client.get_executor()`` of 1 and of 2 workers (goal: 2 workers >= 1.6x faster);
+   the whole feature stage (with the pairs' robust fits, which stay in this process) is reported too.
 
-Every calibration runs with one OpenCV thread, here as on the workers (``selfcal.batch.WORKER_ENV``), so that
-the serial figures are one core's. The machine is a shared 2-core box: other work on it depresses the wall
-times and the 2-worker speedups (a second core busy elsewhere gives none); the load average is recorded with
-the results, and the overhead is given in CPU time too (this process, which holds the scheduler, plus the
-workers' processes, against the plain loop's), which the load does not inflate.
+Both clusters are started, and each worker warmed by one calibration, before any clock starts (the start is a
+cost per batch, reported apart). Each repeat runs the three settings back to back (plain or serial, 1 worker,
+2 workers) so that they share the machine's load; the figures are the medians over the repeats, with their
+range. Every calibration runs with one OpenCV thread, here as on the workers (``selfcal.batch.WORKER_ENV``).
+
+The machine is a shared 2-core box. Linux groups the processes of a session (``sched_autogroup``) and shares
+the cores fairly between the groups, so while other sessions keep the cores busy, this benchmark's processes
+together get one group's share however many workers it runs: the wall-time speedups then say nothing. The load
+average and the autogroup setting are recorded with the results, and each speedup is given twice: in wall time,
+and CPU-bound (the 1-worker run's worker CPU over the busiest worker's in the 2-worker run: what an idle machine
+would show were the workers never left waiting), which the load barely moves. The overhead is given in CPU time
+too (this process, which holds the scheduler and the nannies, plus the workers, against the plain loop's).
 
 Usage: ``python benchmarks/batch.py [--quick] [--json PATH]`` (``--quick``: 12 sequences, 10 views, one
-repeat; the full run: 24 sequences, 20 views, the median of 3 repeats with its range).
+repeat, ~3 min on a quiet machine; the full run: 24 sequences, 20 views, 3 repeats, ~17 min quiet);
+``--part batch`` or ``--part features`` runs one half, ``--views``/``--repeats`` override the counts.
 """
 
 from __future__ import annotations
@@ -34,7 +40,6 @@ import shutil
 import statistics
 import tempfile
 import time
-from functools import partial
 from pathlib import Path
 
 import cv2
@@ -43,11 +48,10 @@ from rich.console import Console
 from rich.table import Table
 
 import selfcal
-from selfcal.batch import local_cluster
+from selfcal.batch import Sequence, local_cluster, run_sequence
 from selfcal.io import write_outputs
-from selfcal.pipeline.features import detect
 from selfcal.pipeline.geometry import candidate_pairs
-from selfcal.pipeline.inputs import read_image, resolve_inputs
+from selfcal.pipeline.inputs import resolve_inputs
 from selfcal.pipeline.options import CalibrateOptions
 from selfcal.pipeline.progress import Progress
 from selfcal.pipeline.stages import features
@@ -56,6 +60,7 @@ from selfcal.simulate import rotating_sequence
 ROOT = Path(__file__).resolve().parents[1]
 console = Console(stderr=True)
 distributed = importlib.import_module("distributed")
+SETTINGS = ("serial", "1", "2")
 
 
 def render(folder: Path, seed: int, n_views: int, size) -> Path:
@@ -71,163 +76,196 @@ def _cpu() -> float:
     return t.user + t.system
 
 
-def plain(folders, out: Path) -> tuple[float, float]:
-    """The serial loop: calibrate and write each sequence, as ``selfcal calibrate`` does (wall, CPU seconds)."""
+def _autogroup() -> str:
+    try:
+        return "on" if Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip() == "1" else "off"
+    except OSError:
+        return "unknown"
+
+
+def measured(client, fn, *args) -> dict:
+    """Run ``fn(*args)``: its wall seconds, this process's CPU seconds and each worker's of ``client``."""
+    w0 = client.run(_cpu) if client else {}
     t0, c0 = time.perf_counter(), _cpu()
+    fn(*args)
+    wall, cpu = time.perf_counter() - t0, _cpu() - c0
+    w1 = client.run(_cpu) if client else {}
+    return {"wall": wall, "cpu": cpu, "workers": sorted(w1[w] - w0[w] for w in w0)}
+
+
+def plain(folders, out: Path) -> None:
+    """The serial loop: calibrate and write each sequence, as ``selfcal calibrate`` does."""
     for f in folders:
         try:
             write_outputs(selfcal.calibrate(f, progress=False), out / f.name, force=True)
         except selfcal.SelfCalError:
             pass
-    return time.perf_counter() - t0, _cpu() - c0
 
 
-def warm_cluster(n_workers: int):
+def _warm(folder: str, out: str) -> None:
+    """One calibration in a worker: its imports and caches, as the plain loop's are warmed here."""
+    run_sequence(Sequence("warm", (folder,)), out, force=True)
+
+
+def start_cluster(n_workers: int, folder: Path, out: Path):
     t0 = time.perf_counter()
     cluster = local_cluster(n_workers, dashboard_address=":0")
     client = distributed.Client(cluster)
     client.wait_for_workers(n_workers)
-    client.run(importlib.import_module, "selfcal.batch.job")  # the imports a first task would pay
-    return cluster, client, time.perf_counter() - t0
+    start = time.perf_counter() - t0
+    client.run(_warm, str(folder), str(out))  # every worker, here once each
+    return cluster, client, start
 
 
-def timed_batch(folders, out: Path, client, address: str) -> tuple[float, float, dict]:
-    """(wall, CPU of this process and of the workers, counts) of one batch."""
+def batch_once(folders, out: Path, client, address: str) -> None:
     shutil.rmtree(out, ignore_errors=True)
-    w0, t0, c0 = sum(client.run(_cpu).values()), time.perf_counter(), _cpu()
     result = selfcal.batch(folders, out, scheduler=address, progress=False)
-    wall, cpu = time.perf_counter() - t0, _cpu() - c0
-    return wall, cpu + sum(client.run(_cpu).values()) - w0, result.counts
+    assert sum(result.counts.values()) == len(folders), result.counts
 
 
-def features_and_matching(images: list, executor) -> float:
-    """Detection of every image and matching of every pair through ``in_order`` (the stage's path), seconds."""
-    o = CalibrateOptions()
-    t0 = time.perf_counter()
-    detector = partial(detect, method=o.features.method, max_features=o.features.max_features)
-    feats = list(features.in_order(executor, detector, images))
-    todo = candidate_pairs(len(feats))
-    matches = list(features.in_order(executor, features._match_pair, ((feats[i], feats[j]) for i, j in todo)))
-    assert len(matches) == len(todo)
-    return time.perf_counter() - t0
+def features_and_matching(source, executor) -> None:
+    """Every image read and detected, every pair matched: the stage's own functions, as ``calibrate`` runs them."""
+    _, feats, _, _ = features.image_features(source, CalibrateOptions(), Progress(False), [], executor)
+    pairs = candidate_pairs(len(feats))
+    assert sum(1 for _ in features.match_in_blocks(feats, pairs, executor)) == len(pairs)
 
 
-def whole_stage(folder: Path, executor) -> float:
-    source = resolve_inputs(folder)
-    t0 = time.perf_counter()
+def whole_stage(source, executor) -> None:
     features.run(source, CalibrateOptions(), np.random.default_rng(0), Progress(False), executor)
-    return time.perf_counter() - t0
 
 
 def summary(values) -> dict:
     return {"median": statistics.median(values), "min": min(values), "max": max(values), "runs": list(values)}
 
 
+def figures(runs: dict) -> dict:
+    """Per setting the medians (wall, CPU of this process, CPU of all workers), then the speedups."""
+    out: dict = {}
+    for name, rs in runs.items():
+        out[name] = {
+            "wall_s": summary([r["wall"] for r in rs]),
+            "cpu_s": summary([r["cpu"] + sum(r["workers"]) for r in rs]),
+            "busiest_worker_cpu_s": summary([max(r["workers"], default=r["cpu"]) for r in rs]),
+        }
+    out["speedup"] = out["1"]["wall_s"]["median"] / out["2"]["wall_s"]["median"]
+    out["speedup_cpu_bound"] = (
+        out["1"]["busiest_worker_cpu_s"]["median"] / out["2"]["busiest_worker_cpu_s"]["median"]
+    )
+    return out
+
+
+def fmt(v: dict, unit: str = "s") -> str:
+    """A median with its range over the repeats."""
+    if len(v["runs"]) == 1:
+        return f"{v['median']:.2f} {unit}"
+    return f"{v['median']:.2f} {unit} [{v['min']:.2f}, {v['max']:.2f}]"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="12 sequences, 10 views, one repeat")
+    ap.add_argument("--part", choices=("all", "batch", "features"), default="all", help="run one half only")
+    ap.add_argument(
+        "--views", type=int, help="views of the features calibration (default 20; 10 with --quick)"
+    )
+    ap.add_argument("--repeats", type=int, help="repeats (default 3; 1 with --quick)")
     ap.add_argument("--json", type=Path, help="write the figures as JSON here")
     args = ap.parse_args()
     n_seq, n_views, repeats = (12, 10, 1) if args.quick else (24, 20, 3)
-    load0 = os.getloadavg()
+    n_views, repeats = args.views or n_views, args.repeats or repeats
+    t_start, load0 = time.perf_counter(), os.getloadavg()
     cv2.setNumThreads(1)  # one thread per calibration, as on the workers
     work = Path(tempfile.mkdtemp(prefix="selfcal-bench-batch-"))
+    res: dict = {"sequences": n_seq, "views": n_views, "repeats": repeats, "autogroup": _autogroup()}
+    clusters: dict = {}
     try:
         console.print(f"rendering {n_seq} sequences and one of {n_views} views ...")
         folders = [render(work / "in" / f"seq{s:02d}", s, 3, (320, 240)) for s in range(n_seq)]
-        big = render(work / "big", 100, n_views, (640, 480))
-        images = [read_image(p) for p in sorted(big.iterdir())]
+        big = resolve_inputs(render(work / "big", 100, n_views, (640, 480)))
         plain(folders[:1], work / "warm")  # this process's imports and caches, as the workers' are warmed
-        res: dict = {"sequences": n_seq, "views": n_views, "repeats": repeats}
-        t_plain = [plain(folders, work / "plain") for _ in range(repeats)]
-        res["plain_s"] = summary([w for w, _ in t_plain])
-        res["plain_cpu_s"] = summary([c for _, c in t_plain])
-        stage: dict = {"serial": [features_and_matching(images, None) for _ in range(repeats)]}
-        stage_whole: dict = {"serial": [whole_stage(big, None) for _ in range(repeats)]}
         for n in (1, 2):
-            console.print(f"{n} worker(s) ...")
-            cluster, client, start = warm_cluster(n)
-            try:
-                address = cluster.scheduler_address
-                runs = [timed_batch(folders, work / f"out{n}", client, address) for _ in range(repeats)]
-                res[f"batch_{n}_s"] = summary([t for t, _, _ in runs])
-                res[f"batch_{n}_cpu_s"] = summary([c for _, c, _ in runs])
-                res[f"batch_{n}_counts"] = runs[-1][2]
-                res[f"cluster_{n}_start_s"] = start
-                ex = client.get_executor()
-                stage[n] = [features_and_matching(images, ex) for _ in range(repeats)]
-                stage_whole[n] = [whole_stage(big, ex) for _ in range(repeats)]
-            finally:
-                client.close()
-                cluster.close()
-        b1, b2, p = res["batch_1_s"]["median"], res["batch_2_s"]["median"], res["plain_s"]["median"]
-        res["batch_speedup"] = b1 / b2
-        res["overhead_per_sequence_pct"] = 100.0 * (b1 - p) / p
-        pc, bc = res["plain_cpu_s"]["median"], res["batch_1_cpu_s"]["median"]
-        res["overhead_per_sequence_cpu_pct"] = 100.0 * (bc - pc) / pc
-        res["features_matching_s"] = {str(k): summary(v) for k, v in stage.items()}
-        res["feature_stage_s"] = {str(k): summary(v) for k, v in stage_whole.items()}
-        f1, f2 = res["features_matching_s"]["1"]["median"], res["features_matching_s"]["2"]["median"]
-        res["features_matching_speedup"] = f1 / f2
-        res["feature_stage_speedup"] = (
-            res["feature_stage_s"]["1"]["median"] / res["feature_stage_s"]["2"]["median"]
-        )
-        res["load_average"] = {"start": load0[0], "end": os.getloadavg()[0]}
+            clusters[str(n)] = start_cluster(n, folders[0], work / f"warm{n}")
+            res[f"cluster_{n}_start_s"] = clusters[str(n)][2]
+        batch_runs: dict = {s: [] for s in SETTINGS}
+        stage_runs: dict = {s: [] for s in SETTINGS}
+        whole_runs: dict = {s: [] for s in SETTINGS}
+        for r in range(repeats):
+            console.print(f"repeat {r + 1} of {repeats} ...")
+            for s in SETTINGS:
+                client = clusters[s][1] if s in clusters else None
+                if args.part in ("all", "batch"):
+                    if client is None:
+                        run = measured(None, plain, folders, work / "plain")
+                    else:
+                        address = clusters[s][0].scheduler_address
+                        run = measured(client, batch_once, folders, work / f"out{s}", client, address)
+                    batch_runs[s].append(run)
+                if args.part in ("all", "features"):
+                    ex = client.get_executor() if client else None
+                    stage_runs[s].append(measured(client, features_and_matching, big, ex))
+                    whole_runs[s].append(measured(client, whole_stage, big, ex))
     finally:
+        for cluster, client, _ in clusters.values():
+            client.close()
+            cluster.close()
         shutil.rmtree(work, ignore_errors=True)
+    res["load_average"] = {"start": load0[0], "end": os.getloadavg()[0]}
+    res["total_s"] = time.perf_counter() - t_start
 
-    t = Table(title=f"selfcal batch ({n_seq} sequences; {n_views} views for the features)", show_edge=False)
-    for col in ("measure", "1 worker", "2 workers", "ratio", "goal"):
-        t.add_column(col)
-    t.add_row("batch wall (s)", f"{b1:.2f}", f"{b2:.2f}", f"{res['batch_speedup']:.2f}x", ">= 1.7x")
-    t.add_row(
-        "overhead / sequence vs plain loop",
-        f"{res['overhead_per_sequence_pct']:+.1f} %",
-        "",
-        f"plain {p:.2f} s",
-        "< 5 %",
-    )
-    t.add_row(
-        "CPU overhead / sequence vs plain loop",
-        f"{res['overhead_per_sequence_cpu_pct']:+.1f} %",
-        "",
-        f"plain {pc:.2f} s CPU",
-        "< 5 %",
-    )
-    t.add_row(
-        "features + matching (s)",
-        f"{f1:.2f}",
-        f"{f2:.2f}",
-        f"{res['features_matching_speedup']:.2f}x",
-        ">= 1.6x",
-    )
-    s1, s2 = res["feature_stage_s"]["1"]["median"], res["feature_stage_s"]["2"]["median"]
-    t.add_row(
-        "whole feature stage (s)", f"{s1:.2f}", f"{s2:.2f}", f"{res['feature_stage_speedup']:.2f}x", "—"
-    )
-    console.print(t)
-    console.print(
-        f"serial features + matching {res['features_matching_s']['serial']['median']:.2f} s; cluster start "
-        f"{res['cluster_1_start_s']:.1f} / {res['cluster_2_start_s']:.1f} s; load average "
-        f"{res['load_average']['start']:.1f} -> {res['load_average']['end']:.1f} on 2 cores"
-    )
     lines = [
         "# batch",
         "",
-        f"`python benchmarks/batch.py{' --quick' if args.quick else ''}`: {n_seq} sequences, {n_views} views; "
-        f"load average {res['load_average']['start']:.1f} -> {res['load_average']['end']:.1f} on 2 cores.",
+        f"`python benchmarks/batch.py{' --quick' if args.quick else ''}"
+        f"{'' if args.part == 'all' else ' --part ' + args.part}`: {n_seq} sequences, {n_views} views, "
+        f"{repeats} repeat(s), medians [range]; load average {load0[0]:.1f} -> {res['load_average']['end']:.1f} "
+        f"on 2 cores, autogroup {res['autogroup']}; {res['total_s']:.0f} s in all.",
         "",
-        "| measure | 1 worker | 2 workers | ratio | goal |",
-        "|---|---|---|---|---|",
-        f"| batch wall | {b1:.2f} s | {b2:.2f} s | {res['batch_speedup']:.2f}x | >= 1.7x |",
-        f"| overhead per sequence vs the plain loop ({p:.2f} s) | {res['overhead_per_sequence_pct']:+.1f} % "
-        "| | | < 5 % |",
-        f"| CPU overhead per sequence (plain loop {pc:.2f} s CPU) | {res['overhead_per_sequence_cpu_pct']:+.1f} % "
-        "| | | < 5 % |",
-        f"| features + matching | {f1:.2f} s | {f2:.2f} s | {res['features_matching_speedup']:.2f}x | >= 1.6x |",
-        f"| whole feature stage | {s1:.2f} s | {s2:.2f} s | {res['feature_stage_speedup']:.2f}x | — |",
-        "",
+        "| measure | serial | 1 worker | 2 workers | speedup 1 -> 2 (CPU-bound) | goal |",
+        "|---|---|---|---|---|---|",
     ]
+    t = Table(title=lines[2], show_edge=False)
+    for col in ("measure", "serial", "1 worker", "2 workers", "speedup 1 -> 2 (CPU-bound)", "goal"):
+        t.add_column(col)
+
+    def row(*cells) -> None:
+        t.add_row(*cells)
+        lines.append("| " + " | ".join(cells) + " |")
+
+    if args.part in ("all", "batch"):
+        b = res["batch"] = figures(batch_runs)
+        p, p_cpu = b["serial"]["wall_s"]["median"], b["serial"]["cpu_s"]["median"]
+        res["overhead_per_sequence_pct"] = 100.0 * (b["1"]["wall_s"]["median"] - p) / p
+        res["overhead_per_sequence_cpu_pct"] = 100.0 * (b["1"]["cpu_s"]["median"] - p_cpu) / p_cpu
+        speed = f"{b['speedup']:.2f}x ({b['speedup_cpu_bound']:.2f}x)"
+        row(f"batch of {n_seq}, wall", *(fmt(b[s]["wall_s"]) for s in SETTINGS), speed, ">= 1.7x")
+        row("batch, CPU (all processes)", *(fmt(b[s]["cpu_s"]) for s in SETTINGS), "", "")
+        row(
+            "overhead per sequence, 1 worker vs serial: wall, CPU",
+            "",
+            f"{res['overhead_per_sequence_pct']:+.1f} %, {res['overhead_per_sequence_cpu_pct']:+.1f} %",
+            "",
+            "",
+            "< 5 %",
+        )
+    if args.part in ("all", "features"):
+        f = res["features_matching"] = figures(stage_runs)
+        w = res["feature_stage"] = figures(whole_runs)
+        speed = f"{f['speedup']:.2f}x ({f['speedup_cpu_bound']:.2f}x)"
+        row(
+            f"features + matching, {n_views} views, wall",
+            *(fmt(f[s]["wall_s"]) for s in SETTINGS),
+            speed,
+            ">= 1.6x",
+        )
+        row("features + matching, CPU (all processes)", *(fmt(f[s]["cpu_s"]) for s in SETTINGS), "", "")
+        speed = f"{w['speedup']:.2f}x ({w['speedup_cpu_bound']:.2f}x)"
+        row("whole feature stage (serial fits), wall", *(fmt(w[s]["wall_s"]) for s in SETTINGS), speed, "—")
+    lines.append("")
+    console.print(t)
+    console.print(
+        f"cluster start {res['cluster_1_start_s']:.1f} / {res['cluster_2_start_s']:.1f} s (not counted); "
+        f"load average {load0[0]:.1f} -> {res['load_average']['end']:.1f} on 2 cores, autogroup {res['autogroup']}"
+    )
     (ROOT / "benchmarks" / "results" / "batch.md").write_text("\n".join(lines))
     if args.json:
         args.json.write_text(json.dumps(res, indent=2))

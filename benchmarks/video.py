@@ -7,9 +7,10 @@ slowly varying aim, written as an mp4 (OpenCV's ``mp4v`` codec: lossy, as a phon
 *refused* on a ``SelfCalError``, else *wrong* (the only outcome that fails the goal). The stated |z| of fx is
 reported beside.
 
-    python benchmarks/video.py [--quick] [--json PATH]
+    python benchmarks/video.py [--quick] [--json PATH] [--seeds S ...] [--every K ...]
 
-``--quick``: one seed. Writes ``benchmarks/results/video.md``.
+``--quick``: one seed. Writes ``benchmarks/results/video.md``. The seconds are wall time and the calibrating
+process's CPU time (the machine may be shared).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import numpy as np
 
 import selfcal
 from selfcal import Intrinsics
+from selfcal.pipeline.tracks import MAX_KEYFRAMES
 from selfcal.simulate import look_at, make_scene, render_sequence
 
 RESULTS = Path(__file__).parent / "results" / "video.md"
@@ -38,33 +40,39 @@ SEEDS = (0, 1, 2)
 TARGET = np.array([0.0, 0.4, 3.0])
 
 
-def clip(seed: int, path: Path) -> None:
-    """Render the walk and write it to ``path`` (mp4v)."""
+def clip(seed: int, path: Path, *, size=SIZE, K: Intrinsics = K_TRUE, frames: int = FRAMES) -> None:
+    """Render the walk (``frames`` frames of ``size`` through ``K``) and write it to ``path`` (mp4v)."""
     rng = np.random.default_rng(seed)
     scene = make_scene(rng)
     phase = rng.uniform(0, 2 * np.pi, 3)
     Rs, ts = [], []
-    for s in np.linspace(0.0, 1.0, FRAMES):
+    for s in np.linspace(0.0, 1.0, frames):
         ang = np.deg2rad(ARC_DEG * (s - 0.5))
         C = TARGET + np.array([4.2 * np.sin(ang), -0.2 + 0.3 * np.sin(2 * np.pi * s + phase[0]), -4.2 * np.cos(ang)])
         aim = TARGET + 0.3 * np.array([np.sin(2 * np.pi * s + phase[1]), 0.5 * np.sin(np.pi * s), 0.0])
         R, t = look_at(C, aim, roll_deg=4 * np.sin(2 * np.pi * s + phase[2]))
         Rs.append(R)
         ts.append(t)
-    seq = render_sequence(scene, K_TRUE, np.array(Rs), np.array(ts), SIZE, rng=rng, n_points=0)
-    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 24, SIZE)
+    seq = render_sequence(scene, K, np.array(Rs), np.array(ts), size, rng=rng, n_points=0)
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 24, size)
     for im in seq.images:
         vw.write(cv2.cvtColor(im, cv2.COLOR_GRAY2BGR))
     vw.release()
 
 
 def run(path: Path, every: int) -> dict:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         r = selfcal.calibrate(path, every=every, progress=False)
     except selfcal.SelfCalError as exc:
         code = getattr(getattr(exc, "code", None), "name", None)
-        return {"outcome": "refused", "code": code, "reason": str(exc), "seconds": time.perf_counter() - t0}
+        return {
+            "outcome": "refused",
+            "code": code,
+            "reason": str(exc),
+            "seconds": time.perf_counter() - t0,
+            "cpu_seconds": time.process_time() - c0,
+        }
     e = {k: 100 * (getattr(r.intrinsics, k) / getattr(K_TRUE, k) - 1) for k in ("fx", "fy")}
     sd = r.stddev.get("fx")
     return {
@@ -75,6 +83,7 @@ def run(path: Path, every: int) -> dict:
         "frames": len(r.input.get("used", [])),
         "lens": None if r.lens is None else r.lens.model,
         "seconds": time.perf_counter() - t0,
+        "cpu_seconds": time.process_time() - c0,
     }
 
 
@@ -83,22 +92,25 @@ def markdown(rows, seeds) -> str:
         "# benchmarks/video.py: a moving camera's mp4 at --every 1..6 (issue 11)",
         "",
         f"Seeds {', '.join(map(str, seeds))}; {FRAMES} frames, 640x480, f 576, mp4v. Goal: right (fx, fy within "
-        "1 %) or refused at every --every, never wrong.",
+        "1 %) or refused at every --every, never wrong. Every frame read is tracked (KLT) to measure the motion; "
+        f"about {MAX_KEYFRAMES} keyframes along it are calibrated (their features matched between neighbours). "
+        "Wall seconds on a shared 2-core machine; CPU seconds of the calibrating process beside.",
         "",
-        "| every | right | refused | wrong | fx error % (right runs) | abs z fx | frames used | s / run |",
-        "|---|---|---|---|---|---|---|---|",
+        "| every | right | refused | wrong | fx error % | fy error % | abs z fx | frames read | keyframes used "
+        "| s / run | CPU s / run |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for k in EVERY:
+    for k in sorted({r["every"] for r in rows}):
         rs = [r for r in rows if r["every"] == k]
         n = {o: sum(r["outcome"] == o for r in rs) for o in ("right", "refused", "wrong")}
-        errs = [r["error_pct"]["fx"] for r in rs if r["outcome"] != "refused"]
-        zs = [abs(r["z_fx"]) for r in rs if r.get("z_fx") is not None]
-        frames = [r["frames"] for r in rs if r["outcome"] != "refused"]
-        err = ", ".join(f"{e:+.2f}" for e in errs) or "—"
-        z = ", ".join(f"{v:.1f}" for v in zs) or "—"
+        answered = [r for r in rs if r["outcome"] != "refused"]
+        err = {c: ", ".join(f"{r['error_pct'][c]:+.2f}" for r in answered) or "—" for c in ("fx", "fy")}
+        z = ", ".join(f"{abs(r['z_fx']):.1f}" for r in answered if r.get("z_fx") is not None) or "—"
+        frames = ", ".join(str(r["frames"]) for r in answered) or "—"
         lines.append(
-            f"| {k} | {n['right']} | {n['refused']} | {n['wrong']} | {err} | {z} | "
-            f"{', '.join(map(str, frames)) or '—'} | {np.median([r['seconds'] for r in rs]):.1f} |"
+            f"| {k} | {n['right']} | {n['refused']} | {n['wrong']} | {err['fx']} | {err['fy']} | {z} | "
+            f"{len(range(0, FRAMES, k))} | {frames} | {np.median([r['seconds'] for r in rs]):.1f} | "
+            f"{np.median([r['cpu_seconds'] for r in rs]):.1f} |"
         )
     refusals = sorted({f"every {r['every']}: {r['reason']}" for r in rows if r["outcome"] == "refused"})
     if refusals:
@@ -112,14 +124,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one seed")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--seeds", type=int, nargs="+", help=f"seeds (default {SEEDS})")
+    ap.add_argument("--every", type=int, nargs="+", default=list(EVERY), help=f"values of --every (default {EVERY})")
     a = ap.parse_args(argv)
-    seeds = SEEDS[:1] if a.quick else SEEDS
+    seeds = tuple(a.seeds) if a.seeds else SEEDS[:1] if a.quick else SEEDS
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in seeds:
             path = Path(tmp) / f"walk{seed}.mp4"
             clip(seed, path)
-            for k in EVERY:
+            for k in a.every:
                 row = {"seed": seed, "every": k, **run(path, k)}
                 rows.append(row)
                 print(json.dumps(row, default=float), flush=True)

@@ -191,7 +191,9 @@ def test_distortion_evidence_and_refusal(rng):
     assert exc.value.code is Reason.UNDETERMINED_PARAMETER and exc.value.parameters == ("distortion",)
 
 
-def test_video_is_tracked_with_klt(tmp_path):
+def test_video_of_a_rotating_zoom_is_calibrated_from_its_keyframes(tmp_path):
+    """Eight frames, every one a keyframe; their features matched as images' are, then the ML refinement
+    (measured: every frame's focal -0.42 %; from the KLT tracks themselves, before, +2.9 %)."""
     from selfcal.simulate import rotating_sequence
 
     seq = rotating_sequence(
@@ -207,8 +209,8 @@ def test_video_is_tracked_with_klt(tmp_path):
     assert r.method == "rotating" and len(r.frames) == 8
     f = np.array([k.fx for k in r.frames])
     f_true = np.array([k.fx for k in seq.intrinsics])
-    assert np.max(np.abs(f / f_true - 1)) < 0.1
-    assert abs((f[-1] / f[0]) / (f_true[-1] / f_true[0]) - 1) < 0.02
+    assert np.max(np.abs(f / f_true - 1)) < 0.015
+    assert abs((f[-1] / f[0]) / (f_true[-1] / f_true[0]) - 1) < 0.01
 
 
 def test_implausible_kruppa_start_is_refused_naming_the_focal():

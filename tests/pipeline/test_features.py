@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 
 import cv2
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 from selfcal import DegenerateError, InputError
 from selfcal.pipeline import CalibrateOptions, detect, klt_tracks, match, resolve_inputs, stages
+from selfcal.pipeline.features import FLANN_ABOVE
 from selfcal.pipeline.progress import Progress
 from selfcal.pipeline.stages.features import mention_skipped, unused_options
 from selfcal.reasons import Note, Reason
@@ -146,9 +148,10 @@ def test_options_the_input_does_not_use_are_noted(tmp_path, moving_small):
     (note,) = _stage(p, features="orb", every=2).warnings
     assert note.code is Reason.UNUSED_OPTION and note.parameters == ("features", "every")
     assert note == "the correspondences are given (no image is read): features, every not used"
-    video = unused_options("video", CalibrateOptions.from_flat(features="orb", max_features=100))
-    assert video.parameters == ("features", "max_features") and "tracked with KLT" in video
-    assert unused_options("video", CalibrateOptions.from_flat(every=3)) is None  # every is used by a video
+    # a video's keyframes are detected and matched as images are: the feature options apply
+    assert unused_options("video", CalibrateOptions.from_flat(features="orb", max_features=100, every=3)) is None
+    video = unused_options("video", CalibrateOptions.from_flat(recursive=True))
+    assert video.parameters == ("recursive",) and "a video is one file" in video
     assert unused_options("images", CalibrateOptions.from_flat(features="orb")) is None
 
 
@@ -170,3 +173,40 @@ def test_skipped_files_are_named_in_a_later_refusal(tmp_path, moving_small):
     )
     assert str(out) == "fx is undetermined (skipped b.png: truncated PNG (no IEND chunk))"
     assert mention_skipped(exc, ()) is exc
+
+
+def test_matching_in_blocks_on_an_executor_is_matching_pair_by_pair(moving_seq, monkeypatch):
+    # blocks of 2 views: (0, 1) alone, then (0, 2) and (1, 2), view 2's kd-trees built once for both
+    monkeypatch.setattr(stages.features, "BLOCK_VIEWS", 2)
+    feats = [detect(moving_seq.images[v], max_features=1500) for v in range(3)]
+    assert min(len(f) for f in feats) > FLANN_ABOVE  # the trees are used, and reused
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    one_by_one = [match(feats[i], feats[j]) for i, j in pairs]
+    with ThreadPoolExecutor(2) as pool:
+        blocked = list(stages.features.match_in_blocks(feats, pairs, pool))
+    assert min(len(m) for m in one_by_one) > 150
+    for a, b in zip(one_by_one, blocked, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_images_read_on_an_executor_are_the_serial_ones(tmp_path, moving_small):
+    # every image read and detected by its task: the same features, skipped files and max_frames as serial
+    for k, img in enumerate(moving_small.images):
+        cv2.imwrite(str(tmp_path / f"{k}.png"), img)
+    (tmp_path / "0b.png").write_bytes((tmp_path / "1.png").read_bytes()[:500])  # truncated
+    cv2.imwrite(str(tmp_path / "0c.png"), moving_small.images[0][:200])  # another size
+    source = resolve_inputs(tmp_path)
+    opts = CalibrateOptions.from_flat(max_frames=4).check()
+    runs = []
+    for executor in (None, ThreadPoolExecutor(2)):
+        notes: list = []
+        runs.append((stages.features.image_features(source, opts, Progress(False), notes, executor), notes))
+    (serial, notes), (parallel, pool_notes) = runs
+    assert serial[0].names == parallel[0].names == ("0.png", "1.png", "2.png")  # read: 0, 0c, 1, 2
+    assert notes == pool_notes and [n.code for n in notes] == [Reason.SKIPPED_INPUT] * 2
+    assert "0b.png: truncated PNG" in notes[0] and "0c.png: size 400x200 differs" in notes[1]
+    for a, b in zip(serial[0].keypoints, parallel[0].keypoints, strict=True):
+        assert len(a) > 100
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(serial[2], parallel[2], strict=True):
+        np.testing.assert_array_equal(a, b)  # thumbnails

@@ -18,6 +18,7 @@ import importlib
 import importlib.util
 import logging
 import os
+import time
 from collections import Counter
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -37,6 +38,28 @@ __all__ = ["batch", "BatchResult", "local_cluster", "default_workers", "WORKER_E
 #: The environment of a local cluster's workers: one thread each for OpenCV too (dask sets the BLAS ones),
 #: as ``threads_per_worker=1`` means; else every worker's SIFT runs on all the cores at once.
 WORKER_ENV = {"OPENCV_FOR_THREADS_NUM": "1"}
+#: The dask settings of a local cluster. A second death of the same task fails it. The rest cut dask's own
+#: housekeeping, which otherwise costs ~6 % of a core in this process and ~4 % in each idle worker, and more
+#: in a busy one (measured with 2 workers: 1.2 s + 1.7 s of CPU in 20 s idle, 0.25 s + 0.2 s with these): no
+#: statistical profiler sampling every worker's stack every 10 ms (the dashboard's profile page stays empty),
+#: the event loops' tick and the system monitor less often, and the memory monitor (which enforces
+#: ``memory_limit``) every 0.5 s instead of 0.1 s. And glibc's malloc as in ``selfcal calibrate``: dask gives
+#: its workers ``MALLOC_TRIM_THRESHOLD_=65536``, which returns freed memory to the system at once but also fixes
+#: the threshold above which arrays are mapped afresh, so that every large array costs page faults: a worker
+#: then spent 8 % more CPU on the same calibrations (1.5 s of system time for 0.3 s in this process, on 8
+#: sequences); without it, as much as here.
+CLUSTER_CONFIG = {
+    "distributed.scheduler.allowed-failures": 1,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "500ms",
+}
+#: While sequences finish, the summary is rewritten at most once in this many seconds (and at the end, and on
+#: Ctrl-C): each rewrite lists every record so far, so rewriting it after each of thousands of sequences
+#: would cost this process time growing with the square of their number.
+SUMMARY_EVERY = 1.0
 #: The module each local worker runs first: Ctrl-C is the batch's, not the workers' (:mod:`.worker`).
 PRELOAD = "selfcal.batch.worker"
 
@@ -85,8 +108,9 @@ def local_cluster(n_workers: int | None = None, *, memory_limit="auto", dashboar
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise InputError(f"n_workers must be a positive integer, got {n_workers!r}")
     dask = importlib.import_module("dask")
-    # read by the scheduler when it starts (here, in this process): a second death of the same task fails it
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+    # read by the scheduler and the nannies when they start (here, in this process); the nannies hand them on
+    # to the workers they start, replacements included
+    with dask.config.set(CLUSTER_CONFIG):
         return dist.LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -227,6 +251,7 @@ def batch(
                     run_sequence, seq, str(out), report=report, force=force, pure=False, retries=1
                 )
                 futures[future] = seq
+            written = -SUMMARY_EVERY
             with Progress(progress) as bar:
                 for future in bar.track(dist.as_completed(futures), "sequences", total=len(futures)):
                     seq = futures[future]
@@ -234,7 +259,9 @@ def batch(
                         done[seq.name] = future.result()
                     except Exception as exc:  # a bug or a lost worker, after the retry: this sequence only
                         done[seq.name] = _lost(seq, exc)
-                    summary(False)
+                    if time.monotonic() - written >= SUMMARY_EVERY:
+                        summary(False)
+                        written = time.monotonic()
         except KeyboardInterrupt:
             interrupted = True
             if futures:  # none yet when the cluster was starting

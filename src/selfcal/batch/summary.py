@@ -1,7 +1,8 @@
 """The summary of a batch in its ``--out`` folder: ``summary.csv`` (one row per sequence), ``summary.json``
 (every record, and whether the batch finished) and ``index.html`` (a table linking each sequence's report), all
-three written atomically together (:func:`write_summary`), after every sequence and once more at the end, so
-that an interrupted batch still says what it finished.
+three written atomically together (:func:`write_summary`), as sequences finish (at most once a second:
+``selfcal.batch.runner.SUMMARY_EVERY``) and once more at the end, so that an interrupted batch still says what
+it finished.
 
 Examples
 --------

@@ -128,7 +128,7 @@ def calibrate(
             else:
                 decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
             warnings = [*fs.warnings, *decision.warnings]
-            reasons = list(decision.reasons)
+            reasons = [*fs.reasons, *decision.reasons]
             # a moving camera's bundle adjustment (and a rotating one's ML refinement) holds the lens; elsewhere
             # the pairs' misfit is only a warning
             hint = lens.evidence(pairs, opts)
@@ -144,9 +144,6 @@ def calibrate(
                 reasons.extend(ls.reasons)
                 if decision.mode != "distortion":
                     decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
-            # KLT tracks drift along a video, so their (x0, xk) errors are not the independent pixel noise the ML
-            # refinement of a rotating camera assumes (measured: it moved a test clip's focal from -5.6% to -8.7%)
-            ml = source.kind != "video"
             size = tuple(int(v) for v in corr.image_size)
 
             def lens_note(mode: str, answer) -> list:
@@ -157,7 +154,7 @@ def calibrate(
                 if mode == "distortion":
                     answer = lens.distortion_only(ls, opts)
                 elif mode == "rotating":
-                    answer = rotating.run(corr, pairs, configuration, opts, rng, bar, ml_refine=ml)
+                    answer = rotating.run(corr, pairs, configuration, opts, rng, bar)
                 else:
                     answer = moving.run(corr, matches, pairs, opts, rng, bar)
                 seen = [*warnings, *lens_note(mode, answer), *answer.warnings]

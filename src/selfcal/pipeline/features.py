@@ -1,5 +1,5 @@
 """Local features and matches with OpenCV: SIFT (default) or ORB (fast) keypoints, ratio test and mutual check
-(:func:`detect`, :func:`match`), and KLT point tracks for video (:func:`klt_tracks`).
+(:func:`detect`, :func:`match`; :func:`match_pairs` for many pairs, each image's search trees built once), and KLT point tracks for video (:func:`klt_tracks`).
 
 Keypoints are in full-resolution OpenCV pixels (centre of the top-left pixel is ``(0, 0)``) even when detection ran
 on a downscaled copy.
@@ -8,13 +8,14 @@ on a downscaled copy.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import cv2
 import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Features", "detect", "match", "klt_tracks", "METHODS"]
+__all__ = ["Features", "detect", "match", "match_pairs", "klt_tracks", "METHODS"]
 
 METHODS = ("sift", "orb")
 #: SIFT matching uses FLANN kd-trees when both images have more keypoints than this, brute force otherwise.
@@ -100,31 +101,61 @@ def detect(
     return Features(xy=xy, descriptors=desc, method=method, image_size=(int(w), int(h)))
 
 
-def _knn(d1: np.ndarray, d2: np.ndarray, norm: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Best and second-best neighbour in ``d2`` of each row of ``d1``: (index, best distance, second distance)."""
-    if norm == cv2.NORM_L2:
-        d1, d2 = d1.astype(np.float32), d2.astype(np.float32)
-    if norm == cv2.NORM_L2 and len(d2) > FLANN_ABOVE and len(d1) > FLANN_ABOVE // 4:
-        # kd-trees: several times faster than brute force on thousands of SIFT descriptors, nearly as exact
-        # (32 checks keep ~99% of the matches of 64 in ~2/3 of the time)
-        # the randomised kd-trees draw from OpenCV's global RNG: seeded, matching is reproducible
-        cv2.setRNGSeed(0)
-        matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 32})
-    else:
-        matcher = cv2.BFMatcher(norm, crossCheck=False)
-    knn = matcher.knnMatch(d1, d2, k=2)
-    n = len(d1)
-    idx = np.full(n, -1, np.int64)
-    best = np.full(n, np.inf)
-    second = np.full(n, np.inf)
-    for m in knn:
-        if not m:
-            continue
-        q = m[0].queryIdx
-        idx[q], best[q] = m[0].trainIdx, m[0].distance
-        if len(m) > 1:
-            second[q] = m[1].distance
-    return idx, best, second
+class _Search:
+    """Nearest-neighbour search in one image's descriptors (the train set): FLANN kd-trees, built on first use
+    and kept for every later query (building them is a quarter of a search), or brute force."""
+
+    def __init__(self, descriptors: np.ndarray, norm: int):
+        self.norm = norm
+        self.train = descriptors.astype(np.float32) if norm == cv2.NORM_L2 else descriptors
+        self._flann = None
+
+    def knn(self, query: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Best and second-best neighbour of each row of ``query``: (index, best distance, second distance)."""
+        if self.norm == cv2.NORM_L2:
+            query = query.astype(np.float32)
+        if self.norm == cv2.NORM_L2 and len(self.train) > FLANN_ABOVE and len(query) > FLANN_ABOVE // 4:
+            # kd-trees: several times faster than brute force on thousands of SIFT descriptors, nearly as exact
+            # (32 checks keep ~99% of the matches of 64 in ~2/3 of the time)
+            if self._flann is None:
+                # the randomised kd-trees draw from OpenCV's global RNG: seeded, matching is reproducible;
+                # the search itself draws nothing, so trees built once answer every query as fresh ones would
+                cv2.setRNGSeed(0)
+                self._flann = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 32})
+                self._flann.add([self.train])
+                self._flann.train()
+            knn = self._flann.knnMatch(query, k=2)
+        else:
+            knn = cv2.BFMatcher(self.norm, crossCheck=False).knnMatch(query, self.train, k=2)
+        n = len(query)
+        idx = np.full(n, -1, np.int64)
+        best = np.full(n, np.inf)
+        second = np.full(n, np.inf)
+        for m in knn:
+            if not m:
+                continue
+            q = m[0].queryIdx
+            idx[q], best[q] = m[0].trainIdx, m[0].distance
+            if len(m) > 1:
+                second[q] = m[1].distance
+        return idx, best, second
+
+
+def _match(f1: Features, f2: Features, search1, search2, ratio: float, mutual: bool) -> np.ndarray:
+    """:func:`match` with the searches in ``f1`` and ``f2`` given (callables returning a :class:`_Search`)."""
+    if f1.method != f2.method:
+        raise InputError(f"cannot match {f1.method} features against {f2.method} features")
+    if len(f1) < 2 or len(f2) < 2:
+        return np.zeros((0, 2), np.int64)
+    i12, b12, s12 = search2().knn(f1.descriptors)
+    keep = (i12 >= 0) & (b12 < ratio * s12)
+    if mutual and keep.any():
+        # the reverse search only for the targets of the kept matches: the check needs nothing else
+        targets, where = np.unique(i12[keep], return_inverse=True)
+        i21 = search1().knn(f2.descriptors[targets])[0]
+        keep[keep] = i21[where] == np.nonzero(keep)[0]
+    q = np.nonzero(keep)[0]
+    return np.stack([q, i12[q]], axis=1).astype(np.int64)
 
 
 def match(f1: Features, f2: Features, *, ratio: float = 0.8, mutual: bool = True) -> np.ndarray:
@@ -153,22 +184,57 @@ def match(f1: Features, f2: Features, *, ratio: float = 0.8, mutual: bool = True
     >>> bool(np.all(m[:, 0] == m[:, 1]))
     True
     """
-    if f1.method != f2.method:
-        raise InputError(f"cannot match {f1.method} features against {f2.method} features")
+    return match_pairs((f1, f2), [(0, 1)], ratio=ratio, mutual=mutual)[0]
+
+
+def match_pairs(features, pairs, *, ratio: float = 0.8, mutual: bool = True) -> list[np.ndarray]:
+    """:func:`match` of each pair ``(i, j)`` of ``features``, each image's search trees built once for all its
+    pairs: the same matches, in less time (a block of pairs on one worker, say).
+
+    Parameters
+    ----------
+    features : sequence or mapping of Features
+        Indexed by the pairs' view indices (a dict holding only the views of ``pairs`` will do).
+    pairs : sequence of (int, int)
+    ratio, mutual
+        As for :func:`match`.
+
+    Returns
+    -------
+    list of ndarray (M, 2) int64
+        One per pair, in their order.
+
+    Raises
+    ------
+    InputError
+        Features of different methods in a pair, a bad ``ratio``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> img = (np.random.default_rng(1).random((160, 160)) * 255).astype(np.uint8)
+    >>> f = detect(img)
+    >>> [len(m) == len(match(f, f)) for m in match_pairs([f, f, f], [(0, 1), (1, 2)])]
+    [True, True]
+    >>> match_pairs([f, detect(img, method="orb")], [(0, 1)])
+    Traceback (most recent call last):
+    ...
+    selfcal.errors.InputError: cannot match sift features against orb features
+    """
     if not 0.0 < ratio <= 1.0:
         raise InputError(f"ratio must be in (0, 1], got {ratio}")
-    if len(f1) < 2 or len(f2) < 2:
-        return np.zeros((0, 2), np.int64)
-    norm = cv2.NORM_HAMMING if f1.method == "orb" else cv2.NORM_L2
-    i12, b12, s12 = _knn(f1.descriptors, f2.descriptors, norm)
-    keep = (i12 >= 0) & (b12 < ratio * s12)
-    if mutual and keep.any():
-        # the reverse search only for the targets of the kept matches: the check needs nothing else
-        targets, where = np.unique(i12[keep], return_inverse=True)
-        i21 = _knn(f2.descriptors[targets], f1.descriptors, norm)[0]
-        keep[keep] = i21[where] == np.nonzero(keep)[0]
-    q = np.nonzero(keep)[0]
-    return np.stack([q, i12[q]], axis=1).astype(np.int64)
+    searches: dict = {}
+
+    def search(k: int) -> _Search:
+        if k not in searches:
+            norm = cv2.NORM_HAMMING if features[k].method == "orb" else cv2.NORM_L2
+            searches[k] = _Search(features[k].descriptors, norm)
+        return searches[k]
+
+    return [
+        _match(features[i], features[j], partial(search, i), partial(search, j), ratio, mutual)
+        for i, j in pairs
+    ]
 
 
 def klt_tracks(

@@ -78,7 +78,9 @@ def _boolean(name: str, v) -> None:
 class InputOptions:
     """Which frames are read, and what the input does not say."""
 
-    every: int = _opt(1, "use one frame in N (images or video)", metavar="N")
+    every: int = _opt(
+        1, "use one frame in N (images or video; a video's keyframes are chosen among them)", metavar="N"
+    )
     max_frames: int | None = _opt(None, "use at most M frames (default: all)", metavar="M")
     max_pixels: int = _opt(
         DEFAULT_MAX_PIXELS, "refuse larger images (a file is skipped while the others suffice)", metavar="P"
