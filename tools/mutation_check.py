@@ -40,6 +40,33 @@ class Mutant:
     tests: tuple[str, ...]
     quick: bool = True
     select: str = ""  # pytest -k expression: the tests of those files that concern the mutant
+    marker: str = ""  # pytest -m expression (``"slow"`` for the tests kept out of the default run)
+
+
+#: calibrate's last line, and mutants of its result (a frozen dataclass, so ``dataclasses.replace``)
+_EXIT = "return exif_cross_check(result, prior)"
+_SCALE = "(lambda k: k.__class__(k.fx * 1.05, k.fy * 1.05, k.cx, k.cy, k.skew))"
+_EXIT_FOCAL = (
+    f"return exif_cross_check(__import__('dataclasses').replace(result, intrinsics={_SCALE}(result.intrinsics),"
+    f" frames=None if result.frames is None else tuple(map({_SCALE}, result.frames))), prior)"
+)
+_EXIT_SIGMA = (
+    "return exif_cross_check(__import__('dataclasses').replace(result, stddev={k: 2 * v for k, v in"
+    " result.stddev.items()}, covariance=None if result.covariance is None else 4 * result.covariance,"
+    " diagnostics=__import__('dataclasses').replace(result.diagnostics, frame_stddev=None if"
+    " result.diagnostics.frame_stddev is None else tuple({k: 2 * v for k, v in sd.items()} for sd in"
+    " result.diagnostics.frame_stddev))), prior)"
+)
+#: the paths whose tests must each catch a focal 5 % off at the exit: (what, test files, -k, -m)
+_EXIT_TESTS = (
+    ("moving", ("tests/pipeline/test_calibrate.py",), "moving", ""),
+    ("rotating and zooming", ("tests/pipeline/test_calibrate.py",), "rotating_zooming", ""),
+    ("video", ("tests/pipeline/test_calibrate.py", "tests/pipeline/test_video.py"), "video", ""),
+    ("lens", ("tests/pipeline/test_lens_path.py",), "", ""),
+    ("distortion path", ("tests/pipeline/test_distortion_mode.py",), "", ""),
+    ("correspondence file", ("tests/pipeline/test_calibrate.py",), "correspondence", ""),
+    ("real images", ("tests/pipeline/test_real_data.py",), "strecha", "slow"),
+)
 
 
 MUTANTS = (
@@ -93,14 +120,34 @@ MUTANTS = (
         'fs.write("camera_matrix", result.intrinsics.K.T)',
         ("tests/io/test_opencv_yaml.py",),
     ),
+    *(
+        Mutant(
+            f"pipeline: every focal length 5 % high at calibrate's exit ({what})",
+            "pipeline/calibrate.py",
+            _EXIT,
+            _EXIT_FOCAL,
+            tests,
+            quick=False,
+            select=select,
+            marker=marker,
+        )
+        for what, tests, select, marker in _EXIT_TESTS
+    ),
     Mutant(
-        "pipeline: focal length 5 % high at calibrate's exit",
+        "pipeline: every stated standard deviation doubled at calibrate's exit",
         "pipeline/calibrate.py",
-        "        intrinsics=answer.intrinsics,",
-        "        intrinsics=answer.intrinsics.__class__(answer.intrinsics.fx * 1.05, answer.intrinsics.fy * 1.05,"
-        " answer.intrinsics.cx, answer.intrinsics.cy, answer.intrinsics.skew),",
-        ("tests/pipeline/test_calibrate.py",),
+        _EXIT,
+        _EXIT_SIGMA,
+        ("tests/pipeline/test_uncertainty.py",),
         quick=False,
+        marker="slow",  # one scene cannot tell an inflated sigma from a lucky draw: 16 scenes, 80 s
+    ),
+    Mutant(
+        "bundle: the covariance inflated 4x (sigma 2x)",
+        "motion/bundle.py",
+        "cov = cov[:nk, :nk] * (scale2 / sigma2 if sigma2 > 0 else 1.0)",
+        "cov = 4 * cov[:nk, :nk] * (scale2 / sigma2 if sigma2 > 0 else 1.0)",
+        ("tests/motion/test_bundle.py",),
     ),
 )
 
@@ -113,9 +160,12 @@ def run_mutant(m: Mutant, src: Path, timeout: float) -> dict:
         return {"name": m.name, "status": "stale", "seconds": 0.0}
     target.write_text(original.replace(m.old, m.new), encoding="utf-8")
     env = {**os.environ, "PYTHONPATH": str(src), "OPENBLAS_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "pytest", *m.tests, "-q", "-x", "-p", "no:cacheprovider", "--no-header"]
+    tests = [t for t in m.tests if (ROOT / t).exists()]  # a test file may be new or gone
+    cmd = [sys.executable, "-m", "pytest", *tests, "-q", "-x", "-p", "no:cacheprovider", "--no-header"]
     if m.select:
         cmd += ["-k", m.select]
+    if m.marker:
+        cmd += ["-m", m.marker]
     t0 = time.perf_counter()
     try:
         proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)

@@ -28,6 +28,10 @@ def test_tracks_noise_free_recovery():
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 12, not met: from_tracks at 0.5 px puts the centre 37 px off (measured 2026-12-18; bound 10 px)",
+)
 def test_tracks_noisy_rectification_straightens_lines():
     cam = radial_camera("3.5mm-fisheye")
     T = translation_tracks(cam, 60, 30, step=0.2, noise=0.5, rng=1)

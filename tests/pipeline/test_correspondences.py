@@ -281,3 +281,49 @@ def test_correspondence_file_that_is_not_a_regular_file(tmp_path):
     os.mkfifo(fifo)
     with pytest.raises(InputError, match=r"m\.json: not a regular file \(a FIFO"):
         read_correspondences(fifo)
+
+
+def _close_to(r, K, what):
+    """The end-to-end bound of the moving scene (``tests/pipeline/test_calibrate.py``): focal lengths within
+    1 %, the truth inside 3 stated sigma."""
+    for name in ("fx", "fy", "cx", "cy"):
+        err = getattr(r.intrinsics, name) - getattr(K, name)
+        assert abs(err) < 3 * r.stddev[name], (what, name, err, r.stddev[name])
+    assert abs(r.intrinsics.fx / K.fx - 1) < 0.01 and abs(r.intrinsics.fy / K.fy - 1) < 0.01, what
+
+
+def test_a_colmap_model_as_input_is_calibrated(tmp_path, moving_small, moving_small_result):
+    """A COLMAP text model (what COLMAP's mapper or our own export writes) as the input: its tracks calibrate the
+    camera again, to the same truth."""
+    from selfcal import calibrate
+    from selfcal.io import write_colmap
+
+    write_colmap(moving_small_result, tmp_path / "model")
+    r = calibrate(tmp_path / "model", progress=False)
+    assert r.input["kind"] == "matches" and r.method == "moving"
+    _close_to(r, moving_small.K, "COLMAP model")
+
+
+def test_a_colmap_database_as_input_is_calibrated(tmp_path, moving_small):
+    """A COLMAP database of keypoints and matches (COLMAP's feature_extractor + matcher), read with pycolmap."""
+    pycolmap = pytest.importorskip("pycolmap", reason="pycolmap is not installed (pip install pycolmap)")
+    from selfcal import calibrate
+
+    obs = moving_small.observations
+    db = pycolmap.Database.open(str(tmp_path / "database.db"))
+    W, H = moving_small.image_size
+    cid = db.write_camera(pycolmap.Camera(model="PINHOLE", width=W, height=H, params=[1, 1, W / 2, H / 2]))
+    ids, rows = [], []
+    for v in range(obs.shape[0]):
+        seen = np.nonzero(np.all(np.isfinite(obs[v]), 1))[0]
+        ids.append(db.write_image(pycolmap.Image(name=f"view{v}.png", camera_id=cid)))
+        db.write_keypoints(ids[v], (obs[v][seen] + 0.5).astype(np.float32))  # COLMAP's pixel centre at 0.5
+        rows.append({int(p): k for k, p in enumerate(seen)})
+    for i in range(len(ids)):
+        for j in range(i + 1, len(ids)):
+            both = sorted(set(rows[i]) & set(rows[j]))
+            db.write_matches(ids[i], ids[j], np.array([[rows[i][p], rows[j][p]] for p in both], np.uint32))
+    db.close()
+    r = calibrate(tmp_path / "database.db", image_size=moving_small.image_size, progress=False)
+    assert r.input["kind"] == "matches" and r.method == "moving"
+    _close_to(r, moving_small.K, "COLMAP database")

@@ -22,7 +22,6 @@ def grid_image(tmp_path_factory):
     return path
 
 
-@pytest.mark.slow  # 8 s
 def test_single_image_answers_its_lens_with_the_given_focal(grid_image):
     r = calibrate(str(grid_image), focal_guess=140.0, progress=False)
     assert r.method == "distortion" and r.distortion is not None
