@@ -118,7 +118,7 @@ def _summary(out: str) -> dict[str, list[tuple[float, float]]]:
 
 
 def test_selfcal_demo_runs_end_to_end():
-    """``python -m selfcal demo`` renders the three scenes, calibrates each within the stated accuracy."""
+    """``python -m selfcal demo`` renders the four scenes, calibrates each within the stated accuracy."""
     res = cli("demo", "--quiet", env={**os.environ, "COLUMNS": "200"})
     assert res.returncode == 0, res.stdout + res.stderr
     out = res.stdout
@@ -127,13 +127,15 @@ def test_selfcal_demo_runs_end_to_end():
         assert scene in out
     assert "internal error" not in out and "Traceback" not in res.stderr
     figures = _summary(out)
-    # Seed 0 (README): moving 0.11 %, 1.2 px; rotating 0.48 % and 0.44 % (frames 0 and 5), 0.8 and 1.4 px.
+    # Seed 0 (README): moving 0.05 %, 0.8 px; rotating 0.02 % and 0.05 % (frames 0 and 5), 0.2 and 0.2 px.
     assert len(figures["moving camera"]) == 1 and len(figures["rotating + zoom"]) == 2
     for scene in ("moving camera", "rotating + zoom"):
         for focal, pp in figures[scene]:
             assert focal < 1.0 and pp < 5.0  # percent, pixels
-    for focal, pp in figures.get("fisheye", []):  # the fisheye may be refused; when answered, it is close
-        assert focal < 5.0 and pp < 10.0
+    # the 180 degree fisheye through the bundle adjustment's fisheye branch: 0.47 %, 2.7 px (OPENCV_FISHEYE)
+    assert len(figures["fisheye"]) == 1, out
+    for focal, pp in figures["fisheye"]:
+        assert focal < 1.5 and pp < 6.0
 
 
 def test_version_and_help():
