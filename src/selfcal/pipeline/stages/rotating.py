@@ -166,6 +166,16 @@ def _ml_matches(pairs, views, rng, loose: float = 0.0):
     return out if len(seen) == len(views) else None
 
 
+def _bic_against(rr, alt) -> tuple[bool, float]:
+    """Whether the richer fit ``alt`` wins over ``rr`` by :func:`selfcal.lens.bic_choice` on the refined
+    residuals (the noise variance from ``alt``'s), and ``alt``'s BIC less ``rr``'s."""
+    dof = max(alt.n_residuals - alt.n_parameters, 1)
+    i, bic = bic_choice(
+        [rr.ssr, alt.ssr], [rr.n_parameters, alt.n_parameters], alt.n_residuals, max(alt.ssr / dof, 1e-300)
+    )
+    return i == 1, float(bic[1] - bic[0])
+
+
 def _test_square_pixels(rr, Hs, size, ml, lens):
     """Square pixels (``rr``, model ``"varying-known-aspect"``) against a per-frame aspect (``"varying"``, the
     same lens rung and variation) by :func:`selfcal.lens.bic_choice` on the refined residuals: ``(result, model,
@@ -185,15 +195,9 @@ def _test_square_pixels(rr, Hs, size, ml, lens):
         )
     except SelfCalError as exc:
         return rr, "varying-known-aspect", f"square pixels kept: a per-frame aspect fails ({exc})"
-    dof = max(free.n_residuals - free.n_parameters, 1)
-    i, bic = bic_choice(
-        [rr.ssr, free.ssr],
-        [rr.n_parameters, free.n_parameters],
-        free.n_residuals,
-        max(free.ssr / dof, 1e-300),
-    )
-    words = f"BIC {bic[1] - bic[0]:+.1f} for a per-frame aspect against square pixels"
-    if i == 1:
+    wins, delta = _bic_against(rr, free)
+    words = f"BIC {delta:+.1f} for a per-frame aspect against square pixels"
+    if wins:
         return free, "varying", f"a per-frame aspect chosen ({words})"
     return rr, "varying-known-aspect", f"square pixels (fx = fy) chosen ({words})"
 
@@ -215,15 +219,12 @@ def _missing_lens(rr, Hs, size, ml, model, aspect) -> DegenerateError | None:
         )
     except SelfCalError:
         return None
-    dof = max(k1.n_residuals - k1.n_parameters, 1)
-    i, bic = bic_choice(
-        [rr.ssr, k1.ssr], [rr.n_parameters, k1.n_parameters], k1.n_residuals, max(k1.ssr / dof, 1e-300)
-    )
-    if i != 1:
+    wins, delta = _bic_against(rr, k1)
+    if not wins:
         return None
     focal = tuple(n for n in rr.parameter_names if n.startswith(("f[", "fx[", "fy[")))
     return DegenerateError(
-        f"the matches ask for a radial lens (k1 {k1.lens.params[0]:+.3g}, BIC {bic[0] - bic[1]:+.1f} over the "
+        f"the matches ask for a radial lens (k1 {k1.lens.params[0]:+.3g}, BIC {-delta:+.1f} over the "
         "pinhole) that --distortion none leaves out: the focal lengths would be biased (try --distortion auto)",
         code=Reason.LENS_DISTORTION,
         parameters=("k1", *focal),
@@ -318,15 +319,12 @@ def run(
     options: CalibrateOptions,
     rng,
     bar: Progress,
-    *,
-    ml_refine: bool = True,
 ) -> RotatingStage:
     """Calibrate a rotating (and zooming) camera from the pairs' homographies.
 
     ``configuration`` is the dominant one of the decision: a PLANAR fit that no rotating camera explains
-    (:func:`check_rotating_camera`) is a planar scene. ``ml_refine=False`` keeps the weighted fit (for matches whose errors are
-    not the independent pixel noise the maximum-likelihood refinement assumes, as drifting KLT tracks; a video's
-    keyframes are matched afresh, so ``calibrate`` always refines).
+    (:func:`check_rotating_camera`) is a planar scene. The maximum-likelihood refinement runs wherever every
+    view has matches (a video's keyframes are matched afresh, so their errors are independent pixel noise).
 
     Raises
     ------
@@ -343,10 +341,10 @@ def run(
     # facade's windows), and such a pair's homography was the fewest-hop link of the chain and its "inliers"
     # went into the ML refinement (measured on a zoom made from a real photo: 16 inliers, 1700 px off)
     kept = tuple(p for p in pairs if p.configuration not in (Configuration.GENERAL, Configuration.DEGENERATE))
-    reach = len(homographies_from_first(pairs, corr.n_views)[0])
-    if len(homographies_from_first(kept, corr.n_views)[0]) == reach:
-        pairs = kept
     H0, direct = homographies_from_first(pairs, corr.n_views)
+    H0_kept, direct_kept = homographies_from_first(kept, corr.n_views)
+    if len(H0_kept) == len(H0):
+        pairs, H0, direct = kept, H0_kept, direct_kept
     views = sorted(H0)
     if len(views) < 2:
         raise DegenerateError(
@@ -368,7 +366,6 @@ def run(
     planar = configuration is Configuration.PLANAR
     lens = "auto" if options.distortion == "auto" else "none"
     ml = _ml_matches(pairs, views, rng, LENS_MATCH_FACTOR * threshold if lens == "auto" else 0.0)
-    ml = ml if ml_refine else None
     lenses = missing = None
     with bar.stage("rotating camera"):
         try:
