@@ -7,6 +7,7 @@ figure inside its viewBox."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import html
 import json
 import re
@@ -18,6 +19,7 @@ import cv2
 import numpy as np
 import pytest
 
+import selfcal
 from selfcal import Intrinsics
 from selfcal.determinacy import Determinacy
 from selfcal.distortion import RadialModel, plumbline
@@ -29,7 +31,7 @@ from selfcal.records import CalibrationResult, Configuration, Diagnostics
 from selfcal.report import render_html
 from selfcal.report.html import HISTOGRAM_BINS, _lens_rectified, _rectified_preview
 from selfcal.report.svg import histogram_bins
-from selfcal.simulate import radial_camera, random_lines
+from selfcal.simulate import lens_zoom_sequence, radial_camera, random_lines
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +47,25 @@ def zoom(real_rotating):
 @pytest.fixture(scope="module")
 def webcam(real_lens):
     return real_lens.with_truth()
+
+
+@functools.cache
+def _zoom_lens_run(path):
+    """``selfcal.calibrate`` on a correspondence file of a rotating camera zooming 2.5x through a lens whose k1
+    fades from -0.2 to 0 (5 frames, matches of neighbours and next neighbours; about 10 s of CPU)."""
+    z = lens_zoom_sequence(4, k1=-0.2, k1_tele=0.0, n_frames=5, n_points=40, zoom=2.5, rotation_deg=5.0, sweep_deg=30)
+    pairs = [(j, k) for k in range(1, z.n_frames) for j in (k - 2, k - 1) if j >= 0]
+    matches = []
+    for j, k in pairs:
+        a, b = z.matches(j, k)
+        matches.append({"i": j, "j": k, "x1": a.tolist(), "x2": b.tolist()})
+    path.write_text(json.dumps({"image_size": list(z.image_size), "matches": matches}))
+    return z, selfcal.calibrate(str(path), progress=False, seed=0)
+
+
+@pytest.fixture(scope="module")
+def zoom_lens(tmp_path_factory):
+    return _zoom_lens_run(tmp_path_factory.mktemp("zoom_lens") / "matches.json")
 
 
 @pytest.fixture
@@ -82,7 +103,7 @@ def _dots(svg):
 
 
 def _sections(page):
-    return re.findall(r'<section id="([a-z]+)"', page)
+    return re.findall(r'<section id="([a-z-]+)"', page)
 
 
 def _svg(page, title):
@@ -345,6 +366,33 @@ def test_rectified_preview_from_a_thumbnail(moving):
     expected = (m.rectify_points([[540.5, 400.5]])[0] + 0.5) / 2 - 0.5  # the model at full size, scaled down
     assert np.linalg.norm(found - expected) < 0.3
     assert np.linalg.norm(expected - [270, 200]) > 4  # and the dot did move
+
+
+def test_zoom_lens_is_drawn_against_the_focal(zoom_lens):
+    """Issue 15: each frame's k1 against its focal, with its 2 sigma from the frame's lens covariance, and the
+    table of every frame's lens; the real run follows the zoom (measured: k1 within 0.006 of the truth)."""
+    z, r = zoom_lens
+    assert r.method == "rotating" and len(r.frame_lenses) == len(r.frames) == z.n_frames
+    k1 = np.array([x.params[0] for x in r.frame_lenses])
+    assert np.abs(k1 - z.coefficients[:, 0]).max() < 0.02 and k1[0] < k1[-1] - 0.1  # the barrel fades
+    page = render_html(r)
+    assert "zoom-lens" in _sections(page)
+    chart = _svg(page, "lens against the focal length")
+    bars = re.findall(r'<line class="s0 err" x1="([^"]+)" y1="([^"]+)" x2="[^"]+" y2="([^"]+)"/>', chart)
+    assert len(bars) == z.n_frames and "k1 ± 2σ" in chart
+    sd = np.array([np.sqrt(x.covariance[0, 0]) for x in r.frame_lenses])
+    order = np.argsort([f.fx for f in r.frames])
+    length = np.array([float(a) - float(b) for _, a, b in bars])  # 4 sigma each, frames by focal
+    np.testing.assert_allclose(length / (4 * sd[order]), length[0] / (4 * sd[order][0]), rtol=0.02)
+    assert np.all(np.diff([float(x) for x, _, _ in bars]) > 0)  # drawn along the focal
+    section = re.search(r'<section id="zoom-lens">.*?</section>', page, re.S).group(0)
+    assert "following the zoom" in section
+    for x in r.frame_lenses:
+        assert f"<td>{x.params[0]:+.5f}</td>" in section
+
+
+def test_no_zoom_lens_figure_without_a_distorting_lens(zoom):
+    assert "zoom-lens" not in _sections(render_html(zoom))
 
 
 def _polyline(svg, cls="s0 line"):

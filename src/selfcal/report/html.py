@@ -3,7 +3,7 @@ that shows a calibration so a person can judge it at a glance — the estimate w
 determinacy, each warning in words with its code, why the method was chosen, the matches and epipolar lines, the
 Kruppa candidates, the residual histogram, the distortion function and a rectified image, the moving camera's
 radial lens (its displacement curve, the model chosen and why, a rectified thumbnail), a zoom's per-frame focal
-length with error bars, a mosaic and the scene.
+length with error bars and its lens against the focal length, a mosaic and the scene.
 
 It reads the typed records of :mod:`selfcal.records` only: the fields of a ``CalibrationResult`` and of its
 ``Diagnostics`` (``names``, ``pairs`` of ``PairGeometry``, ``thumbnails``, ``kruppa_candidates``,
@@ -543,11 +543,11 @@ def _scaled(i: Intrinsics, s: float) -> Intrinsics:
     return Intrinsics(i.fx * s, i.fy * s, (i.cx + 0.5) * s - 0.5, (i.cy + 0.5) * s - 0.5, i.skew * s)
 
 
-def _lens_curve(result: CalibrationResult, lens: LensModel) -> tuple[np.ndarray, np.ndarray]:
-    """``(r, displacement)``: the radius of an observed pixel from the principal point (px, from 0 to the
-    farthest image corner, along the diagonal to it) and how far rectification moves it radially (px; positive
-    outward; NaN beyond the radius where the lens folds back)."""
-    i, (w, h) = result.intrinsics, result.image_size
+def _lens_curve(i: Intrinsics, image_size, lens: LensModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(r, displacement)`` of the camera ``i`` with ``lens``: the radius of an observed pixel from the
+    principal point (px, from 0 to the farthest image corner, along the diagonal to it) and how far
+    rectification moves it radially (px; positive outward; NaN beyond the radius where the lens folds back)."""
+    w, h = image_size
     c = np.array([i.cx, i.cy])
     corners = np.array([[0.0, 0.0], [w - 1.0, 0.0], [0.0, h - 1.0], [w - 1.0, h - 1.0]])
     far = corners[np.argmax(np.hypot(*(corners - c).T))]
@@ -575,7 +575,7 @@ def _lens(result: CalibrationResult) -> str:
     lens = radial_lens(result)
     if lens is None:
         return ""
-    r, disp = _lens_curve(result, lens)
+    r, disp = _lens_curve(result.intrinsics, result.image_size, lens)
     chart = line_chart(
         [{"x": r, "y": disp, "label": f"{lens.model} lens"}],
         xlabel="distance of the observed pixel from the principal point r (px)",
@@ -677,6 +677,65 @@ def _zoom(result: CalibrationResult) -> str:
         "zoom",
         "Focal length per frame",
         f"A zooming camera: the focal length varies by a factor {ratio:.2f} over {len(fx)} frames.",
+        _figure(chart, cap) + table,
+    )
+
+
+def _zoom_lens(result: CalibrationResult) -> str:
+    """The lens of each frame of a zoom against its focal length (issue 15): ``k1`` with its ``± 2σ`` (from each
+    frame's lens covariance), and how far rectification moves the farthest image corner."""
+    frames, lenses = result.frames, result.frame_lenses
+    if frames is None or lenses is None or len(frames) < 2 or len(lenses) != len(frames):
+        return ""
+    if not any(x.params for x in lenses):
+        return ""
+    fx = np.array([f.fx for f in frames])
+    k1 = np.array([x.params[0] if x.params else 0.0 for x in lenses])
+    sd = np.array(
+        [np.sqrt(x.covariance[0, 0]) if x.covariance is not None and x.params else np.nan for x in lenses]
+    )
+    corner = np.array(
+        [_lens_curve(f, result.image_size, x)[1][-1] for f, x in zip(frames, lenses, strict=True)]
+    )
+    order = np.argsort(fx)
+    has_sd = bool(np.isfinite(sd).all())
+    chart = line_chart(
+        [
+            {
+                "x": fx[order],
+                "y": k1[order],
+                "markers": True,
+                "yerr": 2 * sd[order] if has_sd else 0.0,
+                "label": "k1 ± 2σ" if has_sd else "k1",
+            }
+        ],
+        xlabel="focal length fx (px)",
+        ylabel="radial coefficient k1",
+        width=760,
+        height=300,
+        title="lens against the focal length",
+        hlines=((0.0, "no distortion"),),
+        legend="br" if np.mean(k1) < 0 else "tr",
+    )
+    rows = "".join(
+        f"<tr><td>{k}</td><td>{fx[k]:.1f}</td><td>{esc(x.model)}</td><td>{k1[k]:+.5f}</td>"
+        f"<td>{'' if not np.isfinite(sd[k]) else f'{sd[k]:.2g}'}</td><td>{corner[k]:+.2f}</td></tr>"
+        for k, x in enumerate(lenses)
+    )
+    table = (
+        "<details><summary>every frame's lens</summary><table><tr><th>frame</th><th>fx</th><th>model</th>"
+        f"<th>k1</th><th>σ k1</th><th>corner moves (px)</th></tr>{rows}</table></details>"
+    )
+    law = "shared by every frame" if np.allclose(k1, k1[0]) else "following the zoom"
+    cap = (
+        f"Each frame's k1 against its focal length ({law}). Rectification moves the farthest image corner by "
+        f"{corner[np.argmin(fx)]:+.1f} px at the wide end (fx {fx.min():.0f}) and {corner[np.argmax(fx)]:+.1f} px "
+        f"at the long end (fx {fx.max():.0f})."
+    )
+    return _section(
+        "zoom-lens",
+        "Lens along the zoom",
+        "The radial lens of every frame, refined with its intrinsics; a zoom lens distorts most at its wide end.",
         _figure(chart, cap) + table,
     )
 
@@ -826,6 +885,7 @@ _SECTIONS = (
     _distortion,
     _lens,
     _zoom,
+    _zoom_lens,
     _mosaic,
     _scene,
     _absent,
