@@ -20,12 +20,17 @@ narrow field): its stated standard deviation grows to about 1 % of the width at 
 a strong lens; the table gives it for the worst frame and for the wide half of the zoom.
 
 Cases: no distortion; fixed lenses k1 -0.3 / -0.1 / +0.1 with k2 (+0.1 / +0.02 / -0.02); k1 varying along the
-zoom from -0.2 (wide) to 0 (long end), linear in 1/f. Per case, median over seeds (and the worst seed): per-frame
+zoom from -0.2 (wide) to 0 (long end), linear in 1/f. Protocol (issue 15: 30 seeds, 8-12 frames, zoom 2x-4x):
+30 seeds per case, seed s zooming (2x, 3x, 4x)[s % 3] over (8, 10, 12)[(s // 3) % 3] frames, so each zoom has 10
+seeds and meets every length; 60 points drawn per frame (``--points``); the table gives all 30 seeds and the zoom
+2x and 4x subsets (the two ends). ``--quick``: 2 seeds, zoom 3x, 8 frames. Per case, median over seeds (and the worst seed): per-frame
 focal error (median and worst over the frames, %), principal point error (worst frame and worst frame of the
 wide half, % of the width), the distortion field error (the largest difference, over a grid of the image and
 every frame, of the undistortion displacement ``undistort(x) - x``, px; also about the true camera, the
 coefficients' error alone: the field is centred on the principal point, whose error dominates), the coverage of the stated 95 %
-intervals of the per-frame focal lengths and principal points (over seeds and frames), and the model chosen.
+intervals of the per-frame focal lengths and principal points (over seeds and frames), the focal errors in stated
+standard deviations (z; RMS over seeds and frames, 1 for an honest covariance, and the largest: a seed's frames
+move together, so the coverage counts about one trial per seed), and the model chosen.
 The same run's pinhole (``lens="none"``) is the reference.
 
 COLMAP beside (``--no-colmap`` skips it): one seed of the fixed k1 -0.1 lens rendered as images
@@ -42,9 +47,10 @@ whole pipeline ``selfcal.calibrate`` (features, matching, auto mode): with the l
 principal point error (worst frame, % of the width), the lens chosen, the worst ``k1`` error over the frames,
 CPU seconds; a refusal gives its code.
 
-Usage: ``python benchmarks/rotating_lens.py [--quick] [--json PATH] [--no-colmap] [--no-photo]``; seeds pinned; BLAS pinned
-to one thread. Writes ``benchmarks/results/rotating_lens.md``. The full run (30 seeds, 10 frames, zooms 2x, 3x,
-4x) costs about 15-40 s of CPU per seed and case.
+Usage: ``python benchmarks/rotating_lens.py [--quick] [--json PATH] [--no-colmap] [--no-photo] [--points N]
+[--case TEXT] [--seeds N]``; seeds pinned; BLAS pinned to one thread. Writes ``benchmarks/results/rotating_lens.md`` (the
+default full run; ``--quick``, ``--points``, ``--case``, ``--seeds`` write ``rotating_lens_quick.md`` etc.). The full run costs
+5-15 s of CPU per seed and case (lens ``"auto"``, the ladder's ten candidates; the pinhole reference 0.5 s).
 """
 
 from __future__ import annotations
@@ -135,17 +141,19 @@ def _figures(res, z) -> dict:
         "field_px": _field_error(res, z),
         "field_coeff_px": _field_error(res, z, true_k=True),
         "covered": float(np.mean(np.abs(f - f_true) <= 1.96 * sd)),
+        "z_focal": ((f - f_true) / sd).round(3).tolist(),
         "pp_covered": float(np.mean(np.abs(d) <= 1.96 * sd_pp)),
         "model": res.lens.model + ("" if res.lens_variation == "shared" else f" ({res.lens_variation})"),
     }
 
 
-def run_case(kw, seed, n_frames, zoom, n_points):
+def run_case(kw, seed, n_frames, zoom, n_points, pinhole=True):
+    """One seed of one case: ``lens="auto"`` and, with ``pinhole``, the same matches with ``lens="none"``."""
     z = scene(kw, seed, n_frames, zoom, n_points)
     pairs = z.linked_matches(HOPS)
     Hs = chain_from_first({k: cv2.findHomography(a, b, 0)[0] for k, (a, b) in pairs.items()}, z.n_frames)
-    out = {}
-    for lens in ("auto", "none"):
+    out = {"seed": seed, "zoom": zoom, "frames": n_frames}
+    for lens in ("auto", "none") if pinhole else ("auto",):
         t0 = time.process_time()
         try:
             res = calibrate(Hs, model=MODEL, image_size=z.image_size, matches=pairs, lens=lens)
@@ -156,8 +164,18 @@ def run_case(kw, seed, n_frames, zoom, n_points):
     return out
 
 
+def protocol(seed: int, quick: bool) -> tuple[float, int]:
+    """The zoom and the number of frames of one seed: quick, zoom 3x and 8 frames; else the zoom 2x, 3x, 4x in
+    turn and 8, 10, 12 frames in turn every third seed (so every zoom meets every length)."""
+    if quick:
+        return 3.0, 8
+    return (2.0, 3.0, 4.0)[seed % 3], (8, 10, 12)[(seed // 3) % 3]
+
+
 def summarise(rows: list[dict]) -> dict:
     ok = [r for r in rows if "refused" not in r]
+    if not rows:
+        return {}
     if not ok:
         return {"refused": len(rows)}
     s = {"refused": len(rows) - len(ok)}
@@ -175,6 +193,11 @@ def summarise(rows: list[dict]) -> dict:
         s[key] = {"median": float(np.median(v)), "worst": float(v.max())}
     for key in ("covered", "pp_covered"):  # over every seed and frame
         s[key] = float(np.mean([r[key] for r in ok]))
+    # the focal errors in stated standard deviations: their RMS is 1 for an honest covariance; a seed's frames
+    # move together, so the per-seed mean z (its RMS also 1 at most) shows how many independent trials there are
+    z = [np.asarray(r["z_focal"]) for r in ok]
+    s["z_rms"] = float(np.sqrt(np.mean(np.concatenate(z) ** 2)))
+    s["z_seed_max"] = float(max(np.abs(v).max() for v in z))
     models: dict[str, int] = {}
     for r in ok:
         models[r["model"]] = models.get(r["model"], 0) + 1
@@ -317,59 +340,82 @@ def main(argv=None):
     ap.add_argument("--json", type=Path, help="write the figures as JSON")
     ap.add_argument("--no-colmap", action="store_true", help="skip COLMAP on the rendered images")
     ap.add_argument("--no-photo", action="store_true", help="skip the zoom made from a real photo")
+    ap.add_argument("--points", type=int, default=60, help="points drawn per frame (default 60)")
+    ap.add_argument("--seeds", type=int, default=30, help="seeds per case of the full run (default 30)")
+    ap.add_argument(
+        "--case", action="append", help="only the cases whose name holds this text (repeatable; default all)"
+    )
     args = ap.parse_args(argv)
-    seeds = range(2) if args.quick else range(30)
-    n_frames, n_points = (8, 60) if args.quick else (10, 100)
-    zooms = (3.0,) if args.quick else (2.0, 3.0, 4.0)
-    results = {}
-    for name, kw in CASES.items():
-        for zoom in zooms:
-            runs = [run_case(kw, s, n_frames, zoom, n_points) for s in seeds]
-            key = f"{name}, zoom {zoom:g}x"
-            results[key] = {lens: summarise([r[lens] for r in runs]) for lens in ("auto", "none")}
+    seeds = range(2) if args.quick else range(args.seeds)
+    n_points = args.points
+    cases = {n: kw for n, kw in CASES.items() if not args.case or any(c in n for c in args.case)}
+    results, raw = {}, {}
+    for name, kw in cases.items():
+        runs = []
+        for s in seeds:
+            zoom, n_frames = protocol(s, args.quick)
+            runs.append(run_case(kw, s, n_frames, zoom, n_points, pinhole=True))
+            print(
+                f"  {name} seed {s} (zoom {zoom:g}x, {n_frames} frames): {json.dumps(runs[-1], default=float)}",
+                flush=True,
+            )
+        raw[name] = runs
+        subsets = (
+            {"all": runs}
+            if args.quick
+            else {"all": runs, **{f"zoom {z:g}x": [r for r in runs if r["zoom"] == z] for z in (2.0, 4.0)}}
+        )
+        for sub, rs in subsets.items():
+            key = f"{name}, {sub}" if not args.quick else f"{name}, zoom 3x"
+            results[key] = {lens: summarise([r[lens] for r in rs if lens in r]) for lens in ("auto", "none")}
             a = results[key]["auto"]
             if "focal_median_pct" in a:
                 print(
                     f"{key}: focal median {a['focal_median_pct']['median']:.3f}% worst "
                     f"{a['focal_worst_pct']['median']:.3f}% (worst seed {a['focal_worst_pct']['worst']:.3f}%), pp "
                     f"{a['pp_pct_width']['median']:.3f}% w (wide half {a['pp_wide_pct_width']['median']:.3f}), "
-                    f"field {a['field_px']['median']:.3f} px (coefficients {a['field_coeff_px']['median']:.3f}), coverage {a['covered']:.2f} / pp "
-                    f"{a['pp_covered']:.2f}, models {a['models']}, refused {a['refused']}, "
-                    f"{a['cpu_s']['median']:.1f} s; pinhole focal median "
-                    f"{results[key]['none'].get('focal_median_pct', {}).get('median', float('nan')):.2f}%",
+                    f"field {a['field_px']['median']:.3f} px (coefficients {a['field_coeff_px']['median']:.3f}), "
+                    f"coverage {a['covered']:.2f} / pp {a['pp_covered']:.2f}, z RMS {a['z_rms']:.2f}, models {a['models']}, "
+                    f"refused {a['refused']}, {a['cpu_s']['median']:.1f} s",
                     flush=True,
                 )
             else:
                 print(f"{key}: refused {a}", flush=True)
     photo = None if args.no_photo else run_photo(0)
-    colmap = None if args.no_colmap else run_colmap(0, n_frames, 3.0)
+    colmap = None if args.no_colmap else run_colmap(0, 8, 3.0)
     if colmap is not None:
         print("COLMAP:", json.dumps(colmap, default=float), flush=True)
     lines = [
         "# rotating_lens.py",
         "",
-        f"{'quick: ' if args.quick else ''}{len(seeds)} seeds, {n_frames} frames, {n_points} points per frame, "
-        f"0.5 px, sweep {SWEEP:g} + {WOBBLE:g} degrees, model {MODEL!r}; median over seeds [worst seed]; "
-        "coverage of the 95 % intervals over seeds and frames",
+        f"{'quick: ' if args.quick else ''}{len(seeds)} seeds per case, "
+        + (
+            "8 frames, zoom 3x"
+            if args.quick
+            else "zoom 2x / 3x / 4x in turn, 8 / 10 / 12 frames in turn every third seed"
+        )
+        + f", {n_points} points per frame, 0.5 px, sweep {SWEEP:g} + {WOBBLE:g} degrees, model {MODEL!r}; "
+        "median over seeds [worst seed]; coverage of the 95 % intervals over seeds and frames; z: the focal errors in "
+        "stated standard deviations, RMS over seeds and frames [largest]",
         "",
         "| case | focal median % | focal worst % | pp % width (worst frame) | pp, wide half | field px | "
-        "field px, true K | coverage f / pp | models | CPU s | pinhole focal median % |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "field px, true K | coverage f / pp | z RMS [max] | models | CPU s | pinhole focal median % |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, r in results.items():
         a, p = r["auto"], r["none"]
         if "focal_median_pct" not in a:
-            lines.append(f"| {key} | refused {a['refused']} | | | | | | | | | |")
+            lines.append(f"| {key} | refused {a['refused']} | | | | | | | | | | |")
             continue
 
         def cell(k, a=a):
             return f"{a[k]['median']:.3f} [{a[k]['worst']:.3f}]"
 
-        pin = p.get("focal_median_pct", {}).get("median", float("nan"))
+        pin = p.get("focal_median_pct", {}).get("median", float("nan")) if p else float("nan")
         lines.append(
             f"| {key} | {cell('focal_median_pct')} | {cell('focal_worst_pct')} | {cell('pp_pct_width')} | "
             f"{cell('pp_wide_pct_width')} | {cell('field_px')} | {cell('field_coeff_px')} | {a['covered']:.2f} / {a['pp_covered']:.2f} | "
-            f"{a['models']} | {a['cpu_s']['median']:.1f} | {pin:.2f} |"
+            f"{a['z_rms']:.2f} [{a['z_seed_max']:.1f}] | {a['models']} | {a['cpu_s']['median']:.1f} | {pin:.2f} |"
         )
     if colmap is not None:
         lines += [
@@ -379,11 +425,18 @@ def main(argv=None):
         ]
     if photo is not None:
         lines += photo_lines(photo)
-    out = Path(__file__).parent / "results" / "rotating_lens.md"
+    # the default full run writes rotating_lens.md; --quick, --points and --case their own table
+    tag = "_quick" if args.quick else ""
+    tag += "" if n_points == 60 else f"_points{n_points}"
+    tag += "" if args.quick or args.seeds == 30 else f"_seeds{args.seeds}"
+    tag += "" if not args.case else "_" + "_".join("".join(ch for ch in c if ch.isalnum()) for c in args.case)
+    out = Path(__file__).parent / "results" / f"rotating_lens{tag}.md"
     out.write_text("\n".join(lines) + "\n")
     if args.json:
         args.json.write_text(
-            json.dumps({"results": results, "colmap": colmap, "photo": photo}, indent=1, default=float)
+            json.dumps(
+                {"results": results, "runs": raw, "colmap": colmap, "photo": photo}, indent=1, default=float
+            )
         )
 
 

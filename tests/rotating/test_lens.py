@@ -13,6 +13,8 @@ from selfcal.errors import DegenerateError, InputError
 from selfcal.io.calibration_json import read_calibration, write_calibration
 from selfcal.reasons import Reason
 from selfcal.rotating import calibrate
+from selfcal.rotating.params import params_from_matrices
+from selfcal.rotating.refine import _Lens, _MLProblem, _Model, observations
 from selfcal.simulate import lens_zoom_sequence
 
 SMALL = dict(n_frames=6, n_points=20, zoom=2.5, rotation_deg=6.0)
@@ -157,3 +159,33 @@ def test_calibrate_on_correspondences_through_a_lens_returns_the_lens(tmp_path):
     with pytest.raises(DegenerateError) as exc:
         selfcal.calibrate(path, progress=False, seed=0, mode="rotating", distortion="none")
     assert exc.value.code is Reason.LENS_DISTORTION and exc.value.parameters[:2] == ("k1", "f[0]")
+
+
+@pytest.mark.parametrize("model", ["varying-known-aspect", "shared-pp"])
+@pytest.mark.parametrize("variation", ["shared", "inverse-focal", "per-frame"])
+def test_ml_jacobian_matches_a_finite_difference(model, variation):
+    """The maximum-likelihood refinement's analytic Jacobian (exact ``dH/dp``, through the lens) against a
+    central difference of its residuals: a wrong derivative would still converge, only slower and elsewhere."""
+    rng = np.random.default_rng(3)
+    n = 4
+    K = np.array(
+        [[[1.1 + 0.2 * k, 0.0, 0.04 - 0.01 * k], [0, 1.1 + 0.2 * k, -0.02], [0, 0, 1]] for k in range(n)]
+    )
+    p0 = params_from_matrices(model, K, 1.0)
+    p = p0 * (1 + 0.01 * rng.normal(size=p0.size))
+    w = rng.normal(scale=0.1, size=(n - 1, 3))
+    matches = [
+        (i, j, rng.uniform(-0.6, 0.6, (5, 2)), rng.uniform(-0.6, 0.6, (5, 2)))
+        for i, j in ((0, 1), (1, 2), (0, 3))
+    ]
+    frame, point_of, obs, n_u = observations(matches)
+    lens = _Lens(2, variation, n)
+    prob = _MLProblem(_Model(model, n, 1.0), lens, len(p), w.size, n_u, point_of, frame, obs)
+    l0 = lens.start([-0.15, 0.05]) + 0.01 * rng.normal(size=lens.n_l)
+    x = np.concatenate([p, l0, w.ravel(), rng.uniform(-0.5, 0.5, 2 * n_u)])
+    J = prob.jacobian(x).toarray()
+    h = 1e-6
+    fd = np.column_stack(
+        [(prob.residuals(x + h * e) - prob.residuals(x - h * e)) / (2 * h) for e in np.eye(len(x))]
+    )
+    assert np.abs(J - fd).max() < 1e-6 * max(1.0, np.abs(fd).max())

@@ -76,11 +76,38 @@ class _Model:
         vectors ``w`` (N, 3); also the rotations."""
         K = self.matrices(p)
         R = np.concatenate([np.eye(3)[None], _rodrigues(w)])
-        (a, s, cx), (_, b, cy) = K[0, 0], K[0, 1]
-        K0i = np.array([[1 / a, -s / (a * b), (s * cy - b * cx) / (a * b)], [0, 1 / b, -cy / b], [0, 0, 1.0]])
+        K0i = _upper_inverse(K[0])
         H = K @ R @ K0i
         H[0] = np.eye(3)
         return H, R
+
+    def homography_derivatives(self, p, w, G) -> np.ndarray:
+        """``(n_p + 3N, N+1, 3, 3)``: ``dH_k`` by each model parameter (exact: ``K`` is linear in ``p``, ``G``
+        its ``dK/dp``, :func:`_dK_dp`) and by each rotation vector entry (a central difference of frame k's
+        rotation alone; ``H_k`` depends on ``w_k`` only). ``dH_0 = 0`` (``H_0 = I``)."""
+        K = self.matrices(p)
+        R = np.concatenate([np.eye(3)[None], _rodrigues(w)])
+        K0i = _upper_inverse(K[0])
+        KR = K @ R
+        n_p, n = len(p), len(w)
+        dH = np.zeros((n_p + 3 * n, n + 1, 3, 3))
+        # d(K_k R_k K_0^-1) = dK_k R_k K_0^-1 - K_k R_k K_0^-1 dK_0 K_0^-1
+        dH[:n_p] = G @ R @ K0i - KR @ K0i @ G[:, :1] @ K0i
+        dH[:n_p, 0] = 0.0
+        step = 1e-6 * np.maximum(1.0, np.abs(w))
+        frames = np.arange(1, n + 1)
+        for j in range(3):
+            e = np.zeros_like(w)
+            e[:, j] = step[:, j]
+            dR = (_rodrigues(w + e) - _rodrigues(w - e)) / (2 * step[:, j, None, None])
+            dH[n_p + 3 * (frames - 1) + j, frames] = K[1:] @ dR @ K0i
+        return dH
+
+
+def _upper_inverse(K0) -> np.ndarray:
+    """The inverse of an upper-triangular calibration matrix (closed form: called in every evaluation)."""
+    (a, s, cx), (_, b, cy) = K0[0], K0[1]
+    return np.array([[1 / a, -s / (a * b), (s * cy - b * cx) / (a * b)], [0, 1 / b, -cy / b], [0, 0, 1.0]])
 
 
 #: How the lens follows the zoom (issue 15; ``k2``, ``k3`` are always shared): one lens for every frame
@@ -167,9 +194,10 @@ class _MLProblem:
     also for a point frame 0 does not see). Residuals, one pair per observation (:func:`observations`, frame
     by frame): ``D_k(pi(H_k [u_i, 1])) - x`` with ``D_k``
     the lens of frame k applied about its principal point (:func:`selfcal.lens.distort_pixels`; the identity
-    without a lens). ``dH/d[p, w]`` is a central difference of the 3x3 matrices (cheap, accurate to ~1e-10);
-    the chain rule through the projection and the lens is analytic, so one Jacobian costs about two residual
-    evaluations instead of the ~``len(p) + 5`` of a grouped finite difference.
+    without a lens). ``dH/dp`` is exact and ``dH/dw`` a central difference of each frame's rotation
+    (:meth:`_Model.homography_derivatives`, accurate to ~1e-10); the chain rule through the projection and the
+    lens is analytic, so one Jacobian costs about two residual evaluations instead of the ~``len(p) + 5`` of a
+    grouped finite difference.
     """
 
     def __init__(self, mdl, lens, n_p, n_w, n_u, point_of, frame, obs):
@@ -223,16 +251,7 @@ class _MLProblem:
         p, l, w, u = self._split(x)
         n_p = self.n_p
         H, _ = self.mdl.homographies(p, w)
-        theta = np.concatenate([p, w.ravel()])
-        step = 1e-6 * np.maximum(1.0, np.abs(theta))
-        dH = np.empty((theta.size, *H.shape))
-        for c in range(theta.size):
-            e = np.zeros(theta.size)
-            e[c] = step[c]
-            tp, tm = theta + e, theta - e
-            Hp, _ = self.mdl.homographies(tp[:n_p], tp[n_p:].reshape(-1, 3))
-            Hm, _ = self.mdl.homographies(tm[:n_p], tm[n_p:].reshape(-1, 3))
-            dH[c] = (Hp - Hm) / (2 * step[c])
+        dH = self.mdl.homography_derivatives(p, w, self.G)
         n_o = len(self.frame)
         dp = np.zeros((n_o, 2, n_p))
         dl = np.zeros((n_o, 2, self.lens.n_l))
