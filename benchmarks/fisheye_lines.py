@@ -70,7 +70,10 @@ def references() -> dict:
         p = _yaml_block(oc_file, "parameter")
         un = p["unprojection"]
         # Scaramuzza: the ray of a pixel at rho from the centre is [x, y, a0 + a1 rho + ...] (the affine c, d, e
-        # is within 0.1 % of the identity and is left out); a RadialModel of the same f
+        # is within 0.1 % of the identity, 0.3 px at the rim, and is left out); a RadialModel of the same f.
+        # OcamCalib's own (xc, yc) are (row, column), 1-based; this file's cx, cy are already column, row (the
+        # rim of the image circle, fitted to the dark surround, is centred at about (357, 251)), and the 1-based
+        # offset, 1 px at most, is below what is measured here
         ref = RadialModel.polynomial((p["cx"], p["cy"]), un, max_radius=450.0)
         out["OcamCalib (Scaramuzza)"] = (oc_file.parent / "image.jpg", ref)
     return out
@@ -85,33 +88,95 @@ def f_error(m: RadialModel, ref: RadialModel) -> float:
     return float(np.abs(k * fm - fr).max() / ref.focal)
 
 
-def fisheye_case(path: Path, ref: RadialModel, seeds) -> dict:
+def fisheye_case(path: Path, ref: RadialModel, seeds, figure: Path | None = None) -> dict:
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     t0 = time.process_time()
     lines = lines_from_images(img)
     t_detect = time.process_time() - t0
-    runs = []
+    runs, models = [], []
     for seed in seeds:
         t0 = time.process_time()
-        m = plumbline(lines, image_size=(img.shape[1], img.shape[0]), rng=seed, **MODEL)
+        try:
+            m = plumbline(lines, image_size=(img.shape[1], img.shape[0]), rng=seed, **MODEL)
+        except SelfCalError as exc:
+            runs.append({"refused": str(exc), "code": getattr(exc, "code", None) and exc.code.name})
+            continue
+        models.append(m)
+        sd = np.array([m.stddev.get("cx", np.nan), m.stddev.get("cy", np.nan)])
         runs.append(
             {
                 "centre": m.centre.tolist(),
                 "centre_error_px": float(np.hypot(*(m.centre - ref.centre))),
+                # the error in units of the stated standard deviation, per coordinate: an honest answer has
+                # |z| of a few at most
+                "centre_z": ((m.centre - ref.centre) / sd).tolist(),
                 "f_error": f_error(m, ref),
                 "rms_px": m.rms,
-                "stated_centre_sd_px": [m.stddev.get("cx"), m.stddev.get("cy")],
+                "stated_centre_sd_px": sd.tolist(),
+                "verdict": m.verdict.name,
+                "warnings": [n.code.name for n in m.warnings],
                 "plumbline_s": time.process_time() - t0,
             }
         )
+    ok = [r for r in runs if "centre" in r]
+    if figure is not None and models:
+        _figure(img, lines, models[0], ref, figure)
     return {
         "lines": len(lines),
+        "points": int(sum(c.shape[0] for c in lines)),
         "detect_cpu_s": t_detect,
         "reference_centre": ref.centre.tolist(),
         "runs": runs,
-        "centre_error_px": _spread([r["centre_error_px"] for r in runs]),
-        "f_error": _spread([r["f_error"] for r in runs]),
+        "refused": len(runs) - len(ok),
+        "centre_error_px": _spread([r["centre_error_px"] for r in ok]) if ok else None,
+        "max_abs_centre_z": float(np.max(np.abs([r["centre_z"] for r in ok]))) if ok else None,
+        "f_error": _spread([r["f_error"] for r in ok]) if ok else None,
     }
+
+
+def _figure(img, lines, m: RadialModel, ref: RadialModel, path: Path) -> None:
+    """A PNG: the image with the lines found (red), the reference centre (green) and ours with its 1-sd and
+    3-sd ellipses (red); below it f(r) / f(0) of both over the lines' radii (ours scaled as in :func:`f_error`)."""
+    h, w = img.shape
+    top = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    for c in lines:
+        cv2.polylines(
+            top, [np.rint(c * 4).astype(np.int32).reshape(-1, 1, 2)], False, (0, 0, 255), 2, cv2.LINE_AA, 2
+        )
+
+    def cross(p, colour):
+        x, y = (int(round(v)) for v in p)
+        cv2.line(top, (x - 8, y), (x + 8, y), colour, 2)
+        cv2.line(top, (x, y - 8), (x, y + 8), colour, 2)
+
+    cross(ref.centre, (0, 200, 0))
+    cross(m.centre, (0, 0, 255))
+    if m.covariance is not None and np.all(np.isfinite(m.covariance)):
+        wv, V = np.linalg.eigh(m.covariance)
+        ang = float(np.degrees(np.arctan2(V[1, 1], V[0, 1])))
+        for k in (1, 3):
+            axes = tuple(int(round(k * np.sqrt(max(v, 0.0)))) for v in wv[::-1])
+            c = tuple(int(round(v)) for v in m.centre)
+            cv2.ellipse(top, c, axes, ang, 0, 360, (0, 0, 255), 1, cv2.LINE_AA)
+    plot = np.full((200, w, 3), 255, np.uint8)
+    r = np.linspace(0.0, m.max_radius, 200)
+    fm, fr = m.f(r), ref.f(r)
+    k = float(fm @ fr / (fm @ fm))
+    for f, colour in ((fr, (0, 200, 0)), (k * fm, (0, 0, 255))):
+        y = f / ref.focal
+        pts = np.column_stack([20 + r / r.max() * (w - 40), 190 - np.clip(y, -0.05, 1.05) * 170])
+        cv2.polylines(plot, [np.rint(pts).astype(np.int32).reshape(-1, 1, 2)], False, colour, 2, cv2.LINE_AA)
+    cv2.putText(
+        plot,
+        f"f(r)/f(0), r = 0..{m.max_radius:.0f} px: reference green, ours red",
+        (20, 20),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.5,
+        (0, 0, 0),
+        1,
+        cv2.LINE_AA,
+    )
+    cv2.imwrite(str(path), np.vstack([top, plot]))
 
 
 def _spread(a) -> dict:
@@ -194,13 +259,23 @@ def main(argv=None) -> int:
     seeds = range(2 if args.quick else 5)
     res = {"model": MODEL, "seeds": list(seeds)}
     for name, (path, ref) in references().items():
-        res[name] = fisheye_case(path, ref, seeds)
+        figure = None
+        if args.json:
+            figure = args.json.parent / f"{args.json.stem}_{name.split()[0]}.png"
+        res[name] = fisheye_case(path, ref, seeds, figure)
         r = res[name]
+        if r["centre_error_px"] is None:
+            print(f"{name}: {r['lines']} lines; refused: {r['runs'][0]['refused']}")
+            continue
+        sd = np.median([r_["stated_centre_sd_px"] for r_ in r["runs"] if "centre" in r_], axis=0)
         print(
             f"{name}: {r['lines']} lines ({r['detect_cpu_s']:.1f} s CPU); centre error median "
             f"{r['centre_error_px']['median']:.1f} px [{r['centre_error_px']['min']:.1f}, "
-            f"{r['centre_error_px']['max']:.1f}] (goal 5); f(r) error median {100 * r['f_error']['median']:.2f} % "
+            f"{r['centre_error_px']['max']:.1f}] (goal 5), stated sd {sd[0]:.1f} / {sd[1]:.1f} px, max |z| "
+            f"{r['max_abs_centre_z']:.2f}, verdicts {sorted({r_['verdict'] for r_ in r['runs'] if 'verdict' in r_})}; "
+            f"f(r) error median {100 * r['f_error']['median']:.2f} % "
             f"[{100 * r['f_error']['min']:.2f}, {100 * r['f_error']['max']:.2f}] (goal 1 %)"
+            + (f"; {r['refused']} refused" if r["refused"] else "")
         )
     cb = chessboard(seeds, args.quick)
     if cb is not None:

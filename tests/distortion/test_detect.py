@@ -1,5 +1,8 @@
 """Tests of line images found in images (``selfcal.distortion.lines_from_images``) and plumbline on them."""
 
+import re
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -8,9 +11,11 @@ from selfcal.distortion import RadialModel, edge_chains, lines_from_images, plum
 from selfcal.distortion.detect import _chain_rms, render_grid
 from selfcal.errors import DegenerateError, InputError
 from selfcal.reasons import Reason
+from selfcal.records import Verdict
 from selfcal.simulate import radial_camera
 
 SIZE = (256, 256)
+FISHEYE = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "fisheye-kalibr"
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +43,10 @@ def test_chains_are_line_images_of_the_true_lens(scene):
 
 @pytest.mark.slow
 @pytest.mark.xfail(
-    strict=True, reason="measured: the centre 22 px off (stated ±2 px); the f shape within 5 %"
+    strict=True,
+    reason="measured: the centre 25 px off, stated ±12 / ±8 px (WEAK; the curvature alone said ±2.7 px): the "
+    "longest chain, the rendered plane's far edge, is no line image (1.3 px from its curve under the true lens) "
+    "but fits a wrong one within 1 px; the f shape 39 % off at the largest radius",
 )
 def test_plumbline_on_found_lines_recovers_the_lens(scene):
     img, truth, lines = scene
@@ -89,3 +97,22 @@ def test_a_rectangle_gives_its_four_sides():
 def test_bad_input(bad, words):
     with pytest.raises(InputError, match=words):
         lines_from_images(bad)
+
+
+@pytest.mark.skipif(
+    not FISHEYE.is_dir(), reason="../shared/data/fisheye-kalibr is absent (a user's checkout)"
+)
+def test_real_fisheye_centre_is_within_its_stated_uncertainty():
+    """``OcamCalib/image.jpg`` alone (a 190-degree lens, its image circle inside the frame): before, the chains
+    chosen under a wrong lens put the centre 75 px off OcamCalib's at a stated ±3.5 px."""
+    text = (FISHEYE / "OcamCalib" / "OcamCalib.yml").read_text()
+    # the file's cx, cy are already column, row (OpenCV order): the rim of the image circle, fitted to the
+    # dark surround, is centred at about (357, 251)
+    ref = np.array([float(re.search(rf"^\s*{k}:\s*(\S+)", text, re.M).group(1)) for k in ("cx", "cy")])
+    img = cv2.imread(str(FISHEYE / "OcamCalib" / "image.jpg"), cv2.IMREAD_GRAYSCALE)
+    m = plumbline(lines_from_images(img), model="even", image_size=(752, 480))
+    z = (m.centre - ref) / np.array([m.stddev["cx"], m.stddev["cy"]])
+    # measured: 25 px off (x 25.0, y -0.4) at ±41 / ±52 px (the jackknife over the lines; the curvature alone
+    # said ±4.8 px); the centre weakly determined, and said so
+    assert np.hypot(*(m.centre - ref)) < 40 and np.all(np.abs(z) < 2)
+    assert m.verdict is Verdict.WEAK and any(n.code is Reason.WEAK_PARAMETER for n in m.warnings)

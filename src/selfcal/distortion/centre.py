@@ -4,7 +4,8 @@ over centres with the polynomial f), the alternation of f (eq. 4) with the linea
 coarse-step discrete f or the even polynomial (a few compass moves where eq. 6 stalls; a step is accepted when it
 lowers the Sampson image cost, :meth:`_Problem.cost`, which unlike the angles does not fall as the centre drifts
 away), the optional non-linear refinement of the
-polynomial model (:mod:`.refine`), and the centre's uncertainty from the curvature of the cost, judged by
+polynomial model (:mod:`.refine`), and the centre's uncertainty from the curvature of the cost, for the refined
+model at least the delete-a-group jackknife over the lines (:meth:`_Problem.jackknife`), judged by
 :mod:`selfcal.determinacy` (the centre is a length: refused when its standard deviation exceeds 10 % of the
 image's longer side).
 
@@ -38,7 +39,7 @@ from .model import RadialModel
 from .refine import refine as refine_nonlinear
 from .refine import sampson_distances
 
-__all__ = ["line_angles", "centre_update", "search_centre", "CENTRE_NAMES"]
+__all__ = ["line_angles", "centre_update", "search_centre", "CENTRE_NAMES", "UNCERTAINTIES"]
 
 #: The parameter names of the distortion centre (lengths for :mod:`selfcal.determinacy`).
 CENTRE_NAMES = ("cx", "cy")
@@ -46,6 +47,10 @@ CENTRE_NAMES = ("cx", "cy")
 #: cost's curvature alone cannot say whether the centre is determined (0 / 0), this floor keeps a flat cost flat.
 _ANGLE_NOISE_FLOOR = 1e-6
 _WHY = "the line images show no measurable distortion, or are all radial"
+#: Groups of lines the jackknife leaves out in turn (:meth:`_Problem.jackknife`).
+_JACKKNIFE_GROUPS = 8
+#: The choices of plumbline's ``uncertainty``: the jackknife over the lines (at least), or the curvature only.
+UNCERTAINTIES = ("jackknife", "curvature")
 
 
 def line_angles(d: np.ndarray, fv: np.ndarray, starts: np.ndarray, line_of_point: np.ndarray) -> np.ndarray:
@@ -214,11 +219,40 @@ class _Problem:
             return np.diag([np.inf, np.inf])
         return 2 * sigma2 * (V / w) @ V.T * self.scale**2
 
-    def check_determined(self, c: np.ndarray, at_least: Determinacy = Determinacy.UNDETERMINED):
+    def jackknife(
+        self, c: np.ndarray, params: np.ndarray, groups: int = _JACKKNIFE_GROUPS
+    ) -> np.ndarray | None:
+        """Delete-a-group jackknife covariance (px^2, ``(2, 2)``) of the refined centre over the lines: the lines
+        dealt into ``groups`` groups, the centre and f refined again without each (from ``c``, ``params``, the
+        centre within 10 % of the image's longer side, beyond which it is undetermined anyway), and
+        ``(G - 1) / G`` times the scatter of the ``G`` centres. Unlike the curvature, which takes every point's
+        residual as independent noise, it measures what the lines' own misfit does to the centre: the points of
+        one edge chain share their errors, and a chain that is not quite a line image pulls the centre its own
+        way. ``None`` with too few lines to leave a group out (3 must stay)."""
+        L = self.ls.n_lines
+        G = min(groups, L)
+        if L - int(np.ceil(L / G)) < 3:
+            return None
+        s = self.scale
+        free = np.arange(2, params.size, 2) if self.even else None
+        trust = 0.1 * max(self.image_size) / s
+        est = []
+        for g in range(G):
+            sub = self.ls.subset(np.flatnonzero(np.arange(L) % G != g))
+            est.append(refine_nonlinear(sub, sub.points / s, c / s, params, trust=trust, free=free)[0] * s)
+        dev = np.array(est) - np.mean(est, axis=0)
+        return (G - 1) / G * dev.T @ dev
+
+    def check_determined(
+        self, c: np.ndarray, at_least: Determinacy = Determinacy.UNDETERMINED, floor: np.ndarray | None = None
+    ):
         """The centre's ``(covariance, stddev, determinacy)`` at ``c``; ``DegenerateError``
         (``Reason.UNDETERMINED_PARAMETER``, naming ``cx, cy``) when either is ``at_least`` that undetermined:
-        straight (or radial) line images are explained by a constant f wherever the centre is."""
+        straight (or radial) line images are explained by a constant f wherever the centre is. ``floor``: a
+        second covariance (the jackknife's) the result is at least as large as, in every direction."""
         cov = self.centre_covariance(c)
+        if floor is not None:
+            cov = _at_least(cov, floor)
         sd = stddev_from(cov, CENTRE_NAMES)
         values = dict(zip(CENTRE_NAMES, (float(v) for v in c), strict=True))
         levels = require_determined(sd, values, self.image_size, at_least=at_least, why=_WHY)
@@ -248,6 +282,7 @@ def search_centre(
     refine: bool = True,
     search_step: float = 4.0,
     image_size=None,
+    uncertainty: str = "jackknife",
 ) -> RadialModel:
     """Distortion function and centre from prepared lines (see :func:`selfcal.distortion.plumbline`, which
     defines the result's fields)."""
@@ -318,7 +353,15 @@ def search_centre(
         status += ", refined"
     core = {}
     if search != "none":
-        cov, sd, levels = pb.check_determined(c)
+        jack = None
+        if uncertainty == "jackknife" and refine and model != "discrete":
+            jack = pb.jackknife(c, params)
+            status += (
+                f", jackknife over {min(_JACKKNIFE_GROUPS, ls.n_lines)} groups of lines"
+                if jack is not None
+                else ""
+            )
+        cov, sd, levels = pb.check_determined(c, floor=jack)
         core = {"covariance": cov, "parameter_names": CENTRE_NAMES, "stddev": sd, "determinacy": levels}
     history.append(pb.cost(c, params))
     ang = line_angles(pb.centred(c), _rescale(pb.centred(c), fv), ls.starts, pb.line_of_point)
@@ -336,6 +379,20 @@ def search_centre(
         warnings=warnings,
         **core,
     )
+
+
+def _at_least(cov: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """The smallest covariance (in the order of positive semi-definite matrices, along the directions of
+    ``floor`` whitened by ``cov``) that is at least ``cov`` and at least ``floor``."""
+    if not np.all(np.isfinite(cov)):
+        return cov
+    try:
+        Lc = np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        return cov + floor
+    Li = np.linalg.inv(Lc)
+    w, V = np.linalg.eigh(Li @ floor @ Li.T)
+    return Lc @ (V * np.maximum(w, 1.0)) @ V.T @ Lc.T
 
 
 def image_rms(model: RadialModel, ls: LineSet) -> float:

@@ -4,10 +4,16 @@ and junctions) and :func:`lines_from_images` (the chains of one image or many th
 by a robust search), which :func:`selfcal.distortion.plumbline` then calibrates.
 
 The robust search: the division model (``f(r) = 1 + k r^2``, the first two terms of eq. 1, under which a line
-image is a circle) is scored on a grid of distortion centres and ``k`` by a truncated quadratic (MSAC) of each
-chain's Sampson image distance to its best line curve; the inliers go through plumbline (the general polynomial
-model with the centre search) and every chain is scored again under that model; the chains within
-:data:`INLIER_PX` of their curve are the line images. Builds on :mod:`.plumbline` and :mod:`.refine`.
+image is a circle) is scored on a grid of distortion centres and ``k`` (down to a 180-degree circle at half the
+half-diagonal) by a truncated quadratic (MSAC) of each chain's Sampson image distance to its best line curve,
+each chain weighted by its length (short arcs of any smooth curve fit any lens; the long line images tell the
+lenses apart); the inliers go through plumbline (the general polynomial model at that centre), and then, a few
+rounds, the chains within :data:`INLIER_PX` of their curve under the last lens go through plumbline with the
+centre search (the even polynomial) and every chain is scored again: the division model cannot follow a lens
+past 180 degrees, and chains chosen under a wrong centre only confirm it (measured on ``OcamCalib/image.jpg``:
+the longest line images, the edges of a laptop and of a sheet, 2 to 3 px off their curves under the division
+model's lens and left out, the centre then 75 px off). Each chain is thinned to points in proportion to its
+length. Builds on :mod:`.plumbline` and :mod:`.refine`.
 
 Examples
 --------
@@ -41,6 +47,10 @@ MIN_SPAN = 2.0
 #: Turning angle (degrees) over :data:`_TURN_WINDOW` points either side at which a chain is split (a corner): a
 #: line image turns far less (a fisheye's tightest line image, radius ~ 150 px, turns ~ 4 degrees over 10 px).
 _TURN_DEGREES = 25.0
+#: Spacing (px) of the points a chain is thinned to for the fits: points in proportion to length.
+_SPACING = 8.0
+#: Rounds of choosing the chains under the lens plumbline found on the last choice.
+_ROUNDS = 3
 _TURN_WINDOW = 5
 _NEIGHBOURS = ((1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1))
 
@@ -273,7 +283,7 @@ def lines_from_images(
     min_length: float | None = None,
     inlier_px: float = INLIER_PX,
     max_lines: int = 40,
-    max_points: int = 24,
+    max_points: int = 40,
     rng=0,
 ) -> list[np.ndarray]:
     """The edge chains of ``images`` that are images of straight lines through one radially symmetric lens.
@@ -291,8 +301,9 @@ def lines_from_images(
         A chain is a line image when its points' RMS Sampson distance to their line's curve, under the lens the
         search found, is at most this (pixels).
     max_lines, max_points
-        The longest ``max_lines`` line images are returned, each thinned to ``max_points`` points evenly spread
-        (bounds the cost of :func:`~selfcal.distortion.plumbline`).
+        The longest ``max_lines`` line images are returned, each thinned to one point per 8 px of its length,
+        8 to ``max_points`` points, evenly spread (a long chain weighs more; bounds the cost of
+        :func:`~selfcal.distortion.plumbline`).
     rng
         Seeds plumbline's triplet choice.
 
@@ -319,8 +330,10 @@ def lines_from_images(
     >>> len(chains), chains[0].dtype, chains[0].shape[1]
     (20, dtype('float64'), 2)
     >>> m = plumbline(chains, model="even", image_size=(256, 256))
-    >>> bool(m.rms < 0.5), m.verdict
-    (True, <Verdict.GOOD: 'good'>)
+    >>> bool(m.rms < 0.5), m.verdict, [n.code.name for n in m.warnings]
+    (True, <Verdict.WEAK: 'weak'>, ['WEAK_PARAMETER'])
+
+    (One view of one grid locates the distortion centre only weakly: the jackknife over the lines says so.)
 
     Smoothed noise (clouds) has edges but no line images:
 
@@ -341,33 +354,28 @@ def lines_from_images(
             raise InputError(
                 f"images[{k}] is {g.shape[1]}x{g.shape[0]}, images[0] {w}x{h}: one camera, one size"
             )
-    raw = []
-    for g in grays:
-        raw.extend(edge_chains(g, sigma=sigma, min_length=min_length))
+    raw = [c for g in grays for c in edge_chains(g, sigma=sigma, min_length=min_length)]
     if len(raw) < MIN_LINES:
         raise _refuse(f"{len(raw)} edge chain(s) long enough, {MIN_LINES} needed")
-    raw.sort(key=lambda c: -c.shape[0])
-    raw = raw[: 2 * max_lines]
-    chains = [_even(c, max_points) for c in raw]
+    raw, length, chains = _candidates(raw, max_lines, max_points)
     few = [_even(c, 12) for c in raw]  # the grid search scores 12 points a chain (its cost is points x nodes)
     pts = np.vstack(few)
     starts = np.cumsum([0] + [c.shape[0] for c in few[:-1]])
     lop = np.repeat(np.arange(len(few)), [c.shape[0] for c in few])
     scale = float(np.hypot(w, h)) / 2
-    # centres within 12 % of the image's size of its middle; k from strong barrel (a 180-degree circle at
-    # 0.8 half-diagonals) to mild pincushion
+    weight = length / length.mean()
+    # centres within 12 % of the image's size of its middle; k from very strong barrel (a 180-degree circle at
+    # 0.5 half-diagonals, as a fisheye whose image circle is inside the frame) to mild pincushion
     gx, gy = np.meshgrid(np.linspace(-0.12, 0.12, 5) * w, np.linspace(-0.12, 0.12, 5) * h)
     centres = np.column_stack([gx.ravel(), gy.ravel()]) + ((w - 1) / 2, (h - 1) / 2)
-    ks = np.linspace(-1.6, 0.4, 21)
-    cost, rms = _division_scores(pts, starts, lop, centres, ks, scale, 2 * inlier_px)
-    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    ks = np.linspace(-4.0, 0.4, 45)
+    i, j, rms = _division_search(pts, starts, lop, centres, ks, scale, 2 * inlier_px, weight)
     # a finer grid about the best node, half a step either way
     fx, fy = np.meshgrid(np.linspace(-1, 1, 5) * 0.03 * w, np.linspace(-1, 1, 5) * 0.03 * h)
     centres = centres[i] + np.column_stack([fx.ravel(), fy.ravel()])
     ks = ks[j] + np.linspace(-0.05, 0.05, 11)
-    cost, rms = _division_scores(pts, starts, lop, centres, ks, scale, 2 * inlier_px)
-    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
-    inl = np.flatnonzero(rms[i, j] < 2 * inlier_px)
+    i, j, rms = _division_search(pts, starts, lop, centres, ks, scale, 2 * inlier_px, weight)
+    inl = np.flatnonzero(rms < 2 * inlier_px)
     need = max(MIN_LINES, len(chains) // 10)
     if inl.size < need:
         raise _refuse(f"{inl.size} of {len(chains)} edge chains agree with one lens, {need} needed")
@@ -385,11 +393,63 @@ def lines_from_images(
         )
     except DegenerateError as exc:
         raise _refuse(f"the chains that agree with one lens are degenerate ({exc})") from None
-    good = np.flatnonzero(_chain_rms(m, chains) <= inlier_px)
+    good = _reselect(m, chains, inlier_px, max_lines, (w, h), rng)
     if good.size < need:
         raise _refuse(f"{good.size} of {len(chains)} edge chains are line images of one lens, {need} needed")
     _check_span(raw, good, w, h)
-    return [raw[t] if raw[t].shape[0] <= max_points else chains[t] for t in good[:max_lines]]
+    return [chains[t] for t in good[:max_lines]]
+
+
+def _division_search(pts, starts, lop, centres, ks, scale, tol, weight):
+    """The best node ``(centre index, k index, per-chain RMS there)`` of :func:`_division_scores`, each chain's
+    truncated cost weighted by its length: short arcs of any smooth curve fit any lens, and must not outvote
+    the long line images that tell the lenses apart."""
+    rms = _division_scores(pts, starts, lop, centres, ks, scale, tol)[1]
+    cost = np.sum(np.minimum(rms**2, tol**2) * weight, axis=-1)
+    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    return i, j, rms[i, j]
+
+
+def _length(c: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(c, axis=0).T).sum())
+
+
+def _candidates(raw, max_lines: int, max_points: int):
+    """The ``2 max_lines`` chains of the most points, their lengths (px) and the chains thinned for the fits: points in
+    proportion to length (one per :data:`_SPACING` px, 8 to ``max_points``), a long chain being the stronger
+    evidence of the lens."""
+    raw = sorted(raw, key=lambda c: -c.shape[0])[: 2 * max_lines]  # sub-pixel edge points: ~1 a pixel
+    length = np.array([_length(c) for c in raw])
+    chains = [_even(c, int(np.clip(n / _SPACING, 8, max_points))) for c, n in zip(raw, length, strict=True)]
+    return raw, length, chains
+
+
+def _reselect(model, chains, inlier_px, max_lines, size, rng, rounds: int = _ROUNDS):
+    """The chains within ``inlier_px`` of their curve under ``model``, then, :data:`_ROUNDS` times, under
+    plumbline (the even polynomial with the centre search) on the longest ``max_lines`` of them: the division
+    model's node is only a start (it cannot follow a lens past 180 degrees, and its centre is on a coarse
+    grid), and chains chosen under a wrong centre would only confirm it. Stops when the choice repeats or
+    the search is refused (the last choice stands)."""
+    good = np.flatnonzero(_chain_rms(model, chains) <= inlier_px)
+    for _ in range(rounds):
+        if good.size < MIN_LINES:
+            break
+        try:
+            model = plumbline(
+                [chains[t] for t in good[:max_lines]],
+                model="even",
+                centre=model.centre,
+                image_size=size,
+                rng=rng,
+                uncertainty="curvature",
+            )
+        except DegenerateError:
+            break
+        again = np.flatnonzero(_chain_rms(model, chains) <= inlier_px)
+        if np.array_equal(again[:max_lines], good[:max_lines]):
+            break
+        good = again
+    return good
 
 
 def render_grid(camera, size: tuple[int, int], *, spacing: float = 0.25, tilt=(0.0, 0.0)) -> np.ndarray:

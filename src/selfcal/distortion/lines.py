@@ -50,6 +50,16 @@ class LineSet:
         counts = np.diff(np.append(self.starts, self.points.shape[0]))
         return np.repeat(np.arange(self.n_lines), counts)
 
+    def subset(self, keep) -> LineSet:
+        """The lines ``keep`` (indices, increasing) with their points and triplets (for resampling over lines)."""
+        keep = np.asarray(keep, dtype=np.int64)
+        lop = self.line_of_point
+        mask = np.isin(lop, keep)
+        new_index = np.cumsum(mask) - 1  # old point index -> new point index (for the kept points)
+        counts = np.bincount(lop, minlength=self.n_lines)[keep]
+        trip = self.triplets[mask[self.triplets[:, 0]]]
+        return LineSet(self.points[mask], np.cumsum(np.append(0, counts[:-1])), new_index[trip])
+
 
 def prepare_lines(lines, *, min_separation: float | None = None, max_triplets: int = 400, rng=0) -> LineSet:
     """Validate ``lines`` (a sequence of ``(n_i, 2)`` pixel arrays, ``n_i >= 3``) and choose the triplets.

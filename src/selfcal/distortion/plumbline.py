@@ -14,7 +14,7 @@ from threadpoolctl import threadpool_limits
 
 from .._validate import as_points, check_choice
 from ..errors import InputError
-from .centre import search_centre
+from .centre import UNCERTAINTIES, search_centre
 from .lines import MODELS, prepare_lines
 from .model import RadialModel
 
@@ -45,6 +45,7 @@ def plumbline(
     min_separation: float | None = None,
     max_triplets: int = 400,
     rng=0,
+    uncertainty: str = "jackknife",
 ) -> RadialModel:
     """Calibrate a general radially symmetric camera from line images (Tardif–Sturm–Roy, section 4).
 
@@ -81,12 +82,19 @@ def plumbline(
         pixel, eq. 2); the smoothness prior is scaled to be the same. Default 4.
     min_separation, max_triplets, rng
         Triplet selection (see :func:`prepare_lines`).
+    uncertainty : {"jackknife", "curvature"}
+        The centre's covariance: from the curvature of the geometric cost (every point's residual taken as
+        independent noise), and, with ``"jackknife"`` (the default) on the refined polynomial (or even) model,
+        at least the delete-a-group jackknife over the lines (8 groups, each left out in turn and the centre
+        refined again): edge chains share their errors along their length, and a chain that is not quite a
+        line image pulls the centre its own way, which the curvature does not see (measured on
+        ``OcamCalib/image.jpg``: the curvature said ±3.5 px for a centre 75 px off). Costs 8 refinements.
 
     Returns
     -------
     RadialModel
         The model with the result core (see :class:`RadialModel`): with a centre search, ``covariance``,
-        ``stddev`` and ``determinacy`` of ``("cx", "cy")`` from the curvature of the geometric cost (``{}``
+        ``stddev`` and ``determinacy`` of ``("cx", "cy")`` (see ``uncertainty``; ``{}``
         with ``centre_search="none"``); ``rms`` in pixels, the RMS first-order (Sampson) image distance of the
         points to the curves their lines' best planes project to; ``verdict`` (``WEAK`` when the centre is
         weakly determined) and ``warnings``; beside them ``line_residuals`` (angles, radians, per line),
@@ -132,6 +140,7 @@ def plumbline(
         raise InputError(f"search_step must be in (0, 64] px, got {search_step}")
     if not (np.isfinite(smoothness) and smoothness >= 0):
         raise InputError(f"smoothness must be >= 0, got {smoothness}")
+    check_choice(uncertainty, UNCERTAINTIES, "uncertainty")
     ls = prepare_lines(lines, min_separation=min_separation, max_triplets=max_triplets, rng=rng)
     searching = centre_search != "none"
     min_lines = 3 if searching else 2
@@ -166,4 +175,5 @@ def plumbline(
             refine=bool(refine),
             search_step=float(search_step),
             image_size=image_size,
+            uncertainty=uncertainty,
         )
