@@ -73,7 +73,9 @@ class RotatingResult:
     lens : :class:`selfcal.lens.LensModel` of frame 0, refined with the intrinsics by ``"ml"`` (``PINHOLE``
         without a lens); its ``reasons`` are the choice's evidence (:class:`selfcal.reasons.Note`, one line per
         candidate; :mod:`selfcal.rotating.lens_fit`). The intrinsics are those of the pinhole behind the lens:
-        a matched pixel ``x`` of frame k is ``selfcal.lens.distort_pixels`` of its ray's pinhole pixel.
+        a matched pixel ``x`` of frame k is ``selfcal.lens.distort_pixels`` of its ray's pinhole pixel (through
+        an ``OPENCV_FISHEYE`` lens, the fisheye branch of a wide view, ``K_k [fisheye_project(ray), 1]``: rays
+        past 90 degrees too).
     frame_lenses : one :class:`selfcal.lens.LensModel` per frame (all equal unless ``lens_variation`` varies).
     lens_variation : how ``k1`` follows the zoom: ``"shared"``, ``"inverse-focal"`` or ``"per-frame"``
         (:data:`selfcal.rotating.refine.LENS_VARIATIONS`).
@@ -299,8 +301,8 @@ def calibrate(
     max_rms : refinement RMS (pixels) above which the verdict is ``Verdict.INCONSISTENT``.
     lens : the radial lens the ``"ml"`` refinement estimates with the intrinsics (the matches are then distorted
         pixels): ``"none"`` (a pinhole, default), a rung of :data:`selfcal.lens.LENS_CHOICES` (``"k1"``,
-        ``"k1k2"``, ``"k1k2k3"``) or ``"auto"`` (climb the ladder, chosen by BIC; see
-        :mod:`selfcal.rotating.lens_fit`).
+        ``"k1k2"``, ``"k1k2k3"``) or ``"auto"`` (climb the ladder, chosen by BIC, and for a wide view the
+        fisheye branch, ``OPENCV_FISHEYE``, whose rays may pass 90 degrees; see :mod:`selfcal.rotating.lens_fit`).
     lens_variation : how ``k1`` follows the zoom: ``"shared"``, ``"inverse-focal"`` (``k1 = a + b / f``),
         ``"per-frame"``, or ``"auto"`` (default: the shared lens, and on a zoom both others, chosen by BIC).
 

@@ -5,7 +5,8 @@ direction per scene point. Three error functions, minimised with ``scipy.optimiz
 
 
 - ``"ml"``: reprojection error of the matches in every frame (maximum likelihood under Gaussian pixel noise;
-  each scene point is parametrised by its noise-free position in frame 0, i.e. the ray ``K_0^-1 [u, 1]``);
+  each scene point is parametrised by its noise-free position in frame 0, i.e. the ray ``K_0^-1 [u, 1]``; through
+  a fisheye lens by a unit bearing vector instead, :class:`_FisheyeProblem`, so rays past 90 degrees refine);
 - ``"weighted"``: the homographies' entries whitened by their covariances;
 - ``"transfer"``: transfer error of a grid of frame-0 points through the model's homography against the measured
   one (a geometric error when only the homographies are known).
@@ -24,7 +25,15 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
-from ..lens import distort, distort_jacobian, distort_pixels, undistort_pixels
+from ..lens import (
+    distort,
+    distort_jacobian,
+    distort_pixels,
+    fisheye_project,
+    fisheye_project_jacobian,
+    fisheye_rays,
+    undistort_pixels,
+)
 from .params import matrices_from_params
 
 __all__ = ["Refined", "refine", "observations", "LENS_VARIATIONS", "coefficient_covariances"]
@@ -62,6 +71,9 @@ class Refined:
     noise_variance: float = 0.0
     #: the model ``p`` belongs to (:data:`selfcal.rotating.params.MODELS`)
     model: str = ""
+    #: ``"ml"`` through the fisheye lens (``fisheye=True``): ``coefficients`` are its first ``n_k``
+    #: Kannala-Brandt ones, ``points`` is ``None`` and ``rays`` every scene point's unit direction (frame 0)
+    rays: np.ndarray | None = None
 
 
 class _Model:
@@ -306,6 +318,113 @@ class _MLProblem:
         return csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
+class _FisheyeProblem(_MLProblem):
+    """:class:`_MLProblem` through the fisheye lens (:func:`selfcal.lens.fisheye_project`, one shared lens):
+    each scene point is a unit bearing vector, not a pinhole point of frame 0, so rays at and past 90 degrees
+    refine. Point ``i``'s two unknowns ``u_i`` are its pinhole coordinates in a frame ``Q_i`` of its own (fixed,
+    its start direction along ``Q_i``'s z axis): ``d_i ~ Q_i [u_i, 1]``, so ``u_i`` stays near 0 wherever the
+    ray points. Residuals ``K_k[:2] [fisheye(R_k d_i), 1] - x``: the ray of frame 0 turned by ``R_k`` into
+    frame k and projected through its ``K_k`` and the lens (a pixel of frame i maps to frame j by
+    ``R_j R_i^T``); the intrinsics do not enter the rays.
+    """
+
+    def __init__(self, mdl, lens, n_p, n_w, n_u, point_of, frame, obs, Q):
+        super().__init__(mdl, lens, n_p, n_w, n_u, point_of, frame, obs)
+        self.Q = Q
+
+    def _rays(self, u, R, rows):
+        """Camera-frame rays ``(o, 3)`` of the observations ``rows`` of one frame (rotation ``R``)."""
+        h = np.concatenate([u[self.point_of[rows]], np.ones((rows.stop - rows.start, 1))], axis=1)
+        return np.einsum("ij,ojk,ok->oi", R, self.Q[self.point_of[rows]], h), h
+
+    def predicted(self, x):
+        p, l, w, u = self._split(x)
+        _, R = self.mdl.homographies(p, w)
+        K = self.mdl.matrices(p)
+        y = np.empty_like(self.obs)
+        for k, sl in enumerate(self.slices):
+            rays, _ = self._rays(u, R[k], sl)
+            y[sl] = fisheye_project(rays, l) @ K[k, :2, :2].T + K[k, :2, 2]
+        return y
+
+    def jacobian(self, x):
+        p, l, w, u = self._split(x)
+        n_p, n = self.n_p, len(w)
+        _, R = self.mdl.homographies(p, w)
+        K = self.mdl.matrices(p)
+        step = 1e-6 * np.maximum(1.0, np.abs(w))
+        dR = np.zeros((n + 1, 3, 3, 3))  # dR[k, j]: d R_k / d w_k[j]
+        for j in range(3):
+            e = np.zeros_like(w)
+            e[:, j] = step[:, j]
+            dR[1:, j] = (_rodrigues(w + e) - _rodrigues(w - e)) / (2 * step[:, j, None, None])
+        n_o = len(self.frame)
+        dp = np.zeros((n_o, 2, n_p))
+        dl = np.zeros((n_o, 2, self.lens.n_l))
+        dw = np.zeros((n_o, 2, 3))
+        du = np.zeros((n_o, 2, 2))
+        for f, sl in enumerate(self.slices):
+            if sl.stop == sl.start:
+                continue
+            rays, h = self._rays(u, R[f], sl)
+            xd = fisheye_project(rays, l)
+            Jr, Jk = fisheye_project_jacobian(rays, l)
+            Kl = K[f, :2, :2]
+            KJ = Kl @ Jr  # (o, 2, 3) d pixel / d ray
+            Qh = np.einsum("ojk,ok->oj", self.Q[self.point_of[sl]], h)  # the frame-0 ray
+            du[sl] = KJ @ R[f] @ self.Q[self.point_of[sl]][:, :, :2]
+            if f:
+                dw[sl] = np.einsum("oai,jik,ok->oaj", KJ, dR[f], Qh)
+            dl[sl] = Kl @ Jk
+            z = np.zeros(len(xd))
+            one = np.ones(len(xd))
+            dK = np.stack(  # d pixel / d (fx, fy, skew, cx, cy)
+                [
+                    np.stack([xd[:, 0], z], 1),
+                    np.stack([z, xd[:, 1]], 1),
+                    np.stack([xd[:, 1], z], 1),
+                    np.stack([one, z], 1),
+                    np.stack([z, one], 1),
+                ],
+                axis=2,
+            )
+            dp[sl] = dK @ self.G[:, f, _K_ROWS, _K_COLS].T
+        data = np.concatenate([dp, dl, dw, du], axis=2).ravel()
+        return csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+
+def _frames_along(d) -> np.ndarray:
+    """``(M, 3, 3)`` rotations whose third column is the unit vector ``d`` (M, 3): each point's own frame."""
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    a = np.where(np.abs(d[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(a, d)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    return np.stack([e1, np.cross(d, e1), d], axis=2)
+
+
+def _rays_from(mdl, p, w, k, frame, point_of, obs, n_u, fallback) -> np.ndarray:
+    """``(n_u, 3)`` start of every point's unit direction (frame 0): its first observation through frame
+    ``f``'s ``K`` and the fisheye lens ``k``, turned back by ``R_f^T``; ``fallback`` (n_u, 3) where the lens
+    images no ray there."""
+    first = np.unique(point_of, return_index=True)[1]
+    _, R = mdl.homographies(p, w)
+    K = mdl.matrices(p)
+    d = fallback.copy()
+    for f in np.unique(frame[first]):
+        rows = first[frame[first] == f]
+        h = np.column_stack([obs[rows], np.ones(len(rows))]) @ np.linalg.inv(K[f]).T
+        r = fisheye_rays(h[:, :2], k) @ R[f]
+        ok = np.isfinite(r).all(axis=1)
+        d[point_of[rows[ok]]] = r[ok]
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _unit_rays(prob, u) -> np.ndarray:
+    """``(n_u, 3)`` unit frame-0 directions of the fisheye problem's points ``u``."""
+    d = np.einsum("mjk,mk->mj", prob.Q, np.column_stack([u, np.ones(len(u))]))
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
 def _rodrigues(w):
     """Rotation matrices (N, 3, 3) of rotation vectors (N, 3); called in every residual evaluation, so numpy
     instead of scipy's per-call overhead."""
@@ -380,14 +499,28 @@ def _normal_blocks(J, n_cam):
 def _reduced(A, Bb, Dblk, lam):
     """The reduced camera matrix ``S = A' - B D'^-1 B^T`` with Marquardt damping ``lam`` of both diagonals;
     also ``B D'^-1`` and ``D'^-1``."""
-    D = Dblk + lam * Dblk * np.eye(2)
-    try:
-        Di = np.linalg.inv(D)
-    except np.linalg.LinAlgError:  # a point its views no longer constrain (a false match run off): no pull
-        Di = np.linalg.pinv(D)
+    Di = _block_inverse(Dblk + lam * Dblk * np.eye(2))
     BDi = np.einsum("cmi,mij->cmj", Bb, Di)
     n_cam = len(A)
     return A + lam * np.diag(np.diag(A)) - BDi.reshape(n_cam, -1) @ Bb.reshape(n_cam, -1).T, BDi, Di
+
+
+def _block_inverse(D) -> np.ndarray:
+    """Inverses of the points' 2x2 blocks ``(M, 2, 2)``; a block its views no longer constrain (a point run off
+    to where its image barely moves, measured: a polynomial lens fitted to a fisheye, condition 1e32) gets the
+    pseudo-inverse of its eigenvalues above 1e-12 of its largest: no pull, instead of an inverse of 1e30
+    entries whose reduced camera matrix the SVD of the covariance could not take."""
+    det = D[:, 0, 0] * D[:, 1, 1] - D[:, 0, 1] * D[:, 1, 0]
+    scale = np.abs(D).max(axis=(1, 2))
+    ok = np.isfinite(det) & (det > 1e-12 * scale**2)
+    Di = np.zeros_like(D)
+    Di[ok] = np.linalg.inv(D[ok])
+    if not ok.all():
+        evals, evecs = np.linalg.eigh(np.nan_to_num(D[~ok]))
+        keep = evals > 1e-12 * np.maximum(evals.max(axis=1, keepdims=True), 1e-300)
+        inv = np.where(keep, 1.0 / np.where(keep, evals, 1.0), 0.0)
+        Di[~ok] = np.einsum("mij,mj,mkj->mik", evecs, inv, evecs)
+    return Di
 
 
 def _schur_lm(fun, jac, x0, n_cam, max_iter=MAX_ML_ITER):
@@ -490,6 +623,7 @@ def refine(
     lens: tuple[int, str] = (0, "shared"),
     start: Refined | None = None,
     max_iter: int = MAX_ML_ITER,
+    fisheye: bool = False,
 ) -> Refined:
     """Minimise the error ``kind`` (``"ml"``, ``"weighted"`` or ``"transfer"``) from ``p0``, ``R0`` (N+1, 3, 3).
 
@@ -499,7 +633,10 @@ def refine(
     ``"ml"`` only: ``lens = (n_k, variation)`` estimates ``n_k`` radial coefficients varying as ``variation``
     (:data:`LENS_VARIATIONS`) says; ``start``, a simpler ``"ml"`` fit of the same matches, warm-starts the
     parameters, the points (``start.points``; ``None``: the frame-0 matches undistorted by its lens) and the
-    lens (``p0``, ``R0`` are then ignored); ``max_iter``: of its Levenberg–Marquardt.
+    lens (``p0``, ``R0`` are then ignored); ``max_iter``: of its Levenberg–Marquardt. ``fisheye``: the lens is
+    the fisheye one (:class:`_FisheyeProblem`, ``n_k`` coefficients, shared), the points unit rays (from
+    ``start.rays``, else each point's first observation through the start's ``K`` and its ``coefficients`` as
+    the fisheye lens).
     """
     if start is not None:
         p0, R0 = start.p, start.R
@@ -510,14 +647,23 @@ def refine(
 
     if kind == "ml":
         frame, point_of, obs, n_u = observations(matches)
-        lm = _Lens(lens[0], lens[1], n_frames)
-        ml = _MLProblem(mdl, lm, n_p, n_w, n_u, point_of, frame, obs)
+        lm = _Lens(lens[0], "shared" if fisheye else lens[1], n_frames)
         l0, C0, u_start = lm.start(()), None, None
         if start is not None:
             u_start, C0 = start.points, start.coefficients
             l0 = lm.start(C0[0] if C0 is not None else ())
             if C0 is not None and C0.shape[1] and lm.variation == "per-frame":
                 l0[:n_frames] = C0[:, 0]
+        if fisheye:
+            d0 = start.rays if start is not None and start.rays is not None else None
+            if d0 is None:  # each point from its first observation, through the start's K and fisheye lens
+                flat = _points_from(mdl, p0, w0.reshape(-1, 3), None, frame, point_of, obs, n_u)
+                fallback = np.column_stack([flat, np.ones(n_u)]) @ np.linalg.inv(mdl.matrices(p0)[0]).T
+                d0 = _rays_from(mdl, p0, w0.reshape(-1, 3), l0, frame, point_of, obs, n_u, fallback)
+            ml = _FisheyeProblem(mdl, lm, n_p, n_w, n_u, point_of, frame, obs, _frames_along(d0))
+            u_start = np.zeros((n_u, 2))
+        else:
+            ml = _MLProblem(mdl, lm, n_p, n_w, n_u, point_of, frame, obs)
         if u_start is None:  # each point from its first observation, through the start's lens
             u_start = _points_from(mdl, p0, w0.reshape(-1, 3), C0, frame, point_of, obs, n_u)
         # Small dense products in a loop: threaded BLAS only oversubscribes the cores (seconds on a loaded machine).
@@ -578,11 +724,12 @@ def refine(
             lens_params=l.copy(),
             coefficients=lm.coefficients(l, mdl.matrices(p)),
             joint_covariance=joint,
-            points=u.copy(),
+            points=None if fisheye else u.copy(),
             ssr=ssr,
             n_residuals=int(r.size),
             noise_variance=s2,
             model=model,
+            rays=_unit_rays(ml, u) if fisheye else None,
         )
     _, R = mdl.homographies(sol.x[:n_p], sol.x[n_p : n_p + n_w].reshape(-1, 3))
     # whitened residuals; for "transfer" the covariance a unit (conditioned) noise would give

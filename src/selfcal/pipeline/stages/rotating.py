@@ -181,8 +181,8 @@ def _test_square_pixels(rr, Hs, size, ml, lens):
     same lens rung and variation) by :func:`selfcal.lens.bic_choice` on the refined residuals: ``(result, model,
     why)``; the free aspect must earn its parameters."""
     rung = (
-        next((k for k, v in LENS_CHOICES.items() if v == rr.lens.model), "none") if lens != "none" else "none"
-    )
+        next((k for k, v in LENS_CHOICES.items() if v == rr.lens.model), "auto") if lens != "none" else "none"
+    )  # "auto" for the fisheye branch, which no polynomial rung names
     try:
         free = rotating.calibrate(
             Hs,
@@ -233,7 +233,7 @@ def _missing_lens(rr, Hs, size, ml, model, aspect) -> DegenerateError | None:
 
 def _pinhole(x, K, lens):
     """Pixels ``x`` of a frame through ``lens`` (a ``selfcal.lens.LensModel`` or None) as its pinhole ``K``'s."""
-    return x if lens is None or not lens.params else undistort_pixels(x, K, lens.params)
+    return x if lens is None or not lens.params else undistort_pixels(x, K, lens)
 
 
 def _transfer_errors(pairs, views, Hs_model, frames=None, lenses=None) -> np.ndarray:
