@@ -2,8 +2,13 @@
 neighbours; selfcal's path, views registered, focal error and time, with COLMAP (pycolmap) on the same images.
 
 Usage: ``python benchmarks/courtyard.py [--quick] [--json PATH] [--no-colmap]``. ``--quick`` runs one seed (the
-full run five); each selfcal run takes minutes on a loaded 2-core machine (the lens ladder of a 16-view bundle
-adjustment).
+full run five); each selfcal run takes minutes on a loaded 2-core machine (the rotating path's attempt, the
+view-by-view start, the lens ladder of a 16-view bundle adjustment).
+
+Measured (``--quick``, seed 0, a loaded 2-core machine): selfcal falls back from the rotating path to the moving
+path, registers 16/16, f +0.12 % at a stated 0.12 % (0.45 px), principal point 0.37 px off, pinhole chosen, 1352 s
+wall; COLMAP 16/16 with the focal 54.8 % off in 160 s. The moving stage alone on seed 1's matches is still 4 % off
+(f 368 +-12 px, a weak-parameter note: the loop's closure keeps 4-7 degrees of drift).
 """
 
 from __future__ import annotations

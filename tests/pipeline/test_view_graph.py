@@ -68,20 +68,20 @@ def test_a_view_that_cannot_be_registered_is_dropped_and_named(groups_result):
 @pytest.fixture(scope="module")
 def courtyard():
     """The rendered courtyard walk (16 views round four facades) and selfcal's answer in auto mode (or its
-    refusal), timed."""
+    refusal), with its CPU seconds (the wall clock of a loaded shared machine says little)."""
     seq = courtyard_sequence(0, n_points=50)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     try:
         r = selfcal.calibrate(list(seq.images), progress=False, seed=0)
     except selfcal.SelfCalError as exc:
         r = exc
-    return seq, r, time.perf_counter() - t0
+    return seq, r, time.process_time() - t0
 
 
 @pytest.mark.slow
 def test_courtyard_is_right_or_refused(courtyard):
     """Never confidently wrong: an answer holds the truth within 3 stated sigma and 1 %, a refusal names the
-    parameter (measured on seed 0: refused, fy 440.5 +-27.2 px for a true 384, over the 5 % bound)."""
+    parameter (before the view-by-view start, seed 0 was refused: fy 440.5 +-27.2 px for a true 384)."""
     seq, r, seconds = courtyard
     assert seconds < 900
     if isinstance(r, selfcal.DegenerateError):
@@ -93,12 +93,10 @@ def test_courtyard_is_right_or_refused(courtyard):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 11's goal, not met: measured on seed 0 the moving path refuses (fy 440.5 +-27.2 px, true 384; "
-    "with the view jackknife it answered fx +11.9 % at a stated 3.7 %)",
-)
 def test_courtyard_takes_the_moving_path_registers_every_view_within_0_3_percent(courtyard):
+    """Issue 11's goal (measured on seed 0: the rotating path refuses, the moving path answers f 384.46 +-0.45 px
+    for a true 384, square pixels and a pinhole chosen, all 16 views; seed 1 is still 4 % off, see the
+    benchmark)."""
     seq, r, _ = courtyard
     assert not isinstance(r, Exception) and r.method == "moving"
     assert sorted(int(v) for v in r.diagnostics.views) == list(range(len(seq.images)))

@@ -8,8 +8,9 @@ calibrated and the other views named in a ``Reason.NO_OVERLAP`` note. The initia
 by general pairs; the others are registered onto it (``selfcal.motion.register_views``: PnP with the refined
 intrinsics and lens, triangulation), then one bundle adjustment covers every registered view; a view that cannot
 be registered is named in a ``Reason.TOO_FEW`` note and left out. A walk among planar facades, where too few
-pairs are general for the Kruppa equations, starts from the focal length whose pinhole bundle adjustment fits
-best (:data:`PLANAR_START_FOCALS`; views of several planes, or of one plane from several poses, determine the
+pairs are general for the Kruppa equations, is registered one view at a time, each followed by a pinhole bundle
+adjustment that refines the focal, from several first pairs and focal lengths (:data:`PLANAR_START_FOCALS`),
+the start that fits best going on (views of several planes, or of one plane from several poses, determine the
 intrinsics once bundle-adjusted).
 
 Pixels as OpenCV; ``x2^T F x1 = 0``; a camera maps ``X`` to ``x ~ K (R X + t)``.
@@ -17,6 +18,7 @@ Pixels as OpenCV; ``x2^T F x1 = 0``; a camera maps ``X`` to ``x ~ K (R X + t)``.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import cv2
@@ -475,8 +477,13 @@ def _final_bundle(obs_all, placed, Rs, ts, X, K, free, options, lens_option, siz
 
 #: Focal lengths (in image widths) the start of a plane-dominated walk is tried from (see :func:`_planar_start`).
 PLANAR_START_FOCALS = (0.5, 0.7, 1.0, 1.5)
-#: The start's bundle adjustments take this many tracks (the longest of each view) and evaluations.
-PLANAR_START_TRACKS, PLANAR_START_NFEV = 300, 25
+#: Each start grows to this many views; the one that fits best goes on to every view.
+PLANAR_PROBE_VIEWS = 6
+#: The start's focal is refined once this many views are placed (fewer do not determine it).
+PLANAR_FOCAL_VIEWS = 4
+#: The start's bundle adjustments take this many tracks (the longest of each view) and evaluations; where that
+#: leaves a view without inliers (closing a loop: the views at its two ends have drifted apart), the second.
+PLANAR_START_BUDGETS = ((300, 15), (1000, 50))
 
 
 def _planar_walk(corr, matches, edges, component, options, size, reasons, warnings, bar) -> MovingStage:
@@ -491,14 +498,14 @@ def _planar_walk(corr, matches, edges, component, options, size, reasons, warnin
     inl = {(p.i, p.j): matches[(p.i, p.j)][mask] for p, mask in edges if p.i in component}
     obs_all = build_tracks(corr.keypoints, inl, min_length=2)
     with bar.stage("start from the homographies"):
-        found = _planar_start(obs_all, component, edges, free, size)
+        found = _planar_start(obs_all, component, edges, size)
     if found is None:
         raise DegenerateError(
             "a moving camera among planes: no focal length places three views from the pairs' homographies "
             "(too few general pairs for the Kruppa equations); give --focal-guess",
             code=Reason.TOO_FEW,
         )
-    K, Rs, ts, X, placed, _ = found
+    K, Rs, ts, placed, _ = found
     # the start's adjustment held a few tracks: every track of the registered views, triangulated at its poses,
     # and a longer pinhole adjustment before the lens ladder (which starts from it)
     X = motion.triangulate(obs_all[placed], motion.projection_matrices(K, Rs[placed], ts[placed]))
@@ -513,8 +520,9 @@ def _planar_walk(corr, matches, edges, component, options, size, reasons, warnin
     X = motion.triangulate(obs_all[placed], motion.projection_matrices(K, Rs[placed], ts[placed]))
     reasons.append(
         f"{len(placed)} views joined mostly by homographies (planes seen by the moving camera, too few general "
-        "pairs for the Kruppa equations): started from the focal length whose pinhole bundle adjustment fits "
-        f"best among {', '.join(f'{r:g}' for r in PLANAR_START_FOCALS)} image widths ({K.fx:.1f} px after it)"
+        "pairs for the Kruppa equations): registered one at a time, each followed by a pinhole bundle adjustment, "
+        f"from the start among {', '.join(f'{r:g}' for r in PLANAR_START_FOCALS)} image widths that fit "
+        f"{PLANAR_PROBE_VIEWS} views best ({K.fx:.1f} px after it)"
     )
     lens_option = "auto" if options.distortion == "auto" else "none"
     rest = [v for v in component if v not in placed]
@@ -530,20 +538,53 @@ def _planar_walk(corr, matches, edges, component, options, size, reasons, warnin
     return _answer(fit, placed, reasons, warnings, options, "homographies", True, (), None)
 
 
-def _planar_start(obs_all, component, edges, free, size):
+@dataclass(frozen=True)
+class _Growth:
+    """A start being grown view by view: the intrinsics, the poses (by view, NaN where not placed; in the gauge
+    of the first placed view), the views placed in order, those that failed, and the RMS of the last
+    adjustment."""
+
+    K: Intrinsics
+    Rs: np.ndarray
+    ts: np.ndarray
+    placed: tuple
+    failed: tuple
+    rms: float
+
+
+def _planar_start(obs_all, component, edges, size):
     """A start where too few pairs have a general epipolar geometry for the Kruppa equations but homographies
     join the views (planar facades seen by a moving camera, which determine the intrinsics once several planes
-    or views are bundle-adjusted): for each focal of :data:`PLANAR_START_FOCALS`, the best-supported pair's
-    essential matrix, every other view registered by PnP, and a pinhole bundle adjustment; the lowest RMS
-    wins. Returns ``(K, Rs, ts, X, placed, rms)`` or None when no focal places three views."""
-    best = None
-    p = max((e for e, _ in edges if e.i in component and e.j in component), key=lambda e: e.n_inliers)
-    a, b = p.i, p.j
-    both = np.all(np.isfinite(obs_all[[a, b]]), axis=(0, 2))
-    if both.sum() < 8:
-        return None
+    or views are bundle-adjusted). From the best-supported pair and the best-supported general pair (if
+    another), at each focal of :data:`PLANAR_START_FOCALS` (square pixels, principal point at the centre): the
+    pair's essential matrix, then views added one at a time (:func:`_grow_start`) up to
+    :data:`PLANAR_PROBE_VIEWS`; the start that fits best (lowest RMS, fewer views placed counting against it)
+    goes on to every view. Returns ``(K, Rs, ts, placed, score)`` or None when no start places three views.
+
+    Why one at a time with re-refinement (measured on the courtyard walk, ``courtyard_sequence(0)``, true
+    focal 384 px): registered all at once from one start, the views drifted by up to 38 degrees round the loop
+    and the bundle adjustment settled at fx 9.7 % off (RMS 0.34 px; the truth's 0.13 px). Grown one at a time
+    with the focal refined from the fourth view on, the starts came to the truth's basin or stayed in a wrong
+    one depending on the pair and the focal (after six views: 0.123 px from the best pair at 1.67 times the
+    focal, 0.14-0.16 px from the general pair at 0.83, 1.17 and 2.5 times but 0.50 px at 1.67, 0.24 px from the
+    best pair at 1.17 times):
+    hence several starts, judged on their fit.
+    """
+    # The first pair: the best-supported one, and the best-supported general one (the essential matrix of a pair
+    # dominated by one plane has two solutions, and recoverPose may keep the wrong one).
+    inside = [e for e, _ in edges if e.i in component and e.j in component]
+    general = [e for e in inside if e.configuration is Configuration.GENERAL]
+    top = max(inside, key=lambda e: e.n_inliers)
+    firsts = {(top.i, top.j)}
+    if general:
+        best_general = max(general, key=lambda e: e.n_inliers)
+        firsts.add((best_general.i, best_general.j))
     V = obs_all.shape[0]
-    for ratio in PLANAR_START_FOCALS:
+    probes = []
+    for (a, b), ratio in itertools.product(sorted(firsts), PLANAR_START_FOCALS):
+        both = np.all(np.isfinite(obs_all[[a, b]]), axis=(0, 2))
+        if both.sum() < 8:
+            continue
         f = ratio * size[0]
         K = Intrinsics(f, f, *centre(size))
         x1, x2 = obs_all[a, both], obs_all[b, both]
@@ -553,38 +594,87 @@ def _planar_start(obs_all, component, edges, free, size):
         _, R, t, _ = cv2.recoverPose(E, x1, x2, K.K, mask=mask)
         Rs, ts = np.full((V, 3, 3), np.nan), np.full((V, 3), np.nan)
         Rs[a], ts[a], Rs[b], ts[b] = np.eye(3), np.zeros(3), R, t.ravel()
-        P = motion.projection_matrices(K, Rs[[a, b]], ts[[a, b]])
-        X = np.full((obs_all.shape[1], 3), np.nan)
-        X[both] = motion.triangulate(obs_all[[a, b]][:, both], P)
+        grown = _refine_start(obs_all, _Growth(K, Rs, ts, (a, b), (), np.inf), size)
+        if grown is None:
+            continue
+        grown = _grow_start(obs_all, component, grown, min(PLANAR_PROBE_VIEWS, len(component)), size)
+        if len(grown.placed) >= 3:
+            probes.append(grown)
+    if not probes:
+        return None
+
+    def score(g):  # a start that places fewer views is worse
+        return g.rms * (1.0 + (min(PLANAR_PROBE_VIEWS, len(component)) - len(g.placed)))
+
+    best = _grow_start(obs_all, component, min(probes, key=score), len(component), size)
+    return best.K, best.Rs, best.ts, sorted(best.placed), best.rms * (1.0 + len(component) - len(best.placed))
+
+
+def _grow_start(obs_all, component, g: _Growth, until: int, size) -> _Growth:
+    """Add the views of ``component`` to ``g`` one at a time until ``until`` are placed or none can be: the
+    view seeing the most triangulated points is placed by PnP at the current intrinsics, then the placed views
+    are bundle-adjusted (:func:`_refine_start`); a view that fails (PnP, or its adjustment) is tried again
+    after the next one is placed."""
+    failed = list(g.failed)
+    seen = np.all(np.isfinite(obs_all), axis=2)
+    while len(g.placed) < until:
+        todo = [v for v in component if v not in g.placed and v not in failed]
+        if not todo:
+            break
+        idx = sorted(g.placed)
+        X = motion.triangulate(obs_all[idx], motion.projection_matrices(g.K, g.Rs[idx], g.ts[idx]))
+        known = np.all(np.isfinite(X), axis=1)
+        v = max(todo, key=lambda u: int(np.sum(seen[u] & known)))
+        sel = sorted([*g.placed, v])
         try:
-            reg = motion.register_views(obs_all[component], K, Rs[component], ts[component], X)
+            reg = motion.register_views(obs_all[sel], g.K, g.Rs[sel], g.ts[sel], X)
         except DegenerateError:
+            reg = None
+        if reg is None or not reg.added:
+            failed.append(v)
             continue
-        placed = sorted(component[r] for r in reg.registered)
-        if len(placed) < 3:
+        Rs, ts = g.Rs.copy(), g.ts.copy()
+        Rs[sel], ts[sel] = reg.rotations, reg.translations
+        grown = _refine_start(obs_all, _Growth(g.K, Rs, ts, (*g.placed, v), (), g.rms), size)
+        if grown is None:
+            failed.append(v)
             continue
-        Rs[component], ts[component] = reg.rotations, reg.translations
-        R0, t0 = Rs[placed[0]].copy(), ts[placed[0]].copy()
-        Rg = Rs[placed] @ R0.T
-        tg = ts[placed] - np.einsum("vij,j->vi", Rg, t0)
-        Xg = reg.points @ R0.T + t0
-        obs = np.where(np.isfinite(Xg).all(axis=1)[None, :, None], obs_all[placed], np.nan)
-        cols = _select_tracks(obs, list(range(len(placed))), PLANAR_START_TRACKS)
+        g, failed = grown, []  # the new view's points give the views that failed another try
+    return _Growth(g.K, g.Rs, g.ts, g.placed, tuple(failed), g.rms)
+
+
+def _refine_start(obs_all, g: _Growth, size) -> _Growth | None:
+    """The pinhole bundle adjustment of the start's placed views (within :data:`PLANAR_START_BUDGETS`): the
+    poses and points, and one focal (square pixels, the principal point held) once :data:`PLANAR_FOCAL_VIEWS`
+    views are placed. None when it refuses (a view left without inliers) at every budget."""
+    placed = sorted(g.placed)
+    X = motion.triangulate(obs_all[placed], motion.projection_matrices(g.K, g.Rs[placed], g.ts[placed]))
+    R0, t0 = g.Rs[placed[0]].copy(), g.ts[placed[0]].copy()
+    Rg = g.Rs[placed] @ R0.T
+    tg = g.ts[placed] - np.einsum("vij,j->vi", Rg, t0)
+    Xg = X @ R0.T + t0
+    obs = np.where(np.isfinite(Xg).all(axis=1)[None, :, None], obs_all[placed], np.nan)
+    free = ("fx", "fy") if len(placed) >= PLANAR_FOCAL_VIEWS else ()
+    for n_tracks, nfev in PLANAR_START_BUDGETS:
+        cols = _select_tracks(obs, list(range(len(placed))), n_tracks)
         try:
             ba = motion.bundle_adjust(
-                obs[:, cols], K, Rg, tg, Xg[cols], free=free, max_nfev=PLANAR_START_NFEV, image_size=size
+                obs[:, cols],
+                g.K,
+                Rg,
+                tg,
+                Xg[cols],
+                free=free,
+                square_pixels=bool(free),
+                max_nfev=nfev,
+                image_size=size,
             )
         except DegenerateError:
             continue
-        score = ba.rms * (1.0 + (V - len(placed)))  # a start that places fewer views is worse
-        if best is None or score < best[-1]:
-            Xs = np.full_like(Xg, np.nan)
-            Xs[cols] = ba.points
-            # back to the gauge of view placed[0] (the bundle adjustment's)
-            Rb, tb = np.full((V, 3, 3), np.nan), np.full((V, 3), np.nan)
-            Rb[placed], tb[placed] = ba.rotations, ba.translations
-            best = (ba.intrinsics, Rb, tb, Xs, placed, score)
-    return best
+        Rs, ts = np.full_like(g.Rs, np.nan), np.full_like(g.ts, np.nan)
+        Rs[placed], ts[placed] = ba.rotations, ba.translations
+        return _Growth(ba.intrinsics, Rs, ts, g.placed, g.failed, float(ba.rms))
+    return None
 
 
 def square_pixels(aspect):
