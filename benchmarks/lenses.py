@@ -125,14 +125,12 @@ def _project(K: Intrinsics, lens, R, t, X) -> tuple[np.ndarray, np.ndarray]:
     return pix, ok
 
 
-def observations(case: str, seed: int) -> np.ndarray:
-    """``(V, N, 2)`` noisy pixels (NaN where unseen) of the library protocol (module docstring)."""
-    lens, _ = CASES[case]
-    K = true_K(case)
-    rng = np.random.default_rng(seed)
+def moving_poses(rng, n_views: int = N_VIEWS) -> list:
+    """The protocol's moving camera (also ``fisheye.py``'s): ``(R, t)`` of ``n_views`` views, the first at the
+    origin, the others 1-2.5 m from it, each looking near a target 6 m ahead and rolled within 15 degrees."""
     target = np.array([0.0, 0.0, 6.0])
     poses = [(np.eye(3), np.zeros(3))]
-    for _ in range(1, N_VIEWS):
+    for _ in range(1, n_views):
         d = rng.normal(size=3)
         d[2] *= 0.3
         C = rng.uniform(1.0, 2.5) * d / np.linalg.norm(d)
@@ -144,6 +142,15 @@ def observations(case: str, seed: int) -> np.ndarray:
             [x, np.cross(z, x), z]
         )
         poses.append((R, -R @ C))
+    return poses
+
+
+def observations(case: str, seed: int) -> np.ndarray:
+    """``(V, N, 2)`` noisy pixels (NaN where unseen) of the library protocol (module docstring)."""
+    lens, _ = CASES[case]
+    K = true_K(case)
+    rng = np.random.default_rng(seed)
+    poses = moving_poses(rng)
     X = []
     for R, t in poses:
         pix = rng.uniform([0.0, 0.0], [SIZE[0] - 1, SIZE[1] - 1], size=(POINTS_PER_VIEW, 2))
