@@ -223,3 +223,16 @@ def test_fisheye_refines_rays_past_ninety_degrees():
     assert ba.inliers[behind].mean() > 0.95
     np.testing.assert_allclose(ba.lens.params[:3], (0.02, -0.01, 0.002), atol=0.003)
     assert ba.lens.params[3] == 0.0 and ba.lens.covariance.shape == (4, 4) and ba.lens.covariance[3, 3] == 0
+
+
+def test_an_ordinary_lens_keeps_the_polynomial_unless_the_fisheye_is_very_strongly_better():
+    # within one focal length both families image the rays alike: a fisheye winner by less than
+    # FISHEYE_EVIDENCE (strecha-entry-P10: 9.8 over RADIAL3) gives way to the polynomials' choice
+    from selfcal.motion.bundle import FISHEYE_EVIDENCE, ORDINARY_RADIUS, fisheye_earned
+
+    fish = ("fisheye-k1k2", False)
+    bic = {("k1k2k3", False): 109.8, ("k1k2k3", True): 132.5, fish: 100.0}
+    assert not fisheye_earned(fish, bic, 0.55)
+    assert fisheye_earned(fish, {**bic, ("k1k2k3", False): 100.0 + FISHEYE_EVIDENCE}, 0.55)
+    assert fisheye_earned(fish, bic, ORDINARY_RADIUS + 0.01)  # a wide view: the evidence margin is BIC's own
+    assert fisheye_earned(("k1k2k3", False), bic, 0.55)

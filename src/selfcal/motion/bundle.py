@@ -207,6 +207,32 @@ LENS_OPTIONS = ("auto", *LENS_CHOICES, *FISHEYE_CHOICES)
 #: from the principal point (45 degrees off the axis for a pinhole, 57 for an equidistant lens), or when the
 #: polynomial ladder chose its top rung.
 WIDE_RADIUS = 1.0
+#: An ordinary lens: every inlier observation within this many focal lengths of the principal point (37 degrees
+#: off the axis through a pinhole, a diagonal field of view up to 74 degrees: a 28 mm full-frame lens or longer).
+ORDINARY_RADIUS = 0.75
+#: On an ordinary lens (:data:`ORDINARY_RADIUS`) the fisheye branch's winner replaces the best polynomial
+#: candidate only on very strong evidence (BIC lower by at least this; Kass & Raftery 1995): there both
+#: families image the observed rays alike, and OpenCV's and COLMAP's users read an ordinary lens as
+#: ``plumb_bob`` / ``RADIAL`` (measured on strecha-entry-P10, 0.67 focal lengths: fisheye k1, k2 by 9.8 over
+#: RADIAL3, the focal the same to 0.01 %).
+FISHEYE_EVIDENCE = 10.0
+
+
+def fisheye_earned(best, bic: dict, radius: float) -> bool:
+    """Whether the candidate ``best`` (``(rung, square_pixels)``) of the scores ``bic`` stands: any polynomial
+    candidate does, and a fisheye rung does on a view wider than :data:`ORDINARY_RADIUS` focal lengths (the
+    largest inlier ``radius``) or where it beats every polynomial candidate's score by :data:`FISHEYE_EVIDENCE`.
+
+    >>> bic = {("k1k2k3", False): 109.8, ("fisheye-k1k2", False): 100.0, ("none", False): 112.3}
+    >>> fisheye_earned(("fisheye-k1k2", False), bic, 0.55)
+    False
+    >>> fisheye_earned(("fisheye-k1k2", False), bic, 0.8)  # a wide view: the fisheye stays
+    True
+    """
+    if best[0] not in FISHEYE_CHOICES or radius > ORDINARY_RADIUS:
+        return True
+    poly = [bic[key] for key in bic if key[0] not in FISHEYE_CHOICES]
+    return not poly or min(poly) - bic[best] >= FISHEYE_EVIDENCE
 
 
 def _n_lens(rung: str) -> int:
@@ -342,7 +368,9 @@ def bundle_adjust(
     parameters under a fit of residual sum ``RSS`` it scores at least ``RSS / s^2 + p ln(n)``), and up to ``k4``
     only when ``k1..k3`` wins; every fitted candidate of both branches is scored together, ``s^2`` then the
     smaller of the two richest fits' residual variances. Measured (benchmarks/lenses.py): a webcam lens (RADIAL3
-    chosen) pays one fisheye fit; a polynomial lens the ladder holds with fewer coefficients pays nothing.
+    chosen) pays one fisheye fit; a polynomial lens the ladder holds with fewer coefficients pays nothing. On a
+    view within :data:`ORDINARY_RADIUS` a fisheye winner must beat every polynomial candidate by
+    :data:`FISHEYE_EVIDENCE` (:func:`fisheye_earned`), else the polynomials' own choice is kept.
     A chosen lens whose focal's relative standard
     deviation exceeds :data:`selfcal.lens.MAX_LENS_FOCAL_REL_STD` while the pinhole's does not is refused: the
     lens and the focal cannot be told apart.
@@ -513,9 +541,10 @@ def bundle_adjust(
     def n_par(key):
         return len(fits[key][0]) + _n_lens(key[0])
 
-    def choose(s2):
-        """The simplest candidate within BIC_MARGIN of the lowest score (selfcal.lens.bic_choice)."""
-        keys = list(fits)
+    def choose(s2, keys=None):
+        """The simplest of ``keys`` (default: every fit) within BIC_MARGIN of the lowest score
+        (selfcal.lens.bic_choice)."""
+        keys = list(fits) if keys is None else keys
         i, scores = bic_choice(
             [rss(key) for key in keys],
             [n_par(key) for key in keys],
@@ -581,6 +610,14 @@ def bundle_adjust(
             f"fisheye branch tried, {why_try}: {', '.join(_label(r) for r in tried)} fitted"
             + ("" if len(tried) == len(branch) else "; the other rungs could not come within the BIC margin"),
         )
+        if not fisheye_earned(best, bic, radius):
+            kept, _ = choose(s2_ref, [key for key in fits if key[0] not in FISHEYE_CHOICES])
+            fisheye_note += (
+                f"{_label(kept[0])} kept over {_label(best[0])} (BIC {bic[kept] - bic[best]:+.1f}): an ordinary "
+                f"lens (every observation within {ORDINARY_RADIUS:g} focal lengths of the principal point) is "
+                f"read as a fisheye only on a BIC lower by {FISHEYE_EVIDENCE:g}",
+            )
+            best = kept
 
     choice = tuple(
         f"{_label(r)}{', fx = fy' if sq else ''}: RMS {np.sqrt(rss((r, sq)) / n_res * 2):.3f} px, "
