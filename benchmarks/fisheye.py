@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import time
 from pathlib import Path
@@ -60,9 +59,10 @@ from selfcal.rotating import chain_from_first
 from selfcal.simulate import CallableLens
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from lenses import moving_poses  # noqa: E402  (the same moving camera as lenses.py's protocol)
+from lenses import moving_poses, write_json, write_section  # noqa: E402  (the same moving camera as lenses.py's protocol)
 
 RESULTS = Path(__file__).parent / "results" / "fisheye.md"
+TITLE = "benchmarks/fisheye.py: wide-angle and fisheye lenses, moving and rotating camera (issue 12)"
 
 SIZE = (800, 600)
 PP = (403.0, 296.0)
@@ -393,30 +393,6 @@ ROTATING_NOTE = (
 _SECTIONS = {"moving": "## Moving camera", "rotating": "## Rotating camera", "notes": "## Notes"}
 
 
-def _write_section(name: str, md: str) -> None:
-    old = RESULTS.read_text() if RESULTS.exists() else ""
-    parts = {
-        k: m.group(0) for k, h in _SECTIONS.items() if (m := re.search(rf"{h}.*?(?=\n## |\Z)", old, re.S))
-    }
-    parts[name] = md.rstrip("\n")
-    body = "\n\n".join(parts[k] for k in _SECTIONS if k in parts)
-    RESULTS.write_text(
-        "# benchmarks/fisheye.py: wide-angle and fisheye lenses, moving and rotating camera (issue 12)\n\n"
-        + body
-        + "\n\nPer-run records: fisheye.json (`--json`).\n"
-    )
-
-
-def _write_json(path: Path, name: str, rows: list, meta: dict) -> None:
-    try:
-        data = json.loads(path.read_text()) if path.exists() else {}
-    except json.JSONDecodeError:
-        data = {}
-    data[name] = rows
-    data[f"{name}_meta"] = meta
-    path.write_text(json.dumps(data, indent=1, default=float))
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="3 seeds; equidistant, stereographic at 120/180/220")
@@ -449,10 +425,10 @@ def main(argv=None) -> int:
         rows = [r for r in rows if r["seed"] in done]
         meta = {"seeds": done, "quick": a.quick, "wall_s": time.perf_counter() - t0, "cases": list(cases)}
         if a.json:
-            _write_json(a.json, name, rows, meta)
+            write_json(a.json, name, rows, meta)
     md = markdown(title, rows, meta, note)
     print("\n" + md)
-    _write_section(name, md)
+    write_section(RESULTS, TITLE, _SECTIONS, name, md)
     return 0
 
 

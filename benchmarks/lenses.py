@@ -53,6 +53,7 @@ from selfcal.simulate import FisheyeLens, PolynomialLens, moving_sequence, rando
 sys.path.insert(0, str(Path(__file__).parent))
 
 RESULTS = Path(__file__).parent / "results" / "lenses.md"
+TITLE = "benchmarks/lenses.py: the moving camera through real lenses (issue 11)"
 
 # ------------------------------------------------------------------------------------------ library protocol
 SIZE = (800, 600)
@@ -425,21 +426,22 @@ def pipeline(a) -> tuple[str, list]:
 _SECTIONS = {"library": "## Library protocol", "pipeline": "## Pipeline"}
 
 
-def _write_section(name: str, md: str) -> None:
-    """Replace this section of results/lenses.md, keeping the other one."""
-    old = RESULTS.read_text() if RESULTS.exists() else ""
+def write_section(path: Path, title: str, sections: dict, name: str, md: str) -> None:
+    """Replace section ``name`` (heading ``sections[name]``) of the results file ``path``, keeping the others
+    (also ``fisheye.py``'s)."""
+    old = path.read_text().split("\n\nPer-run records:")[0] if path.exists() else ""  # without the footer
     parts = {
-        k: m.group(0) for k, h in _SECTIONS.items() if (m := re.search(rf"{h}.*?(?=\n## |\Z)", old, re.S))
+        k: m.group(0) for k, h in sections.items() if (m := re.search(rf"{h}.*?(?=\n## |\Z)", old, re.S))
     }
     parts[name] = md.rstrip("\n")
-    body = "\n\n".join(parts[k] for k in _SECTIONS if k in parts)
-    RESULTS.write_text(
-        "# benchmarks/lenses.py: the moving camera through real lenses (issue 11)\n\n" + body + "\n\n"
-        "Per-run records: lenses.json (`--json`).\n"
+    body = "\n\n".join(parts[k] for k in sections if k in parts)
+    path.write_text(
+        f"# {title}\n\n" + body + f"\n\nPer-run records: {path.with_suffix('.json').name} (`--json`).\n"
     )
 
 
-def _write_json(path: Path, name: str, rows: list, meta: dict) -> None:
+def write_json(path: Path, name: str, rows: list, meta: dict) -> None:
+    """Replace ``name`` and ``name_meta`` of the JSON records ``path``, keeping the other sections."""
     try:
         data = json.loads(path.read_text()) if path.exists() else {}
     except json.JSONDecodeError:
@@ -471,9 +473,9 @@ def main(argv=None) -> int:
     else:
         md, rows, meta = pipeline(a) if a.pipeline else library(a)
         if a.json:
-            _write_json(a.json, name, rows, meta)
+            write_json(a.json, name, rows, meta)
     print("\n" + md)
-    _write_section(name, md)
+    write_section(RESULTS, TITLE, _SECTIONS, name, md)
     return 0
 
 
