@@ -58,6 +58,10 @@ __all__ = [
     "LENS_CHOICES",
     "FISHEYE",
     "FISHEYE_CHOICES",
+    "WIDE_RADIUS",
+    "rung_model",
+    "rung_names",
+    "rung_label",
     "LensModel",
     "fisheye_project",
     "fisheye_project_jacobian",
@@ -100,6 +104,41 @@ LENS_CHOICES: dict[str, str] = {
     "k1k2": "RADIAL",
     "k1k2k3": "RADIAL3",
 }
+#: ``lens="auto"`` tries the fisheye branch of a refinement's ladder (the moving bundle adjustment's, the rotating
+#: ML's) when an inlier observation lies farther than this many focal lengths from the principal point (45
+#: degrees off the axis for a pinhole, 57 for an equidistant lens), or when the polynomial ladder chose its top
+#: rung.
+WIDE_RADIUS = 1.0
+
+
+def rung_model(rung: str) -> str:
+    """The model (a key of :data:`MODELS`) of a ladder rung of either branch (:data:`LENS_CHOICES`,
+    :data:`FISHEYE_CHOICES`).
+
+    >>> rung_model("k1k2"), rung_model("fisheye-k1")
+    ('RADIAL', 'OPENCV_FISHEYE')
+    """
+    return FISHEYE if rung in FISHEYE_CHOICES else LENS_CHOICES[rung]
+
+
+def rung_names(rung: str) -> tuple[str, ...]:
+    """The coefficients a rung fits (a fisheye rung its first ones, the others held at 0).
+
+    >>> rung_names("k1k2"), rung_names("fisheye-k1k2")
+    (('k1', 'k2'), ('k1', 'k2'))
+    """
+    return MODELS[rung_model(rung)][: FISHEYE_CHOICES.get(rung, 4)]
+
+
+def rung_label(rung: str) -> str:
+    """The rung as the ladders' reasons name it: its model, and for the fisheye branch the coefficients fitted.
+
+    >>> rung_label("k1k2k3"), rung_label("fisheye-k1k2")
+    ('RADIAL3', 'OPENCV_FISHEYE (k1, k2)')
+    """
+    if rung in FISHEYE_CHOICES:
+        return f"{FISHEYE} ({', '.join(rung_names(rung))})"
+    return LENS_CHOICES[rung]
 
 
 def _coeffs(k) -> np.ndarray:

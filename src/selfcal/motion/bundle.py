@@ -31,11 +31,10 @@ from ..determinacy import assess, principal_point_inside, verdict_from
 from ..errors import DegenerateError, InputError
 from ..lens import (
     BIC_MARGIN,
-    FISHEYE,
     FISHEYE_CHOICES,
     LENS_CHOICES,
     MAX_LENS_FOCAL_REL_STD,
-    MODELS,
+    WIDE_RADIUS,
     LensModel,
     bic_choice,
     check_lens_focal,
@@ -44,6 +43,9 @@ from ..lens import (
     fisheye_from_radial,
     fisheye_project,
     fisheye_project_jacobian,
+    rung_label,
+    rung_model,
+    rung_names,
 )
 from ..reasons import Reason
 from ..records import Verdict, stddev_from
@@ -203,10 +205,6 @@ def _project_jacobian(Kp, A, kl, rvecs, ts, X, cam, pt, fisheye=False):
 #: Options of ``lens=``: the ladder's rungs (see :data:`selfcal.lens.LENS_CHOICES`), the fisheye branch's
 #: (:data:`selfcal.lens.FISHEYE_CHOICES`) and ``"auto"``.
 LENS_OPTIONS = ("auto", *LENS_CHOICES, *FISHEYE_CHOICES)
-#: ``lens="auto"`` tries the fisheye branch when an inlier observation lies farther than this many focal lengths
-#: from the principal point (45 degrees off the axis for a pinhole, 57 for an equidistant lens), or when the
-#: polynomial ladder chose its top rung.
-WIDE_RADIUS = 1.0
 #: An ordinary lens: every inlier observation within this many focal lengths of the principal point (37 degrees
 #: off the axis through a pinhole, a diagonal field of view up to 74 degrees: a 28 mm full-frame lens or longer).
 ORDINARY_RADIUS = 0.75
@@ -236,15 +234,7 @@ def fisheye_earned(best, bic: dict, radius: float) -> bool:
 
 
 def _n_lens(rung: str) -> int:
-    return FISHEYE_CHOICES[rung] if rung in FISHEYE_CHOICES else len(MODELS[LENS_CHOICES[rung]])
-
-
-def _lens_names(rung: str) -> tuple[str, ...]:
-    return MODELS[FISHEYE][: FISHEYE_CHOICES[rung]] if rung in FISHEYE_CHOICES else MODELS[LENS_CHOICES[rung]]
-
-
-def _label(rung: str) -> str:
-    return f"{FISHEYE} ({', '.join(_lens_names(rung))})" if rung in FISHEYE_CHOICES else LENS_CHOICES[rung]
+    return len(rung_names(rung))
 
 
 def _pinhole_radius(mask, cams, X) -> float:
@@ -359,8 +349,8 @@ def bundle_adjust(
     ``choice`` lists every candidate's RMS, score and focal.
 
     The fisheye branch (``lens="auto"``) is tried when the polynomial ladder chose its top rung (``k1k2k3``: the
-    series has not settled) or the view is wide (an inlier observation beyond :data:`WIDE_RADIUS` focal lengths
-    from the principal point); otherwise it costs nothing. Its start is the richest polynomial fit with the lens
+    series has not settled) or the view is wide (an inlier observation beyond
+    :data:`selfcal.lens.WIDE_RADIUS` focal lengths from the principal point); otherwise it costs nothing. Its start is the richest polynomial fit with the lens
     turned into the fisheye that images the same rays at the same pixels (:func:`selfcal.lens.fisheye_from_radial`
     over the observed radii), so the fit starts where the polynomial holds. Its fisheye ``k1..k3`` rung is fitted
     first; the branch then goes down (``k1, k2``; ``k1``; each with ``fx = fy``) only while a rung below could
@@ -607,20 +597,20 @@ def bundle_adjust(
             tried.insert(0, branch[-1])
             best, bic = choose(s2_ref)
         fisheye_note = (
-            f"fisheye branch tried, {why_try}: {', '.join(_label(r) for r in tried)} fitted"
+            f"fisheye branch tried, {why_try}: {', '.join(rung_label(r) for r in tried)} fitted"
             + ("" if len(tried) == len(branch) else "; the other rungs could not come within the BIC margin"),
         )
         if not fisheye_earned(best, bic, radius):
             kept, _ = choose(s2_ref, [key for key in fits if key[0] not in FISHEYE_CHOICES])
             fisheye_note += (
-                f"{_label(kept[0])} kept over {_label(best[0])} (BIC {bic[kept] - bic[best]:+.1f}): an ordinary "
+                f"{rung_label(kept[0])} kept over {rung_label(best[0])} (BIC {bic[kept] - bic[best]:+.1f}): an ordinary "
                 f"lens (every observation within {ORDINARY_RADIUS:g} focal lengths of the principal point) is "
                 f"read as a fisheye only on a BIC lower by {FISHEYE_EVIDENCE:g}",
             )
             best = kept
 
     choice = tuple(
-        f"{_label(r)}{', fx = fy' if sq else ''}: RMS {np.sqrt(rss((r, sq)) / n_res * 2):.3f} px, "
+        f"{rung_label(r)}{', fx = fy' if sq else ''}: RMS {np.sqrt(rss((r, sq)) / n_res * 2):.3f} px, "
         f"BIC {bic[(r, sq)] - bic[best]:+.1f} against the chosen one, fx {fits[(r, sq)][2][0]:.2f} px, "
         f"fy {fits[(r, sq)][2][1]:.2f} px"
         for r, sq in sorted(fits, key=lambda key: (order.index(key[0]), key[1]))
@@ -629,7 +619,7 @@ def bundle_adjust(
     fit(*best, fits[best][2:6], ftol=_FINAL_FTOL)  # the chosen model polished to the default tolerance
     names, A, q, kl, cams, X, res = fits[best]
     fish = best[0] in FISHEYE_CHOICES
-    lens_names = _lens_names(best[0])
+    lens_names = rung_names(best[0])
     all_names = names + lens_names
     cov, sigma2 = parameter_covariance(res.jac, res.fun, all_names, n_points=n_pts, why=why)
     s_mad = 1.4826 * float(np.median(np.abs(res.fun)))
@@ -679,7 +669,7 @@ def bundle_adjust(
     R_out = Rotation.from_rotvec(cams[:, :3]).as_matrix()
     R_out[0] = np.eye(3)
     why_lens = (
-        (f"lens {_label(best[0])} and {'square' if best[1] else 'free-aspect'} pixels chosen by BIC",)
+        (f"lens {rung_label(best[0])} and {'square' if best[1] else 'free-aspect'} pixels chosen by BIC",)
         if len(fits) > 1
         else ()
     ) + fisheye_note
@@ -709,7 +699,7 @@ def bundle_adjust(
         sigma=sigma,
         success=bool(res.success),
         lens=LensModel(
-            FISHEYE if fish else LENS_CHOICES[best[0]],
+            rung_model(best[0]),
             tuple(kl),
             lens_cov if lens_names else None,
             why_lens + choice,
@@ -738,7 +728,7 @@ def _lens_vs_focal(fits, best, cov, all_names, rungs, free, obs, inl, n_pts, why
     cov0, _ = parameter_covariance(res0.jac, res0.fun, names0, n_points=n_pts, why=why)
     i0 = names0.index("f" if best[1] else "fx")
     rel0 = np.sqrt(cov0[i0, i0]) / abs(fits[("none", best[1])][2][0])
-    check_lens_focal(rel, rel0, _lens_names(best[0]), ("f",) if best[1] else ("fx", "fy"), why)
+    check_lens_focal(rel, rel0, rung_names(best[0]), ("f",) if best[1] else ("fx", "fy"), why)
 
 
 def _solve(

@@ -10,8 +10,8 @@ refined residuals (the same criterion as the moving camera's bundle adjustment):
 :data:`selfcal.lens.BIC_MARGIN` of the lowest BIC. A fixed zoom keeps one shared lens.
 
 The fisheye branch (Kannala-Brandt, :data:`selfcal.lens.FISHEYE`, one shared lens; issue 12) is tried by
-``lens="auto"`` when the ladder chose its top rung or an observation lies more than :data:`WIDE_RADIUS` focal
-lengths from its principal point, as :func:`selfcal.motion.bundle_adjust` does: the points become unit bearing
+``lens="auto"`` when the ladder chose its top rung or an observation lies more than
+:data:`selfcal.lens.WIDE_RADIUS` focal lengths from its principal point, as :func:`selfcal.motion.bundle_adjust` does: the points become unit bearing
 vectors (:class:`selfcal.rotating.refine._FisheyeProblem`), so rays past 90 degrees refine. Its ``k1..k3`` rung
 starts from the best polynomial fit turned into the fisheye that images the same rays alike
 (:func:`selfcal.lens.fisheye_from_radial`), then ``k1..k4``, ``k1, k2`` and ``k1`` from it; all are scored with
@@ -37,10 +37,14 @@ from ..lens import (
     LENS_CHOICES,
     MAX_LENS_FOCAL_REL_STD,
     MODELS,
+    WIDE_RADIUS,
     LensModel,
     bic_choice,
     check_lens_focal,
     fisheye_from_radial,
+    rung_label,
+    rung_model,
+    rung_names,
 )
 from ..reasons import Note, Reason
 from .params import matrices_from_params, params_from_matrices
@@ -55,10 +59,6 @@ VARIATION_OPTIONS = ("auto", *LENS_VARIATIONS)
 #: ``lens_variation="auto"`` tries a lens that follows the zoom only when the frames' focal lengths (the pinhole
 #: fit's ``fy``) spread by more than this fraction (``max / min - 1``): a fixed zoom keeps one lens.
 ZOOM_MIN = 0.05
-#: ``lens="auto"`` tries the fisheye branch when an observation lies farther than this many focal lengths from
-#: its frame's principal point (as :data:`selfcal.motion.bundle.WIDE_RADIUS`), or when the polynomial ladder
-#: chose its top rung.
-WIDE_RADIUS = 1.0
 #: Iterations of the short lens fit whose undistorted matches re-seed the closed-form fit (see ``reseed``).
 RESEED_ITER = 15
 #: Iterations of the pinhole fit on the ladder (see :func:`fit_lens`).
@@ -219,13 +219,13 @@ def fit_lens(
                 fitted.append(rung)
             fish_note = Note(
                 Reason.LENS_DISTORTION,
-                f"fisheye branch tried, {why_try}: {', '.join(_label(r) for r in fitted) or 'no rung'} fitted",
+                f"fisheye branch tried, {why_try}: {', '.join(rung_label(r) for r in fitted) or 'no rung'} fitted",
                 MODELS[FISHEYE],
             )
     best, i_best, keys, scores = _choose(fits, rungs)
     ref = fits[best]
     fish = best[0] in FISHEYE_CHOICES
-    lens_names = _lens_names(best[0])
+    lens_names = rung_names(best[0])
     focal_idx = [i for i, n in enumerate(names) if kind_of(n) == "focal"]
     if best[0] != "none" and focal_idx:
         rel = _focal_rel(ref, focal_idx)
@@ -240,8 +240,8 @@ def fit_lens(
     reasons = [
         Note(
             Reason.NOT_CONVERGED,
-            f"lens {_label(r)} dropped from the ladder: its fit diverged (fitting worse than the pinhole)",
-            _lens_names(r),
+            f"lens {rung_label(r)} dropped from the ladder: its fit diverged (fitting worse than the pinhole)",
+            rung_names(r),
         )
         for r in dropped
     ]
@@ -249,7 +249,7 @@ def fit_lens(
         reasons.append(
             Note(
                 code,
-                f"lens {_label(best[0])}"
+                f"lens {rung_label(best[0])}"
                 + (f" with k1 {best[1]}" if best[0] != "none" and best[1] != "shared" else "")
                 + f" chosen by BIC (the simplest within {BIC_MARGIN:g} of the lowest) among {len(keys)} candidates",
                 lens_names,
@@ -263,12 +263,12 @@ def fit_lens(
             reasons.append(
                 Note(
                     code,
-                    f"{_label(k[0])}{'' if k[0] == 'none' or k[1] == 'shared' else ', k1 ' + k[1]}: RMS "
+                    f"{rung_label(k[0])}{'' if k[0] == 'none' or k[1] == 'shared' else ', k1 ' + k[1]}: RMS "
                     f"{rms:.3f} px, BIC {s - scores[i_best]:+.1f} against the chosen one",
-                    _lens_names(k[0]),
+                    rung_names(k[0]),
                 )
             )
-    model_name = _model_of(best[0])
+    model_name = rung_model(best[0])
     covs = coefficient_covariances(model, aspect, ref, best[1]) if lens_names else None
     C = ref.coefficients
     if fish:  # an OPENCV_FISHEYE lens carries its four coefficients, those not fitted 0 (their variance too)
@@ -281,21 +281,6 @@ def fit_lens(
     )
     lens0 = LensModel(model_name, frame_lenses[0].params, frame_lenses[0].covariance, tuple(reasons))
     return LensFit(ref, lens0, frame_lenses, best[1] if lens_names else "shared")
-
-
-def _lens_names(rung: str) -> tuple[str, ...]:
-    """The coefficients a rung of either branch fits (a fisheye rung its first ones, the others held at 0)."""
-    return MODELS[_model_of(rung)][: FISHEYE_CHOICES.get(rung, 4)]
-
-
-def _model_of(rung: str) -> str:
-    return FISHEYE if rung in FISHEYE_CHOICES else LENS_CHOICES[rung]
-
-
-def _label(rung: str) -> str:
-    """The rung as the reasons name it: its model, and for the fisheye branch the coefficients fitted."""
-    names = _lens_names(rung) if rung in FISHEYE_CHOICES else ()
-    return _model_of(rung) + (f" ({', '.join(names)})" if names else "")
 
 
 def _choose(fits: dict, rungs: list) -> tuple:
