@@ -19,7 +19,7 @@ from .._validate import as_rng
 from ..errors import DegenerateError, SelfCalError
 from ..reasons import Note, Reason
 from ..records import CalibrationResult, Configuration, Diagnostics
-from .choose import Decision, choose_mode
+from .choose import Decision, choose_mode, rotation_through_lens
 from .exif import exif_cross_check, exif_prior
 from .inputs import resolve_inputs
 from .options import CalibrateOptions
@@ -127,6 +127,23 @@ def calibrate(
                 decision = Decision("distortion", Configuration.DEGENERATE, why)
             else:
                 decision = choose_mode(pairs, mode=opts.mode, names=corr.names, threshold=threshold)
+            wide = False  # the rotating path fits a wide lens's pairs (rotation_through_lens)
+            if opts.mode == "auto" and opts.distortion == "auto" and decision.mode == "moving":
+                explained, examined = rotation_through_lens(pairs, corr.image_size, threshold=threshold)
+                if examined and 2 * explained > examined:
+                    why = (
+                        f"{explained} of {examined} pairs with a general epipolar geometry are homographies once "
+                        "the images are undistorted by a radial lens: a camera turning about its centre through a "
+                        "wide lens (tried first; the moving path if it refuses)"
+                    )
+                    decision = Decision(
+                        "rotating",
+                        Configuration.PLANAR,
+                        (*decision.reasons, why),
+                        decision.warnings,
+                        decision.counts,
+                    )
+                    wide = True
             warnings = [*fs.warnings, *decision.warnings]
             reasons = [*fs.reasons, *decision.reasons]
             # a moving camera's bundle adjustment (and a rotating one's ML refinement) holds the lens; elsewhere
@@ -149,12 +166,12 @@ def calibrate(
             def lens_note(mode: str, answer) -> list:
                 return [hint] if hint is not None and mode != "moving" and answer.lens is None else []
 
-            def attempt(mode: str, configuration: Configuration):
+            def attempt(mode: str, configuration: Configuration, wide: bool = False):
                 """The path's answer and the final checks' verdict on it (both refuse with DegenerateError)."""
                 if mode == "distortion":
                     answer = lens.distortion_only(ls, opts)
                 elif mode == "rotating":
-                    answer = rotating.run(corr, pairs, configuration, opts, rng, bar)
+                    answer = rotating.run(corr, pairs, configuration, opts, rng, bar, wide=wide)
                 else:
                     answer = moving.run(corr, matches, pairs, opts, rng, bar)
                 seen = [*warnings, *lens_note(mode, answer), *answer.warnings]
@@ -163,14 +180,14 @@ def calibrate(
                 )
 
             try:
-                answer, judged = attempt(decision.mode, decision.configuration)
+                answer, judged = attempt(decision.mode, decision.configuration, wide)
             except DegenerateError as exc:
-                other = fallback(decision, exc, pairs, opts.mode)
+                other = fallback(decision, exc, pairs, opts.mode, distorted=hint is not None)
                 if other is None:
                     raise
-                mode, configuration, why = other
+                mode, configuration, why, wide = other
                 try:
-                    answer, judged = attempt(mode, configuration)
+                    answer, judged = attempt(mode, configuration, wide)
                 except DegenerateError as exc2:
                     raise both_refused(decision.mode, exc, mode, exc2) from None
                 note = f"the {decision.mode} path refused ({exc}); the {mode} path answered: {why}"
@@ -222,13 +239,20 @@ def calibrate(
     return exif_cross_check(result, prior)
 
 
-def fallback(decision: Decision, exc: DegenerateError, pairs, mode: str):
-    """The other path ``mode="auto"`` tries after ``exc`` refused ``decision``'s, as ``(mode, configuration, why)``,
-    or None.
+def fallback(decision: Decision, exc: DegenerateError, pairs, mode: str, *, distorted: bool = False):
+    """The other path ``mode="auto"`` tries after ``exc`` refused ``decision``'s, as ``(mode, configuration, why,
+    wide)``, or None; ``wide``: the rotating path is to fit a wide lens's pairs (``selfcal.pipeline.stages.
+    rotating.run``'s option). ``distorted``: the pairs' misfit of a pinhole suggests a lens
+    (``selfcal.pipeline.stages.lens.evidence``).
 
     PLANAR homographies may be a plane seen by a moving camera: a refused rotating fit tries the moving path when
     at least two pairs have a general epipolar geometry. A moving camera's refusal that a zoom may explain
-    (:data:`ZOOM_MAY_EXPLAIN`) tries a rotating camera when at least two pairs are homographies.
+    (:data:`ZOOM_MAY_EXPLAIN`) tries a rotating camera when at least two pairs are homographies. A camera turning
+    about its centre through a wide lens has no pinhole homography (measured: a 120-degree equidistant lens
+    misfits one by 4 px RMS), so its pairs look like parallax (GENERAL) and the moving path refuses, for the
+    rotation it is: the lens and the focal cannot be told apart (``Reason.LENS_DISTORTION``), or, on distorted
+    pairs, a refusal a rotation may explain; then the rotating path fits every pair's matches with the lens
+    (``wide``), and the final checks judge it.
 
     Examples
     --------
@@ -239,6 +263,13 @@ def fallback(decision: Decision, exc: DegenerateError, pairs, mode: str):
     ('moving', <Configuration.GENERAL: 'general'>)
     >>> fallback(d, DegenerateError("planar scene", code=Reason.PLANAR_SCENE), pairs, "rotating") is None
     True
+    >>> moving = Decision("moving", Configuration.GENERAL, ())
+    >>> lens = DegenerateError("the lens and the focal cannot be told apart", code=Reason.LENS_DISTORTION)
+    >>> fallback(moving, lens, pairs[:2], "auto")[1:]  # doctest: +ELLIPSIS
+    (<Configuration.PLANAR: 'planar'>, 'the lens and the focal cannot be told apart ... is tried', True)
+    >>> weak = DegenerateError("the data do not determine fx", code=Reason.UNDETERMINED_PARAMETER)
+    >>> fallback(moving, weak, pairs[:2], "auto") is None, fallback(moving, weak, pairs[:2], "auto", distorted=True)[3]
+    (True, True)
     """
     if mode != "auto":
         return None
@@ -246,15 +277,35 @@ def fallback(decision: Decision, exc: DegenerateError, pairs, mode: str):
     if decision.mode == "rotating" and decision.configuration is C.PLANAR:
         general = sum(p.configuration is C.GENERAL and p.F is not None for p in pairs)
         if general >= 2:
-            return "moving", C.GENERAL, f"{general} pairs have a general epipolar geometry (a moving camera)"
-    if decision.mode == "moving" and exc.code in ZOOM_MAY_EXPLAIN:
-        homographies = sum(p.configuration in (C.PANORAMIC, C.PLANAR) for p in pairs)
-        if homographies >= 2:
             return (
-                "rotating",
-                C.PLANAR,
-                f"{homographies} pairs are explained by a homography (a rotating camera that zooms)",
+                "moving",
+                C.GENERAL,
+                f"{general} pairs have a general epipolar geometry (a moving camera)",
+                False,
             )
+    if decision.mode != "moving":
+        return None
+    homographies = sum(p.configuration in (C.PANORAMIC, C.PLANAR) for p in pairs)
+    if exc.code in ZOOM_MAY_EXPLAIN and homographies >= 2:
+        return (
+            "rotating",
+            C.PLANAR,
+            f"{homographies} pairs are explained by a homography (a rotating camera that zooms)",
+            False,
+        )
+    if exc.code is Reason.LENS_DISTORTION or (distorted and exc.code in ZOOM_MAY_EXPLAIN):
+        why = (
+            "the lens and the focal cannot be told apart on a moving camera"
+            if exc.code is Reason.LENS_DISTORTION
+            else "the pairs misfit a pinhole"
+        )
+        return (
+            "rotating",
+            C.PLANAR,
+            f"{why}: a camera turning about its centre through a wide lens (whose pairs no pinhole homography "
+            "fits) is tried",
+            True,
+        )
     return None
 
 

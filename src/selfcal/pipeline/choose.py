@@ -18,13 +18,18 @@ from .._validate import check_choice
 from ..errors import DegenerateError
 from ..reasons import Note, Reason
 from ..records import Configuration, PairGeometry
+from ..twoview.radial import select_model_radial
 
-__all__ = ["Decision", "choose_mode", "MODES", "is_pure_translation"]
+__all__ = ["Decision", "choose_mode", "MODES", "is_pure_translation", "rotation_through_lens"]
 
 MODES = ("auto", "moving", "rotating", "distortion")
 #: A rotating camera gives no GENERAL pair but noise may flag a few; a moving one often sees a dominant plane in
 #: some pairs. So GENERAL pairs mean a moving camera unless PLANAR ones make up at least this fraction.
 HOMOGRAPHY_MAJORITY = 0.75
+
+#: :func:`rotation_through_lens` examines at most this many GENERAL pairs (those with most matches), this many
+#: matches of each (a random subset), and stops after this many pairs when none has passed.
+LENS_ROTATION_PAIRS, LENS_ROTATION_MATCHES, LENS_ROTATION_EARLY = 6, 400, 3
 
 
 @dataclass(frozen=True)
@@ -45,6 +50,39 @@ def is_pure_translation(p: PairGeometry, *, threshold: float = 1.0) -> bool:
     inliers (``p.T_rms``) about as well as the general F does (within twice ``p.F_rms``, or ``threshold``
     pixels)."""
     return bool(np.isfinite(p.T_rms) and p.T_rms <= max(2.0 * p.F_rms, threshold))
+
+
+def rotation_through_lens(pairs, image_size, *, threshold: float = 1.0, seed: int = 0) -> tuple[int, int]:
+    """``(explained, examined)``: of the GENERAL pairs examined (at most :data:`LENS_ROTATION_PAIRS`, those with
+    most matches), how many a homography explains once both views are undistorted by one division-model lens
+    (:func:`selfcal.twoview.radial.select_model_radial` calling them PANORAMIC or PLANAR at a non-zero
+    coefficient).
+
+    A camera turning about its centre through a wide lens has no pinhole homography (a 120-degree equidistant
+    lens misfits one by 4 px RMS), so the pinhole GRIC calls its pairs GENERAL and the moving path, given a
+    rotation, is confidently wrong (measured: the focal +2.8 % and +190 % at 0.5-0.6 px residual on two of ten
+    seeds, refusals on four). Measured on that lens at 0.5 px: GRIC(H) - GRIC(F) through the division lens -30 to
+    +3 with 55-65 % of the matches within 1 px, against +300 with 6 % for a moving camera through the same lens.
+    Examined on :data:`LENS_ROTATION_MATCHES` matches per pair, stopping after :data:`LENS_ROTATION_EARLY` pairs
+    when none is explained (a moving camera's pairs cost ~0.2 s each); ``seed`` seeds the sampling (a fixed one
+    keeps the caller's random stream as it was).
+    """
+    rng = np.random.default_rng(seed)
+    general = sorted(
+        (p for p in pairs if p.configuration is Configuration.GENERAL and p.n_matches >= 30),
+        key=lambda p: -p.n_matches,
+    )[:LENS_ROTATION_PAIRS]
+    explained = examined = 0
+    for p in general:
+        idx = np.arange(p.n_matches)
+        if len(idx) > LENS_ROTATION_MATCHES:
+            idx = np.sort(rng.choice(idx, LENS_ROTATION_MATCHES, replace=False))
+        sel = select_model_radial(p.x1[idx], p.x2[idx], image_size, threshold=threshold, rng=rng)
+        examined += 1
+        explained += sel.configuration in (Configuration.PANORAMIC, Configuration.PLANAR) and sel.lam != 0
+        if examined >= LENS_ROTATION_EARLY and not explained:
+            break
+    return explained, examined
 
 
 def choose_mode(pairs, *, mode: str = "auto", names=None, threshold: float = 1.0) -> Decision:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import cv2
 import numpy as np
 
 from .. import twoview
@@ -20,6 +21,7 @@ from ..records import Configuration, PairGeometry
 __all__ = [
     "pair_geometry",
     "add_homography",
+    "wide_homography",
     "translation_rms",
     "candidate_pairs",
     "MIN_MATCHES",
@@ -120,6 +122,36 @@ def add_homography(p: PairGeometry, *, threshold: float = 1.0, rng=None) -> Pair
     return replace(
         p, H=hr.H, H_inliers=np.asarray(hr.inliers, bool), H_rms=float(hr.rms), H_covariance=hr.covariance
     )
+
+
+def wide_homography(p: PairGeometry) -> PairGeometry:
+    """``p`` with the homography of a camera turning about its centre through a wide lens: the least-squares fit
+    (``cv2.findHomography``, method 0) to the pair's fundamental-matrix inliers (all its matches where it has
+    none), which become its homography inliers; ``H_rms`` is their symmetric transfer RMS and ``H_covariance``
+    None. A pinhole homography misfits the rim of a wide lens by pixels, so a robust fit keeps the image centre
+    only and its rotation is arbitrary (measured on a 120-degree equidistant lens: the rotations it gave were
+    about the optical axis); the fit over the whole field is the start a lens refinement needs. ``p`` unchanged
+    below :data:`MIN_MATCHES`.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> x1 = rng.uniform(0, 640, (40, 2))
+    >>> H = np.array([[1.0, 0.02, 5.0], [-0.01, 1.0, -3.0], [1e-5, 0.0, 1.0]])
+    >>> y = np.column_stack([x1, np.ones(40)]) @ H.T
+    >>> p = PairGeometry(0, 1, x1, y[:, :2] / y[:, 2:], Configuration.GENERAL)
+    >>> q = wide_homography(p)
+    >>> bool(np.allclose(q.H / q.H[2, 2], H, atol=1e-6)), int(q.H_inliers.sum()), q.H_rms < 1e-4
+    (True, 40, True)
+    """
+    keep = np.ones(p.n_matches, bool) if p.F_inliers is None else np.asarray(p.F_inliers, bool)
+    if keep.sum() < MIN_MATCHES:
+        return p
+    H, _ = cv2.findHomography(p.x1[keep], p.x2[keep], 0)
+    if H is None or not np.all(np.isfinite(H)):
+        return p
+    rms = float(np.sqrt(np.mean(twoview.transfer_errors(H, p.x1[keep], p.x2[keep]) ** 2)))
+    return replace(p, H=H, H_inliers=keep, H_rms=rms, H_covariance=None)
 
 
 def candidate_pairs(n_views: int, *, sequential: bool = False, window: int = 6, max_all: int = 30) -> list:

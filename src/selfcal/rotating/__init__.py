@@ -1,7 +1,8 @@
 """``selfcal.rotating``: a camera rotating about its centre with per-frame intrinsics (Seo & Hong 1999).
 
 - :func:`calibrate` — per-frame K and rotations from the homographies frame 0 -> k (models ``"varying"``,
-  ``"varying-known-aspect"``, ``"shared-pp"``, ``"shared-pp-known-aspect"``, ``"constant"``), with a
+  ``"varying-known-aspect"``, ``"zoom-pp-known-aspect"`` (the principal point following the zoom),
+  ``"shared-pp"``, ``"shared-pp-known-aspect"``, ``"constant"``), with a
   maximum-likelihood refinement on the matches of any pairs of frames (:func:`chain_from_first` chains their
   homographies into the start) that can hold the radial lens (``lens="auto"``: the ladder of :mod:`selfcal.lens` chosen by BIC, ``k1`` shared or
   following the zoom; :mod:`.lens_fit`).

@@ -23,8 +23,15 @@ from ..records import Verdict, stddev_from
 from ..twoview.homography import homography_dlt
 from .constant import constant_diac
 from .equations import conditioner, orthogonality_error
-from .lens_fit import LENS_OPTIONS, VARIATION_OPTIONS, fit_lens
-from .params import MIN_HOMOGRAPHIES, MODELS, matrices_from_params, parameter_names, params_from_matrices
+from .lens_fit import LENS_OPTIONS, VARIATION_OPTIONS, ZOOM_MIN, fit_lens
+from .params import (
+    MIN_HOMOGRAPHIES,
+    MODELS,
+    matrices_from_params,
+    matrix_derivatives,
+    parameter_names,
+    params_from_matrices,
+)
 from .refine import refine as _refine
 from .search import axis_row_weights, search_principal_points, solve_at
 
@@ -57,6 +64,10 @@ class RotatingResult:
         ``parameter_names``; ``None`` when the refinement gives none (``"none"``, ``"transfer"``).
     parameter_names : names of the model's parameters, e.g. ``("cx", "cy", "f[0]", "f[1]")``.
     stddev : dict name -> standard deviation (pixels) from ``covariance``; ``{}`` without one.
+    frame_stddev : one dict per frame, the standard deviations (pixels) of its ``fx, fy, cx, cy`` from
+        ``covariance`` through ``dK/dp`` (first order; :func:`selfcal.rotating.params.matrix_derivatives`): the
+        model's own for a per-frame parameter, a shared one's for every frame, and for ``"zoom-pp-known-aspect"``
+        the principal point ``c + d g_k`` of each frame; ``{}`` per frame without a covariance.
     determinacy : dict name -> :class:`selfcal.determinacy.Determinacy` of every model parameter, by the one
         policy (:func:`selfcal.determinacy.assess`) on ``stddev``; for ``"transfer"`` on the standard deviations
         that 1 px of transfer noise would give (the refinement has no noise estimate); ``{}`` for ``"none"``.
@@ -95,6 +106,7 @@ class RotatingResult:
     refinement: str
     converged: bool
     stddev: dict = field(default_factory=dict)
+    frame_stddev: tuple[dict, ...] = ()
     determinacy: dict = field(default_factory=dict)
     verdict: Verdict = Verdict.GOOD
     warnings: tuple[Note, ...] = ()
@@ -153,11 +165,43 @@ def _check_degenerate(model: str, R: np.ndarray) -> None:
             )
 
 
+def _check_zoom(model: str, K: np.ndarray) -> None:
+    """``"zoom-pp-known-aspect"`` needs a zoom: focal lengths ``K[:, 1, 1]`` spreading by at most
+    :data:`selfcal.rotating.lens_fit.ZOOM_MIN` leave every ``g_k = f_k / f_0 - 1`` near 0, and with them the
+    principal point's shift along the zoom (``dcx, dcy``) undetermined: refused rather than fitted."""
+    if model != "zoom-pp-known-aspect":
+        return
+    spread = float(K[:, 1, 1].max() / K[:, 1, 1].min() - 1.0)
+    if not spread > ZOOM_MIN:
+        raise DegenerateError(
+            f"the focal lengths spread by {100 * spread:.1f} % (a zoom needs over {100 * ZOOM_MIN:g} %): a fixed "
+            "zoom leaves the principal point's shift along it (dcx, dcy) undetermined (model "
+            "'shared-pp-known-aspect' shares one principal point)",
+            code=Reason.UNDETERMINED_PARAMETER,
+            parameters=("dcx", "dcy"),
+        )
+
+
+def _frame_stddev(model, p, aspect, cov, n_frames) -> tuple[dict, ...]:
+    """Each frame's standard deviations of ``fx, fy, cx, cy`` (pixels) from the parameters' covariance ``cov``
+    (pixels) through ``dK/dp`` at ``p`` (first order; ``dK/dp`` is scale-free, the same in pixels as in
+    conditioned units); ``{}`` per frame without a covariance."""
+    if cov is None:
+        return ({},) * n_frames
+    G = matrix_derivatives(model, p, n_frames, aspect)[:, :, [0, 1, 0, 1], [0, 1, 2, 2]]  # (n_p, frames, 4)
+    var = np.einsum("pfe,pq,qfe->fe", G, cov, G)
+    return tuple({n: float(np.sqrt(max(v, 0.0))) for n, v in zip(("fx", "fy", "cx", "cy"), row)} for row in var)
+
+
 def _parameter_values(names, intr) -> dict[str, float]:
-    """Pixel value of every model parameter (``f[k]`` is frame k's ``fy``; unindexed names are frame 0's)."""
+    """Pixel value of every model parameter (``f[k]`` is frame k's ``fy``; unindexed names are frame 0's); the
+    zoom's principal-point shifts ``dcx``, ``dcy`` are no entry of a frame's K and are left out (only a focal
+    length's value is a scale, :func:`selfcal.determinacy.assess`)."""
     out = {}
     for n in names:
         base, _, k = n.partition("[")
+        if base in ("dcx", "dcy"):
+            continue
         K = intr[int(k[:-1]) if k else 0]
         out[n] = float(getattr(K, "fy" if base == "f" else base))
     return out
@@ -279,7 +323,9 @@ def calibrate(
     ----------
     Hs : sequence of N (3, 3) arrays; ``Hs[k-1]`` maps frame 0 to frame k (``x_k ~ H_k x_0``, eq. 1).
     model : ``"varying"`` (everything but the skew varies, sections 3 and 6, N >= 4), ``"varying-known-aspect"``
-        (per-frame focal and principal point, ``fx = aspect * fy``, N >= 2), ``"shared-pp"`` (one
+        (per-frame focal and principal point, ``fx = aspect * fy``, N >= 2), ``"zoom-pp-known-aspect"`` (per-frame
+        focal, ``fx = aspect * fy``, the principal point following the zoom linearly in the focal length,
+        :mod:`selfcal.rotating.params`, N >= 2; a fixed zoom refuses), ``"shared-pp"`` (one
         principal point shared by every frame and estimated, per-frame scale factors, section 5, N >= 2),
         ``"shared-pp-known-aspect"`` (the shared principal point, ``fx = aspect * fy``, section 4, N >= 1) or
         ``"constant"`` (Hartley's constant K, N >= 2).
@@ -317,8 +363,8 @@ def calibrate(
     DegenerateError
         rotations that cannot determine the model (``Reason.OPTICAL_AXIS_ROTATION`` naming the focal parameters:
         about the optical axis only; for ``"shared-pp"`` and ``"varying"`` about the x or y axis only;
-        ``Reason.CRITICAL_MOTION`` for ``"constant"``: all about one axis), or no real camera
-        (``Reason.IMPLAUSIBLE``).
+        ``Reason.CRITICAL_MOTION`` for ``"constant"``: all about one axis; ``Reason.UNDETERMINED_PARAMETER`` for
+        ``"zoom-pp-known-aspect"`` on a fixed zoom), or no real camera (``Reason.IMPLAUSIBLE``).
 
     Examples
     --------
@@ -408,6 +454,7 @@ def calibrate(
         search_used = search
     R0 = np.concatenate([np.eye(3)[None], [project_to_so3(r) for r in R_alg]])
     _check_degenerate(model, R0)
+    _check_zoom(model, Kn)
     p = params_from_matrices(model, Kn, model_aspect)
     names = parameter_names(model, n_frames)
     cov, sens, rms, converged = None, None, 0.0, True
@@ -525,6 +572,7 @@ def calibrate(
         refinement=kind,
         converged=converged,
         stddev=stddev_from(cov, names),
+        frame_stddev=_frame_stddev(model, p, model_aspect, cov, n_frames),
         determinacy=levels,
         verdict=verdict,
         warnings=notes,

@@ -63,8 +63,9 @@ ZOOM_MIN = 0.05
 RESEED_ITER = 15
 #: Iterations of the pinhole fit on the ladder (see :func:`fit_lens`).
 BASE_ITER = 30
-#: Models with a principal point per frame, whose first lens fit starts on :data:`COARSE_MODEL`'s shared one.
-PER_FRAME_PP = ("varying", "varying-known-aspect")
+#: Models whose principal point differs from frame to frame (freely, or along the zoom), whose first lens fit
+#: starts on :data:`COARSE_MODEL`'s shared one.
+PER_FRAME_PP = ("varying", "varying-known-aspect", "zoom-pp-known-aspect")
 COARSE_MODEL = "shared-pp-known-aspect"
 
 

@@ -34,7 +34,7 @@ from ..lens import (
     fisheye_rays,
     undistort_pixels,
 )
-from .params import matrices_from_params
+from .params import matrices_from_params, matrix_derivatives
 
 __all__ = ["Refined", "refine", "observations", "LENS_VARIATIONS", "coefficient_covariances"]
 
@@ -83,6 +83,10 @@ class _Model:
     def matrices(self, p):
         return matrices_from_params(self.model, p, self.n, self.aspect)
 
+    def derivatives(self, p):
+        """``dK/dp`` ``(n_p, n_frames, 3, 3)`` at ``p`` (:func:`selfcal.rotating.params.matrix_derivatives`)."""
+        return matrix_derivatives(self.model, p, self.n, self.aspect)
+
     def homographies(self, p, w):
         """``H_k = K_k R_k K_0^-1`` for k = 0..N (``H_0 = I`` exactly), from model parameters ``p`` and rotation
         vectors ``w`` (N, 3); also the rotations."""
@@ -94,8 +98,8 @@ class _Model:
         return H, R
 
     def homography_derivatives(self, p, w, G) -> np.ndarray:
-        """``(n_p + 3N, N+1, 3, 3)``: ``dH_k`` by each model parameter (exact: ``K`` is linear in ``p``, ``G``
-        its ``dK/dp``, :func:`_dK_dp`) and by each rotation vector entry (a central difference of frame k's
+        """``(n_p + 3N, N+1, 3, 3)``: ``dH_k`` by each model parameter (exact, ``G`` the ``dK/dp`` at ``p``,
+        :meth:`derivatives`) and by each rotation vector entry (a central difference of frame k's
         rotation alone; ``H_k`` depends on ``w_k`` only). ``dH_0 = 0`` (``H_0 = I``)."""
         K = self.matrices(p)
         R = np.concatenate([np.eye(3)[None], _rodrigues(w)])
@@ -177,19 +181,12 @@ class _Lens:
         return dl, dp
 
 
-def _dK_dp(mdl, n_p) -> np.ndarray:
-    """``(n_p, n_frames, 3, 3)`` derivatives of the calibration matrices by the parameters (the models are
-    linear in them)."""
-    K0 = mdl.matrices(np.zeros(n_p))
-    return np.array([mdl.matrices(e) - K0 for e in np.eye(n_p)])
-
-
 def coefficient_covariances(model: str, aspect: float, ref: Refined, variation: str) -> np.ndarray:
     """``(n_frames, n_k, n_k)``: the covariance of every frame's lens coefficients of the ``"ml"`` fit ``ref``
     whose lens varied as ``variation`` says (first order, from ``ref.joint_covariance``)."""
     n_frames, n_k = ref.coefficients.shape
     mdl, lens = _Model(model, n_frames, aspect), _Lens(n_k, variation, n_frames)
-    dCl, dCp = lens.jacobians(ref.lens_params, mdl.matrices(ref.p), _dK_dp(mdl, len(ref.p)))
+    dCl, dCp = lens.jacobians(ref.lens_params, mdl.matrices(ref.p), mdl.derivatives(ref.p))
     J = np.concatenate([dCp, dCl], axis=2)
     return J @ ref.joint_covariance @ np.swapaxes(J, 1, 2)
 
@@ -221,7 +218,6 @@ class _MLProblem:
         n_o, n_cam = len(self.obs), n_p + n_l + n_w
         self.n_cam = n_cam
         self.shape = (2 * n_o, n_cam + 2 * n_u)
-        self.G = _dK_dp(mdl, n_p)
         # CSR pattern, sorted columns [p | l | w_k | u_i]; frame 0's rows hold frame 1's w columns as zeros
         per_obs = np.concatenate(
             [
@@ -262,8 +258,9 @@ class _MLProblem:
     def jacobian(self, x):
         p, l, w, u = self._split(x)
         n_p = self.n_p
+        G = self.mdl.derivatives(p)
         H, _ = self.mdl.homographies(p, w)
-        dH = self.mdl.homography_derivatives(p, w, self.G)
+        dH = self.mdl.homography_derivatives(p, w, G)
         n_o = len(self.frame)
         dp = np.zeros((n_o, 2, n_p))
         dl = np.zeros((n_o, 2, self.lens.n_l))
@@ -272,7 +269,7 @@ class _MLProblem:
         K = self.mdl.matrices(p)
         if self.lens.n_k:
             C = self.lens.coefficients(l, K)
-            dCl, dCp = self.lens.jacobians(l, K, self.G)
+            dCl, dCp = self.lens.jacobians(l, K, G)
         # frame by frame: each frame's H depends on a few parameters only (frame 0's on none, H_0 = I)
         for f, sl in enumerate(self.slices):
             if sl.stop == sl.start:
@@ -309,7 +306,7 @@ class _MLProblem:
                 axis=2,
             )
             KJ = Kl @ Jk  # (o, 2, n_k) d D / d coefficients
-            Gf = self.G[:, f, _K_ROWS, _K_COLS].T  # (5, n_p)
+            Gf = G[:, f, _K_ROWS, _K_COLS].T  # (5, n_p)
             dp[sl] = M @ dp[sl] + dK @ Gf + KJ @ dCp[f]
             dl[sl] = KJ @ dCl[f]
             dw[sl] = M @ dw[sl]
@@ -352,6 +349,7 @@ class _FisheyeProblem(_MLProblem):
         n_p, n = self.n_p, len(w)
         _, R = self.mdl.homographies(p, w)
         K = self.mdl.matrices(p)
+        G = self.mdl.derivatives(p)
         step = 1e-6 * np.maximum(1.0, np.abs(w))
         dR = np.zeros((n + 1, 3, 3, 3))  # dR[k, j]: d R_k / d w_k[j]
         for j in range(3):
@@ -388,7 +386,7 @@ class _FisheyeProblem(_MLProblem):
                 ],
                 axis=2,
             )
-            dp[sl] = dK @ self.G[:, f, _K_ROWS, _K_COLS].T
+            dp[sl] = dK @ G[:, f, _K_ROWS, _K_COLS].T
         data = np.concatenate([dp, dl, dw, du], axis=2).ravel()
         return csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
@@ -517,7 +515,7 @@ def _block_inverse(D) -> np.ndarray:
     Di[ok] = np.linalg.inv(D[ok])
     if not ok.all():
         evals, evecs = np.linalg.eigh(np.nan_to_num(D[~ok]))
-        keep = evals > 1e-12 * np.maximum(evals.max(axis=1, keepdims=True), 1e-300)
+        keep = evals > 1e-12 * np.maximum(evals.max(axis=1, keepdims=True), 1e-250)
         inv = np.where(keep, 1.0 / np.where(keep, evals, 1.0), 0.0)
         Di[~ok] = np.einsum("mij,mj,mkj->mik", evecs, inv, evecs)
     return Di

@@ -26,15 +26,17 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import chi2
 
 from ... import rotating
 from ...errors import DegenerateError, SelfCalError
 from ...lens import LENS_CHOICES, bic_choice, undistort_pixels
 from ...reasons import Note, Reason
 from ...records import Configuration, PairGeometry, Verdict
+from ...rotating.lens_fit import ZOOM_MIN
 from ...twoview.transfer import transfer_errors
 from ..correspondences import Correspondences
-from ..geometry import MIN_MATCHES, add_homography
+from ..geometry import MIN_MATCHES, add_homography, wide_homography
 from ..options import CalibrateOptions
 from ..progress import Progress
 from .answer import Answer
@@ -52,6 +54,9 @@ __all__ = [
     "MAX_ML_MATCHES",
 ]
 
+#: :func:`_test_zoom_principal_point` keeps the principal point on the zoom line unless the per-frame ones' fit
+#: is better at this significance (chi-square test of the nested models).
+ZOOM_PP_LEVEL = 0.01
 #: A weighted rotating fit of PLANAR-looking homographies whose whitened residual RMS exceeds this is a plane.
 PLANAR_RMS = 3.0
 #: On PLANAR evidence, the rotating camera's homography of a pair may transfer its inliers with an RMS of at most
@@ -202,6 +207,53 @@ def _test_square_pixels(rr, Hs, size, ml, lens):
     return rr, "varying-known-aspect", f"square pixels (fx = fy) chosen ({words})"
 
 
+def _test_zoom_principal_point(rr, Hs, size, ml, lens):
+    """Per-frame principal points (``rr``, model ``"varying-known-aspect"``) against one following the zoom
+    linearly in the focal length (``"zoom-pp-known-aspect"``, nested in it: ``N + 4`` parameters against ``3N``;
+    the same lens rung and variation) by a likelihood-ratio test on the refined residuals: ``(result, model,
+    why)``. The zoom line is kept unless the per-frame points lower the squared residuals, in units of
+    ``rr``'s noise variance, by more than chi-square's :data:`ZOOM_PP_LEVEL` quantile for the parameters they
+    add (a principal point that wanders from frame to frame, not along the zoom, is rejected: measured on
+    sequences whose principal point walks 3 px a frame, p < 1e-3 on every seed tried). A zoom lens's
+    decentring follows its zoom mechanically, and the long end's principal point, nearly a rotation over its
+    narrow field, is pooled along the line (measured: the worst frame's error 15 against 31 px median at zoom
+    3x, ``tests/rotating/test_params.py``). A zoom under :data:`selfcal.rotating.lens_fit.ZOOM_MIN` keeps ``rr``."""
+    f = np.array([K.fy for K in rr.intrinsics])
+    if f.max() / f.min() - 1.0 <= ZOOM_MIN:
+        return rr, "varying-known-aspect", None
+    rung = (
+        next((k for k, v in LENS_CHOICES.items() if v == rr.lens.model), "auto") if lens != "none" else "none"
+    )
+    try:
+        line = rotating.calibrate(
+            Hs,
+            model="zoom-pp-known-aspect",
+            image_size=size,
+            matches=ml,
+            refine="ml",
+            lens=rung,
+            lens_variation=rr.lens_variation,
+        )
+    except SelfCalError as exc:
+        return (
+            rr,
+            "varying-known-aspect",
+            f"per-frame principal points kept: one following the zoom fails ({exc})",
+        )
+    dof = rr.n_parameters - line.n_parameters
+    sigma2 = max(rr.ssr / max(rr.n_residuals - rr.n_parameters, 1), 1e-300)
+    stat = (line.ssr - rr.ssr) / sigma2
+    p = float(chi2.sf(max(stat, 0.0), max(dof, 1)))
+    words = f"likelihood ratio {stat:.1f} on {dof} parameters, p = {p:.2g}"
+    if dof > 0 and p > ZOOM_PP_LEVEL:
+        return line, "zoom-pp-known-aspect", f"the principal point follows the zoom ({words})"
+    return (
+        rr,
+        "varying-known-aspect",
+        f"per-frame principal points chosen over one following the zoom ({words})",
+    )
+
+
 def _missing_lens(rr, Hs, size, ml, model, aspect) -> DegenerateError | None:
     """``--distortion none``: the refusal (``Reason.LENS_DISTORTION``) when the matches ask for a radial lens, a
     shared ``k1`` winning over the pinhole ``rr`` by :func:`selfcal.lens.bic_choice`: the pinhole's focal lengths
@@ -319,12 +371,17 @@ def run(
     options: CalibrateOptions,
     rng,
     bar: Progress,
+    *,
+    wide: bool = False,
 ) -> RotatingStage:
     """Calibrate a rotating (and zooming) camera from the pairs' homographies.
 
     ``configuration`` is the dominant one of the decision: a PLANAR fit that no rotating camera explains
     (:func:`check_rotating_camera`) is a planar scene. The maximum-likelihood refinement runs wherever every
     view has matches (a video's keyframes are matched afresh, so their errors are independent pixel noise).
+    ``wide``: a camera turning through a wide lens, whose pairs no pinhole homography fits: every pair's
+    homography is the least-squares one of its fundamental-matrix inliers, which the refinement takes whole
+    (:func:`selfcal.pipeline.geometry.wide_homography`).
 
     Raises
     ------
@@ -335,7 +392,10 @@ def run(
     size, threshold = corr.image_size, options.two_view.threshold
     reasons: list[str] = []
     warnings: list[Note] = []
-    pairs = tuple(add_homography(p, threshold=threshold, rng=rng) for p in pairs)
+    if wide:
+        pairs = tuple(wide_homography(p) for p in pairs)
+    else:
+        pairs = tuple(add_homography(p, threshold=threshold, rng=rng) for p in pairs)
     # where the homography pairs alone chain every view, a pair that a fundamental matrix explains better (or
     # none) is a weak or spurious link: on a sweep, frames that no longer overlap match repeated structure (a
     # facade's windows), and such a pair's homography was the fewest-hop link of the chain and its "inliers"
@@ -365,7 +425,7 @@ def run(
     weighted = len(covs) == len(Hs) and all(c is not None for c in covs)
     planar = configuration is Configuration.PLANAR
     lens = "auto" if options.distortion == "auto" else "none"
-    ml = _ml_matches(pairs, views, rng, LENS_MATCH_FACTOR * threshold if lens == "auto" else 0.0)
+    ml = _ml_matches(pairs, views, rng, LENS_MATCH_FACTOR * threshold if lens == "auto" and not wide else 0.0)
     lenses = missing = None
     with bar.stage("rotating camera"):
         try:
@@ -395,6 +455,10 @@ def run(
                 if model == "varying-known-aspect" and options.priors.aspect is None:
                     rr, model, why_aspect = _test_square_pixels(rr, Hs, size, ml, lens)
                     reasons.append(why_aspect)
+                if model == "varying-known-aspect":
+                    rr, model, why_pp = _test_zoom_principal_point(rr, Hs, size, ml, lens)
+                    if why_pp:
+                        reasons.append(why_pp)
                 if options.distortion == "none":
                     missing = _missing_lens(rr, Hs, size, ml, model, aspect)
                 # --distortion none: no lens model (the pairs' evidence of distortion stays a warning)
@@ -429,7 +493,7 @@ def run(
     warnings.extend(rr.warnings)
     return RotatingStage(
         intrinsics=frames[0],
-        stddev=frame_stddev(rr.stddev, 0),
+        stddev=(rr.frame_stddev[0] if rr.frame_stddev and rr.frame_stddev[0] else frame_stddev(rr.stddev, 0)),
         rms=float(rr.rms),
         frames=frames,
         poses=tuple((np.asarray(R), np.zeros(3)) for R in rr.rotations),
@@ -437,7 +501,11 @@ def run(
         reasons=tuple(reasons),
         warnings=tuple(warnings),
         model=model,
-        frame_stddev=tuple(frame_stddev(rr.stddev, k) for k in range(len(frames))),
+        # the model's own per-frame figures (through dK/dp: a zoom line's principal point is no parameter)
+        frame_stddev=tuple(
+            fs if fs else frame_stddev(rr.stddev, k)
+            for k, fs in enumerate(rr.frame_stddev or ({},) * len(frames))
+        ),
         residuals=_transfer_errors(pairs, views[1:], rr.homographies(), frames, lenses),
         lens=None if lenses is None else rr.lens,
         frame_lenses=lenses,
