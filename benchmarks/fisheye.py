@@ -170,7 +170,11 @@ def fr_error(case: str, K: Intrinsics, lens_model) -> tuple[float, float, float]
     bad = ~np.all(np.isfinite(err), axis=1)
     first_bad = int(np.argmax(bad)) if bad.any() else len(RADII)
     within = float(100 * np.max(err[:first_bad]) / Kt.fx) if first_bad else float("inf")
-    return (within if not bad.any() else float("inf")), float(RADII[first_bad - 1] if first_bad else 0.0), within
+    return (
+        (within if not bad.any() else float("inf")),
+        float(RADII[first_bad - 1] if first_bad else 0.0),
+        within,
+    )
 
 
 def _refusal(row: dict, exc: Exception, t0: float) -> dict:
@@ -200,7 +204,13 @@ def run_moving(case: str, seed: int) -> dict:
         sigma_pct=100 * sd / K.fx,
         covered=bool(abs(fx - K.fx) <= 1.96 * sd),
         centre_px=float(np.hypot(r.intrinsics.cx - K.cx, r.intrinsics.cy - K.cy)),
-        **dict(zip(("fr_pct", "fr_reach_px", "fr_within_reach_pct"), fr_error(case, r.intrinsics, r.lens), strict=True)),
+        **dict(
+            zip(
+                ("fr_pct", "fr_reach_px", "fr_within_reach_pct"),
+                fr_error(case, r.intrinsics, r.lens),
+                strict=True,
+            )
+        ),
         lens=r.lens.model,
         k=list(r.lens.params),
         square=bool(r.square_pixels),
@@ -241,7 +251,11 @@ def rotating_observations(case: str, seed: int):
 
 def _turn(rng) -> np.ndarray:
     """A rotation of pan and tilt within +-25 degrees and roll within +-10 degrees."""
-    pan, tilt, roll = np.deg2rad(rng.uniform(-25, 25)), np.deg2rad(rng.uniform(-25, 25)), rng.uniform(-0.17, 0.17)
+    pan, tilt, roll = (
+        np.deg2rad(rng.uniform(-25, 25)),
+        np.deg2rad(rng.uniform(-25, 25)),
+        rng.uniform(-0.17, 0.17),
+    )
     cp, sp, ct, st, cr, sr = np.cos(pan), np.sin(pan), np.cos(tilt), np.sin(tilt), np.cos(roll), np.sin(roll)
     Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
     Rx = np.array([[1, 0, 0], [0, ct, -st], [0, st, ct]])
@@ -252,7 +266,12 @@ def _turn(rng) -> np.ndarray:
 def run_rotating(case: str, seed: int) -> dict:
     pairs = rotating_observations(case, seed)
     _, K = true_camera(case)
-    row = {"case": case, "seed": seed, "pairs": len(pairs), "matches": int(sum(len(a) for a, _ in pairs.values()))}
+    row = {
+        "case": case,
+        "seed": seed,
+        "pairs": len(pairs),
+        "matches": int(sum(len(a) for a, _ in pairs.values())),
+    }
     t0 = time.perf_counter()
     try:
         Hs = chain_from_first({k: cv2.findHomography(a, b, 0)[0] for k, (a, b) in pairs.items()}, ROT_FRAMES)
@@ -269,7 +288,9 @@ def run_rotating(case: str, seed: int) -> dict:
         sigma_pct=100 * sd / K.fx,
         covered=bool(abs(Ke.fx - K.fx) <= 1.96 * sd),
         centre_px=float(np.hypot(Ke.cx - K.cx, Ke.cy - K.cy)),
-        **dict(zip(("fr_pct", "fr_reach_px", "fr_within_reach_pct"), fr_error(case, Ke, r.lens), strict=True)),
+        **dict(
+            zip(("fr_pct", "fr_reach_px", "fr_within_reach_pct"), fr_error(case, Ke, r.lens), strict=True)
+        ),
         lens=r.lens.model,
         k=list(r.lens.params),
         square=bool(Ke.fx == Ke.fy),
@@ -420,7 +441,10 @@ def main(argv=None) -> int:
             for case in cases:
                 row = run(case, seed)
                 rows.append(row)
-                print(json.dumps({k: v for k, v in row.items() if k not in ("reason", "k")}, default=float), flush=True)
+                print(
+                    json.dumps({k: v for k, v in row.items() if k not in ("reason", "k")}, default=float),
+                    flush=True,
+                )
         done = [s for s in seeds if sum(r["seed"] == s for r in rows) == len(cases)]
         rows = [r for r in rows if r["seed"] in done]
         meta = {"seeds": done, "quick": a.quick, "wall_s": time.perf_counter() - t0, "cases": list(cases)}

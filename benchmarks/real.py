@@ -84,7 +84,12 @@ def run_selfcal(name: str, files: list[Path], K) -> dict:
         r = selfcal.calibrate(files, progress=False)
     except selfcal.SelfCalError as exc:
         code = getattr(getattr(exc, "code", None), "name", None)
-        return {"ok": False, "code": code, "reason": str(exc), "s_per_image": (time.perf_counter() - t0) / len(files)}
+        return {
+            "ok": False,
+            "code": code,
+            "reason": str(exc),
+            "s_per_image": (time.perf_counter() - t0) / len(files),
+        }
     out = {
         "ok": True,
         "method": r.method,
@@ -103,7 +108,9 @@ def run_selfcal(name: str, files: list[Path], K) -> dict:
     if K is not None:
         ref = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
         out["error_pct"] = {k: 100 * (out[k] / ref[k] - 1) for k in ("fx", "fy")}
-        out["pp_pct_width"] = 100 * float(np.hypot(out["cx"] - ref["cx"], out["cy"] - ref["cy"])) / _width(files)
+        out["pp_pct_width"] = (
+            100 * float(np.hypot(out["cx"] - ref["cx"], out["cy"] - ref["cy"])) / _width(files)
+        )
         out["z"] = {k: (out[k] - ref[k]) / r.stddev[k] for k in ref if r.stddev.get(k)}
     return out
 
@@ -139,14 +146,18 @@ def run_colmap(files: list[Path], K) -> dict:
 def _fmt_result(r: dict) -> str:
     if not r.get("ok"):
         return f"refused ({r.get('code') or 'error'}): {r.get('reason', '')}"
-    parts = [f"{r.get('method', 'colmap')}: fx {r['fx']:.1f}, fy {r['fy']:.1f}, cx {r['cx']:.1f}, cy {r['cy']:.1f}"]
+    parts = [
+        f"{r.get('method', 'colmap')}: fx {r['fx']:.1f}, fy {r['fy']:.1f}, cx {r['cx']:.1f}, cy {r['cy']:.1f}"
+    ]
     if "error_pct" in r:
         e = r["error_pct"]
         parts.append(f"error fx {e['fx']:+.2f} %, fy {e['fy']:+.2f} %, pp {r['pp_pct_width']:.2f} % of width")
     if r.get("z"):
         parts.append("z " + ", ".join(f"{k} {v:+.2f}" for k, v in r["z"].items()))
     if r.get("stddev"):
-        parts.append("sd " + ", ".join(f"{k} {v:.1f}" for k, v in r["stddev"].items() if k in ("fx", "fy", "cx", "cy")))
+        parts.append(
+            "sd " + ", ".join(f"{k} {v:.1f}" for k, v in r["stddev"].items() if k in ("fx", "fy", "cx", "cy"))
+        )
     if r.get("lens"):
         parts.append(f"lens {r['lens']}")
     if "zoom_ratios" in r:
@@ -178,7 +189,9 @@ def markdown(rows: list[dict], quick: bool) -> str:
         )
         extra = ""
         if "reference_zoom_ratios" in row:
-            extra = " (reference zoom ratios " + ", ".join(f"{z:.3f}" for z in row["reference_zoom_ratios"]) + ")"
+            extra = (
+                " (reference zoom ratios " + ", ".join(f"{z:.3f}" for z in row["reference_zoom_ratios"]) + ")"
+            )
         lines.append(
             f"| {row['set']} | {row['images']} | {row['goal']} | {_fmt_result(ours)}{extra} | "
             f"{ours['s_per_image']:.2f} | {_fmt_result(theirs) if theirs else '—'} | "
@@ -202,7 +215,12 @@ def main(argv=None) -> int:
     for name in names:
         spec = SETS[name]
         files, K = spec["files"](), spec["K"]()
-        row = {"set": name, "images": len(files), "goal": spec["goal"], "selfcal": run_selfcal(name, files, K)}
+        row = {
+            "set": name,
+            "images": len(files),
+            "goal": spec["goal"],
+            "selfcal": run_selfcal(name, files, K),
+        }
         if name == "oxford-boat":
             row["reference_zoom_ratios"] = _reference_boat()
         if not a.no_colmap and K is not None:

@@ -48,7 +48,9 @@ def clip(seed: int, path: Path, *, size=SIZE, K: Intrinsics = K_TRUE, frames: in
     Rs, ts = [], []
     for s in np.linspace(0.0, 1.0, frames):
         ang = np.deg2rad(ARC_DEG * (s - 0.5))
-        C = TARGET + np.array([4.2 * np.sin(ang), -0.2 + 0.3 * np.sin(2 * np.pi * s + phase[0]), -4.2 * np.cos(ang)])
+        C = TARGET + np.array(
+            [4.2 * np.sin(ang), -0.2 + 0.3 * np.sin(2 * np.pi * s + phase[0]), -4.2 * np.cos(ang)]
+        )
         aim = TARGET + 0.3 * np.array([np.sin(2 * np.pi * s + phase[1]), 0.5 * np.sin(np.pi * s), 0.0])
         R, t = look_at(C, aim, roll_deg=4 * np.sin(2 * np.pi * s + phase[2]))
         Rs.append(R)
@@ -125,7 +127,9 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="one seed")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--seeds", type=int, nargs="+", help=f"seeds (default {SEEDS})")
-    ap.add_argument("--every", type=int, nargs="+", default=list(EVERY), help=f"values of --every (default {EVERY})")
+    ap.add_argument(
+        "--every", type=int, nargs="+", default=list(EVERY), help=f"values of --every (default {EVERY})"
+    )
     a = ap.parse_args(argv)
     seeds = tuple(a.seeds) if a.seeds else SEEDS[:1] if a.quick else SEEDS
     rows = []

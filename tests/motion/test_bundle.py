@@ -156,7 +156,14 @@ def test_auto_chooses_the_lens_and_square_pixels(wide):
     obs = _through_lens(s, (-0.25, 0.05)) + rng.normal(scale=0.5, size=s.observations_true.shape)
     K0 = Intrinsics(K.fx * 1.05, K.fy * 0.96, K.cx + 8, K.cy - 6)
     ba = bundle_adjust(
-        obs, K0, s.rotations, s.translations, s.points, lens="auto", square_pixels="auto", covariance="cluster"
+        obs,
+        K0,
+        s.rotations,
+        s.translations,
+        s.points,
+        lens="auto",
+        square_pixels="auto",
+        covariance="cluster",
     )
     assert ba.lens.model in ("SIMPLE_RADIAL", "RADIAL") and ba.square_pixels
     assert ba.intrinsics.fx == ba.intrinsics.fy and abs(ba.intrinsics.fx / 640 - 1) < 0.01

@@ -174,7 +174,8 @@ def test_each_rotating_check_alone_refuses_that_fit(monkeypatch, moving_small):
     # within their (wider) uncertainty, and the transfer check above is the guard that remains; square pixels
     # (the rotating path's BIC choice here) leave no per-frame aspect, and the residual check refuses
     with pytest.raises(
-        DegenerateError, match=r"not one lens: the aspect fx/fy of frame \d|the model does not explain the matches"
+        DegenerateError,
+        match=r"not one lens: the aspect fx/fy of frame \d|the model does not explain the matches",
     ) as exc:
         calibrate(list(moving_small.images), progress=False, distortion="none")
     assert exc.value.code is Reason.INCONSISTENT

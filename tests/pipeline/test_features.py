@@ -149,7 +149,9 @@ def test_options_the_input_does_not_use_are_noted(tmp_path, moving_small):
     assert note.code is Reason.UNUSED_OPTION and note.parameters == ("features", "every")
     assert note == "the correspondences are given (no image is read): features, every not used"
     # a video's keyframes are detected and matched as images are: the feature options apply
-    assert unused_options("video", CalibrateOptions.from_flat(features="orb", max_features=100, every=3)) is None
+    assert (
+        unused_options("video", CalibrateOptions.from_flat(features="orb", max_features=100, every=3)) is None
+    )
     video = unused_options("video", CalibrateOptions.from_flat(recursive=True))
     assert video.parameters == ("recursive",) and "a video is one file" in video
     assert unused_options("images", CalibrateOptions.from_flat(features="orb")) is None

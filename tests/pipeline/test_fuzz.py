@@ -72,7 +72,9 @@ def _right(result, K) -> list[str]:
         est, truth = getattr(result.intrinsics, name), getattr(K, name)
         sd = result.stddev.get(name)
         if name in ("fx", "fy") and abs(est / truth - 1) > 0.01 and name not in weak:
-            wrong.append(f"{name} {est:.1f} is {100 * (est / truth - 1):+.2f} % from {truth:.1f}, not said weak")
+            wrong.append(
+                f"{name} {est:.1f} is {100 * (est / truth - 1):+.2f} % from {truth:.1f}, not said weak"
+            )
         if sd is None or abs(est - truth) > 4 * sd:
             wrong.append(f"{name} {est:.1f} vs {truth:.1f}: outside 4 sigma ({sd})")
     return wrong

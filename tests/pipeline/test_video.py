@@ -62,7 +62,9 @@ def test_video_is_calibrated_from_keyframes_with_the_feature_options(tmp_path):
     _texture_clip(path, 45, still_from=30)
     reasons: list[str] = []
     opts = CalibrateOptions.from_flat(features="orb").check()
-    corr, feats, thumbs, _ = stages.features.video_keyframes(resolve_inputs(path), opts, Progress(False), reasons)
+    corr, feats, thumbs, _ = stages.features.video_keyframes(
+        resolve_inputs(path), opts, Progress(False), reasons
+    )
     frames = [int(n.split("#")[1]) for n in corr.names]
     assert frames[0] == 0 and 8 <= len(frames) <= MAX_KEYFRAMES
     assert frames == sorted(frames) and frames[-1] <= 31  # the still end gives no keyframe

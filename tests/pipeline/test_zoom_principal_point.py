@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+
 import selfcal
 from selfcal.simulate import lens_zoom_sequence
 

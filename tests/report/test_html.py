@@ -53,7 +53,9 @@ def webcam(real_lens):
 def _zoom_lens_run(path):
     """``selfcal.calibrate`` on a correspondence file of a rotating camera zooming 2.5x through a lens whose k1
     fades from -0.2 to 0 (5 frames, matches of neighbours and next neighbours; about 10 s of CPU)."""
-    z = lens_zoom_sequence(4, k1=-0.2, k1_tele=0.0, n_frames=5, n_points=40, zoom=2.5, rotation_deg=5.0, sweep_deg=30)
+    z = lens_zoom_sequence(
+        4, k1=-0.2, k1_tele=0.0, n_frames=5, n_points=40, zoom=2.5, rotation_deg=5.0, sweep_deg=30
+    )
     pairs = [(j, k) for k in range(1, z.n_frames) for j in (k - 2, k - 1) if j >= 0]
     matches = []
     for j, k in pairs:

@@ -275,7 +275,9 @@ def test_noise_free_ml_every_model(model, n_h, rng):
     _assert_same(res, Ks, R, 1e-4)
 
 
-@pytest.mark.parametrize("n_k,variation", [(0, "shared"), (2, "shared"), (2, "inverse-focal"), (1, "per-frame")])
+@pytest.mark.parametrize(
+    "n_k,variation", [(0, "shared"), (2, "shared"), (2, "inverse-focal"), (1, "per-frame")]
+)
 def test_ml_jacobian_is_the_derivative_of_the_residuals(rng, n_k, variation):
     from scipy.optimize._numdiff import approx_derivative
 

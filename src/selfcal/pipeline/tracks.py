@@ -95,7 +95,9 @@ def track_lengths(obs: np.ndarray) -> np.ndarray:
     return np.sum(np.all(np.isfinite(obs), axis=2), axis=0)
 
 
-def keyframes(obs: np.ndarray, *, max_keyframes: int = MAX_KEYFRAMES, min_shared: float = MIN_SHARED) -> np.ndarray:
+def keyframes(
+    obs: np.ndarray, *, max_keyframes: int = MAX_KEYFRAMES, min_shared: float = MIN_SHARED
+) -> np.ndarray:
     """The keyframes of a sequence of tracked frames (a video's KLT tracks), as a visual SLAM system picks them
     (ORB-SLAM's keyframe insertion): frames spaced evenly along the image motion, those that add too little
     motion to the last keyframe skipped, at most about ``max_keyframes`` of them.

@@ -190,7 +190,10 @@ def _frame_stddev(model, p, aspect, cov, n_frames) -> tuple[dict, ...]:
         return ({},) * n_frames
     G = matrix_derivatives(model, p, n_frames, aspect)[:, :, [0, 1, 0, 1], [0, 1, 2, 2]]  # (n_p, frames, 4)
     var = np.einsum("pfe,pq,qfe->fe", G, cov, G)
-    return tuple({n: float(np.sqrt(max(v, 0.0))) for n, v in zip(("fx", "fy", "cx", "cy"), row)} for row in var)
+    return tuple(
+        {n: float(np.sqrt(max(v, 0.0))) for n, v in zip(("fx", "fy", "cx", "cy"), row, strict=True)}
+        for row in var
+    )
 
 
 def _parameter_values(names, intr) -> dict[str, float]:
