@@ -44,12 +44,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+import selfcal
 from selfcal import Intrinsics
 from selfcal.errors import SelfCalError
 from selfcal.lens import FISHEYE, fisheye_rays, undistort
@@ -263,7 +265,8 @@ def _turn(rng) -> np.ndarray:
     return Rz @ Rx @ Ry
 
 
-def run_rotating(case: str, seed: int) -> dict:
+def _rotating_case(case: str, seed: int):
+    """The rotating protocol's matches, the true intrinsics and the start of the run's record."""
     pairs = rotating_observations(case, seed)
     _, K = true_camera(case)
     row = {
@@ -272,6 +275,11 @@ def run_rotating(case: str, seed: int) -> dict:
         "pairs": len(pairs),
         "matches": int(sum(len(a) for a, _ in pairs.values())),
     }
+    return pairs, K, row
+
+
+def run_rotating(case: str, seed: int) -> dict:
+    pairs, K, row = _rotating_case(case, seed)
     t0 = time.perf_counter()
     try:
         Hs = chain_from_first({k: cv2.findHomography(a, b, 0)[0] for k, (a, b) in pairs.items()}, ROT_FRAMES)
@@ -298,6 +306,43 @@ def run_rotating(case: str, seed: int) -> dict:
         verdict=r.verdict.name,
         warnings=[w.code.name for w in r.warnings],
         lens_reasons=[str(x)[:160] for x in r.lens.reasons],
+        seconds=seconds,
+    )
+    return row
+
+
+def run_rotating_pipeline(case: str, seed: int) -> dict:
+    """The rotating protocol's matches as a correspondence file through the whole pipeline, ``selfcal.calibrate``
+    in auto mode (its own mode decision, homographies and lens): the path a user with a fisheye takes."""
+    pairs, K, row = _rotating_case(case, seed)
+    matches = [{"i": i, "j": j, "x1": a.tolist(), "x2": b.tolist()} for (i, j), (a, b) in pairs.items()]
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "matches.json"
+        path.write_text(json.dumps({"image_size": list(SIZE), "matches": matches}))
+        try:
+            r = selfcal.calibrate(path, progress=False)
+        except (SelfCalError, np.linalg.LinAlgError) as exc:
+            return _refusal(row, exc, t0)
+    seconds = time.perf_counter() - t0
+    Ke, sd = r.intrinsics, r.stddev.get("fx", np.nan)
+    lens_model = r.lens
+    row.update(
+        ok=True,
+        method=r.method,
+        focal_pct=100 * (Ke.fx / K.fx - 1),
+        fy_pct=100 * (Ke.fy / K.fy - 1),
+        sigma_pct=100 * sd / K.fx,
+        covered=bool(abs(Ke.fx - K.fx) <= 1.96 * sd),
+        centre_px=float(np.hypot(Ke.cx - K.cx, Ke.cy - K.cy)),
+        **dict(
+            zip(("fr_pct", "fr_reach_px", "fr_within_reach_pct"), fr_error(case, Ke, lens_model), strict=True)
+        )
+        if lens_model is not None
+        else {"fr_pct": float("inf"), "fr_reach_px": 0.0, "fr_within_reach_pct": float("inf")},
+        lens=f"{r.method}: {lens_model.model if lens_model is not None else 'none'}",
+        verdict="GOOD" if not r.warnings else "WARNED",
+        warnings=[w.code.name for w in r.warnings],
         seconds=seconds,
     )
     return row
@@ -409,9 +454,23 @@ ROTATING_NOTE = (
 )
 
 
+PIPELINE_NOTE = (
+    "Rotating camera through the pipeline (`--rotating --pipeline`): the rotating protocol's matches written as a "
+    "correspondence file and calibrated by `selfcal.calibrate(path)` in auto mode: its own mode decision (the "
+    "pinhole GRIC calls these pairs GENERAL; `selfcal.pipeline.choose.rotation_through_lens` finds the "
+    "homographies through a radial lens), homographies and lens. The 'lens chosen' column gives the path taken; "
+    "'verdict' is GOOD without warnings. The pipeline's rotating model has a focal length per frame "
+    "(a zoom), the library row's above one shared focal."
+)
+
 # ------------------------------------------------------------------------------------------------- output
 #: the script's sections, and a hand-written "## Notes" (what the figures mean) that reruns keep
-_SECTIONS = {"moving": "## Moving camera", "rotating": "## Rotating camera", "notes": "## Notes"}
+_SECTIONS = {
+    "moving": "## Moving camera",
+    "rotating": "## Rotating camera",
+    "rotating_pipeline": "## Rotating camera through the pipeline",
+    "notes": "## Notes",
+}
 
 
 def main(argv=None) -> int:
@@ -423,16 +482,23 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=0.0, help="stop starting seeds after this many seconds")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--render", action="store_true", help="only re-render the table from --json")
+    ap.add_argument("--pipeline", action="store_true", help="with --rotating: through selfcal.calibrate")
     a = ap.parse_args(argv)
-    name = "rotating" if a.rotating else "moving"
-    title, note = ("Rotating camera", ROTATING_NOTE) if a.rotating else ("Moving camera", MOVING_NOTE)
+    name = ("rotating_pipeline" if a.pipeline else "rotating") if a.rotating else "moving"
+    title, note = {
+        "moving": ("Moving camera", MOVING_NOTE),
+        "rotating": ("Rotating camera", ROTATING_NOTE),
+        "rotating_pipeline": ("Rotating camera through the pipeline", PIPELINE_NOTE),
+    }[name]
     if a.render:
         data = json.loads(a.json.read_text())
         rows, meta = data[name], data[f"{name}_meta"]
     else:
         seeds = tuple(range(a.seeds)) if a.seeds else (QUICK_SEEDS if a.quick else SEEDS)
         cases = a.cases or (ROT_CASES if a.rotating else (QUICK_CASES if a.quick else CASES))
-        run = run_rotating if a.rotating else run_moving
+        run = {"moving": run_moving, "rotating": run_rotating, "rotating_pipeline": run_rotating_pipeline}[
+            name
+        ]
         rows, t0 = [], time.perf_counter()
         for seed in seeds:  # seed-major: a budget cut keeps whole seeds
             if a.budget and time.perf_counter() - t0 > a.budget:

@@ -181,23 +181,23 @@ def _bic_against(rr, alt) -> tuple[bool, float]:
     return i == 1, float(bic[1] - bic[0])
 
 
+def _refit(rr, model: str, Hs, size, ml, lens: str):
+    """The maximum-likelihood fit of another ``model`` with ``rr``'s lens rung and variation (``"auto"`` for the
+    fisheye branch, which no polynomial rung names; ``"none"`` for a pinhole)."""
+    rung = (
+        next((k for k, v in LENS_CHOICES.items() if v == rr.lens.model), "auto") if lens != "none" else "none"
+    )
+    return rotating.calibrate(
+        Hs, model=model, image_size=size, matches=ml, refine="ml", lens=rung, lens_variation=rr.lens_variation
+    )
+
+
 def _test_square_pixels(rr, Hs, size, ml, lens):
     """Square pixels (``rr``, model ``"varying-known-aspect"``) against a per-frame aspect (``"varying"``, the
     same lens rung and variation) by :func:`selfcal.lens.bic_choice` on the refined residuals: ``(result, model,
     why)``; the free aspect must earn its parameters."""
-    rung = (
-        next((k for k, v in LENS_CHOICES.items() if v == rr.lens.model), "auto") if lens != "none" else "none"
-    )  # "auto" for the fisheye branch, which no polynomial rung names
     try:
-        free = rotating.calibrate(
-            Hs,
-            model="varying",
-            image_size=size,
-            matches=ml,
-            refine="ml",
-            lens=rung,
-            lens_variation=rr.lens_variation,
-        )
+        free = _refit(rr, "varying", Hs, size, ml, lens)
     except SelfCalError as exc:
         return rr, "varying-known-aspect", f"square pixels kept: a per-frame aspect fails ({exc})"
     wins, delta = _bic_against(rr, free)
@@ -221,19 +221,8 @@ def _test_zoom_principal_point(rr, Hs, size, ml, lens):
     f = np.array([K.fy for K in rr.intrinsics])
     if f.max() / f.min() - 1.0 <= ZOOM_MIN:
         return rr, "varying-known-aspect", None
-    rung = (
-        next((k for k, v in LENS_CHOICES.items() if v == rr.lens.model), "auto") if lens != "none" else "none"
-    )
     try:
-        line = rotating.calibrate(
-            Hs,
-            model="zoom-pp-known-aspect",
-            image_size=size,
-            matches=ml,
-            refine="ml",
-            lens=rung,
-            lens_variation=rr.lens_variation,
-        )
+        line = _refit(rr, "zoom-pp-known-aspect", Hs, size, ml, lens)
     except SelfCalError as exc:
         return (
             rr,
