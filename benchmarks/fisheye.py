@@ -315,7 +315,14 @@ def run_rotating_pipeline(case: str, seed: int) -> dict:
     """The rotating protocol's matches as a correspondence file through the whole pipeline, ``selfcal.calibrate``
     in auto mode (its own mode decision, homographies and lens): the path a user with a fisheye takes."""
     pairs, K, row = _rotating_case(case, seed)
-    matches = [{"i": i, "j": j, "x1": a.tolist(), "x2": b.tolist()} for (i, j), (a, b) in pairs.items()]
+    lo, hi = (
+        -0.5,
+        np.array(SIZE) - 0.5,
+    )  # the noise pushes a few rim points off the image, which a file may not hold
+    matches = []
+    for (i, j), (a, b) in pairs.items():
+        inside = ((a > lo) & (a < hi) & (b > lo) & (b < hi)).all(axis=1)
+        matches.append({"i": i, "j": j, "x1": a[inside].tolist(), "x2": b[inside].tolist()})
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "matches.json"

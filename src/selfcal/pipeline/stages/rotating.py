@@ -406,6 +406,13 @@ def run(
         )
     Hs = [H0[v] for v in views[1:]]
     model, why = choose_model(len(Hs), options)
+    if wide and options.priors.aspect is None and not options.priors.fix_principal_point and len(Hs) >= 2:
+        # a fisheye does not zoom: one K for every frame (Hartley's), as the library's fisheye benchmark fits;
+        # a focal per frame let the frames drift together (measured: +1.1 % at 2.6 sigma, -3 % on unified lenses)
+        model, why = (
+            "constant",
+            f"{len(Hs)} homographies through a wide lens: one K shared by every frame (Hartley)",
+        )
     reasons.append(why)
     aspect = 1.0 if options.priors.aspect is None else options.priors.aspect
     # the homographies' covariances weight the fit (selfcal.rotating's "weighted" refinement); chained ones have
