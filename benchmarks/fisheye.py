@@ -466,8 +466,9 @@ PIPELINE_NOTE = (
     "correspondence file and calibrated by `selfcal.calibrate(path)` in auto mode: its own mode decision (the "
     "pinhole GRIC calls these pairs GENERAL; `selfcal.pipeline.choose.rotation_through_lens` finds the "
     "homographies through a radial lens), homographies and lens. The 'lens chosen' column gives the path taken; "
-    "'verdict' is GOOD without warnings. The pipeline's rotating model has a focal length per frame "
-    "(a zoom), the library row's above one shared focal."
+    "'verdict' is GOOD without warnings. Through a wide lens the pipeline's rotating path fits one K shared by "
+    "every frame (Hartley's constant model, as the library row above); the moving path is what the pipeline "
+    "falls back to when the rotating one refuses or the pairs do not show homographies through the lens."
 )
 
 # ------------------------------------------------------------------------------------------------- output
