@@ -481,11 +481,30 @@ _SECTIONS = {
 }
 
 
+def _appended(data: dict, name: str, rows: list, meta: dict) -> tuple[list, dict]:
+    """The records of section ``name`` in ``data`` with ``rows`` in place of any of the same case and seed, and
+    the meta data of both runs (seeds joined, wall time summed)."""
+    new = {(r["case"], r["seed"]) for r in rows}
+    kept = [r for r in data.get(name, []) if (r["case"], r["seed"]) not in new]
+    old = data.get(f"{name}_meta", {})
+    meta = dict(
+        meta,
+        seeds=sorted(set(old.get("seeds", [])) | set(meta["seeds"])),
+        wall_s=old.get("wall_s", 0.0) + meta["wall_s"],
+        cases=sorted(set(old.get("cases", [])) | set(meta["cases"]), key=CASES.index),
+    )
+    return kept + rows, meta
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="3 seeds; equidistant, stereographic at 120/180/220")
     ap.add_argument("--rotating", action="store_true", help="the rotating camera (120 degree lenses)")
     ap.add_argument("--seeds", type=int, help="seeds 0..N-1 (default 20, --quick 3)")
+    ap.add_argument("--first-seed", type=int, default=0, help="with --seeds N: seeds FIRST..FIRST+N-1")
+    ap.add_argument(
+        "--append", action="store_true", help="with --json: keep the section's other seeds' records"
+    )
     ap.add_argument("--cases", nargs="*", help="case names, e.g. 'equidistant 180'")
     ap.add_argument("--budget", type=float, default=0.0, help="stop starting seeds after this many seconds")
     ap.add_argument("--json", type=Path)
@@ -502,7 +521,11 @@ def main(argv=None) -> int:
         data = json.loads(a.json.read_text())
         rows, meta = data[name], data[f"{name}_meta"]
     else:
-        seeds = tuple(range(a.seeds)) if a.seeds else (QUICK_SEEDS if a.quick else SEEDS)
+        seeds = (
+            tuple(range(a.first_seed, a.first_seed + a.seeds))
+            if a.seeds
+            else (QUICK_SEEDS if a.quick else SEEDS)
+        )
         cases = a.cases or (ROT_CASES if a.rotating else (QUICK_CASES if a.quick else CASES))
         run = {"moving": run_moving, "rotating": run_rotating, "rotating_pipeline": run_rotating_pipeline}[
             name
@@ -522,6 +545,8 @@ def main(argv=None) -> int:
         done = [s for s in seeds if sum(r["seed"] == s for r in rows) == len(cases)]
         rows = [r for r in rows if r["seed"] in done]
         meta = {"seeds": done, "quick": a.quick, "wall_s": time.perf_counter() - t0, "cases": list(cases)}
+        if a.append and a.json and a.json.exists():
+            rows, meta = _appended(json.loads(a.json.read_text()), name, rows, meta)
         if a.json:
             write_json(a.json, name, rows, meta)
     md = markdown(title, rows, meta, note)

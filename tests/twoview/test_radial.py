@@ -66,3 +66,40 @@ def test_bad_input():
         select_model_radial(a, b, (0, 480))
     with pytest.raises((InputError, ValueError)):
         select_model_radial(a[:5], b[:5], SIZE)
+
+
+def _rotation_through_equisolid_lens(noise, rng, n=1500, pan=0.35, tilt=0.15):
+    """A camera turning about its centre through an equisolid lens (r = 2 f sin(theta / 2)) of 120 degrees
+    across the diagonal: a lens one division coefficient does not hold to the noise."""
+    f = 0.5 * np.hypot(*SIZE) / (2 * np.sin(np.deg2rad(30)))
+    c = np.array([319.5, 239.5])
+    cp, sp, ct, st = np.cos(pan), np.sin(pan), np.cos(tilt), np.sin(tilt)
+    R = np.array([[1, 0, 0], [0, ct, -st], [0, st, ct]]) @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+
+    def project(rays):
+        theta = np.arccos(np.clip(rays[:, 2], -1, 1))
+        phi = np.arctan2(rays[:, 1], rays[:, 0])
+        r = 2 * f * np.sin(theta / 2)
+        x = c + r[:, None] * np.c_[np.cos(phi), np.sin(phi)]
+        return x, (theta < np.deg2rad(75)) & (x >= 0).all(1) & (x < SIZE).all(1)
+
+    a, ok1 = project(d)
+    b, ok2 = project(d @ R.T)
+    ok = ok1 & ok2
+    return a[ok] + rng.normal(0, noise, (ok.sum(), 2)), b[ok] + rng.normal(0, noise, (ok.sum(), 2))
+
+
+def test_rotation_through_an_equisolid_lens_needs_the_second_coefficient(monkeypatch):
+    a, b = _rotation_through_equisolid_lens(0.5, np.random.default_rng(3))
+    r = select_model_radial(a, b, SIZE, threshold=1.0, rng=0)
+    assert r.configuration is not Configuration.GENERAL and r.lam2 != 0.0
+    # the noise allows 63 % of the matches within 1 px of the transfer (test above)
+    assert r.inliers.mean() > 0.55 and r.rms < 0.8
+    # one coefficient (the grid alone) leaves a misfit that calls the pair GENERAL
+    from selfcal.twoview import radial
+
+    monkeypatch.setattr(radial, "_refine_lens_homography", lambda *args: None)
+    one = select_model_radial(a, b, SIZE, threshold=1.0, rng=0)
+    assert one.lam2 == 0.0 and one.inliers.mean() < r.inliers.mean() - 0.05

@@ -62,7 +62,9 @@ def rotation_through_lens(pairs, image_size, *, threshold: float = 1.0, seed: in
     lens misfits one by 4 px RMS), so the pinhole GRIC calls its pairs GENERAL and the moving path, given a
     rotation, is confidently wrong (measured: the focal +2.8 % and +190 % at 0.5-0.6 px residual on two of ten
     seeds, refusals on four). Measured on that lens at 0.5 px: GRIC(H) - GRIC(F) through the division lens -30 to
-    +3 with 55-65 % of the matches within 1 px, against +300 with 6 % for a moving camera through the same lens.
+    +3 with 55-65 % of the matches within 1 px, against +300 with 6 % for a moving camera through the same lens;
+    an equisolid lens needs the division model's second coefficient (one explained 2-6 of 6 pairs per seed, and 3
+    of 10 seeds went to the moving path, -4.5 to +4.7 % wrong; with it 6 of 6, 20 of 20 seeds rotating).
     Examined on :data:`LENS_ROTATION_MATCHES` matches per pair, stopping after :data:`LENS_ROTATION_EARLY` pairs
     when none is explained (a moving camera's pairs cost ~0.2 s each); ``seed`` seeds the sampling (a fixed one
     keeps the caller's random stream as it was).

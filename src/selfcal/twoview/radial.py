@@ -15,6 +15,13 @@ minimises their own GRIC; the errors are measured in the distorted image (the fi
 undistortion divides them), so the noise level and threshold stay in pixels. ``lam`` is an extra parameter of
 both models and cancels in the comparison.
 
+One coefficient does not hold every fisheye to the noise (an equisolid 120-degree lens: 45-55 % of a rotation's
+matches within 1 px of its best homography, against the 63 % the noise allows, and GRIC calls half the pairs
+GENERAL). The homography's lens is therefore refined: ``H``, ``lam`` and a second coefficient ``lam2`` of the
+division model's next order (``1 + lam r^2 + lam2 r^4``, Fitzgibbon's eq. 3) by least squares on the matches
+within the gate, errors in the distorted image to first order; kept when it lowers the homography's GRIC with
+``lam2`` counted as one more parameter.
+
 Conventions: ``x2 ~ H x1`` between undistorted points, ``x1`` in view ``i``, pixels as OpenCV.
 """
 
@@ -24,6 +31,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.optimize import least_squares
 
 from .._validate import as_point_pairs, as_rng
 from ..errors import DegenerateError, InputError
@@ -54,10 +62,13 @@ class RadialSelection:
         GENERAL, PANORAMIC, PLANAR or DEGENERATE, as :func:`selfcal.twoview.select_model` decides them.
     lam : float
         The division coefficient of the winning model (radii normalised by the half-diagonal).
+    lam2 : float
+        The homography's second coefficient (``r^4``) when its refinement was kept (module docstring), else 0.
     gric_f, gric_h : float
         Both models' GRIC, each at its own best ``lam``.
     H : ndarray (3, 3)
-        ``x2_u ~ H x1_u`` between the points undistorted by ``lam`` (the homography's best one), pixels.
+        ``x2_u ~ H x1_u`` between the points undistorted by ``lam`` and ``lam2`` (the homography's best ones),
+        pixels.
     inliers : ndarray (N,) bool
         The matches within ``threshold`` (px, in the distorted image) of the homography through the lens.
     rms : float
@@ -68,6 +79,7 @@ class RadialSelection:
 
     configuration: Configuration
     lam: float
+    lam2: float
     gric_f: float
     gric_h: float
     H: np.ndarray
@@ -82,11 +94,14 @@ def _normalised(image_size):
     return c, 0.5 * float(np.hypot(w, h))
 
 
-def division_undistort(x, lam: float, image_size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Undistorted pixels ``(N, 2)`` of ``x`` under the division model (module docstring), which of them the
-    model reaches (``1 + lam r^2 >= MIN_DENOMINATOR``) and the undistortion's first-order stretch at each (the
-    geometric mean of its radial and tangential derivatives), by which distances between undistorted points
-    are divided to give pixels of the distorted image.
+def division_undistort(
+    x, lam: float, image_size, lam2: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Undistorted pixels ``(N, 2)`` of ``x`` under the division model (module docstring; ``lam2`` the optional
+    ``r^4`` coefficient), which of them the model reaches (``1 + lam r^2 + lam2 r^4 >= MIN_DENOMINATOR`` and the
+    undistortion still increasing) and the undistortion's first-order stretch at each (the geometric mean of its
+    radial and tangential derivatives), by which distances between undistorted points are divided to give pixels
+    of the distorted image.
 
     Examples
     --------
@@ -98,17 +113,23 @@ def division_undistort(x, lam: float, image_size) -> tuple[np.ndarray, np.ndarra
     x = np.asarray(x, dtype=np.float64)
     c, s = _normalised(image_size)
     d = (x - c) / s
+    u, ok, stretch = _undistort_normalised(d, lam, lam2)
+    return c + s * u, ok, stretch
+
+
+def _undistort_normalised(d, lam, lam2):
+    """:func:`division_undistort` on normalised radii ``d = (x - c) / s``: ``(d_u, reached, stretch)``."""
     r2 = np.sum(d * d, axis=1)
-    den = 1.0 + lam * r2
+    den = 1.0 + lam * r2 + lam2 * r2 * r2
     ok = den >= MIN_DENOMINATOR
     den = np.where(ok, den, 1.0)
-    radial = (1.0 - lam * r2) / den**2
+    radial = (den - 2.0 * lam * r2 - 4.0 * lam2 * r2 * r2) / den**2  # d r_u / d r_d
     stretch = np.sqrt(np.abs(radial) / den)
-    return c + s * d / den[:, None], ok & (radial > 0), stretch
+    return d / den[:, None], ok & (radial > 0), stretch
 
 
 def division_distort(x, lam: float, image_size) -> np.ndarray:
-    """Inverse of :func:`division_undistort`: ``r_d = 2 r_u / (1 + sqrt(1 - 4 lam r_u^2))`` (the root that is
+    """Inverse of :func:`division_undistort` (one coefficient): ``r_d = 2 r_u / (1 + sqrt(1 - 4 lam r_u^2))`` (the root that is
     ``r_u`` at ``lam = 0``); NaN where no real root exists.
 
     Examples
@@ -172,6 +193,54 @@ def _fits(a, b, lam, image_size, threshold, rng):
     return e2H, H, e2F
 
 
+def _refine_lens_homography(H, lam, a, b, image_size, gate):
+    """The homography and its lens refined (module docstring): ``(H, lam, lam2, e2)``, ``e2`` the squared 4D
+    errors of all matches as :func:`_h_errors2` measures them, to first order in the distortion (inf where the
+    refined lens does not reach); ``None`` when there is nothing to refine or the fit fails. ``gate``: matches
+    within it (px) take part, re-selected after each of three rounds."""
+    c, s = _normalised(image_size)
+    T = np.array([[1.0 / s, 0.0, -c[0] / s], [0.0, 1.0 / s, -c[1] / s], [0.0, 0.0, 1.0]])
+    Hn = T @ H @ np.linalg.inv(T)  # between normalised undistorted points: well scaled
+    if abs(Hn[2, 2]) < 1e-6 * np.linalg.norm(Hn):
+        return None
+    da, db = (a - c) / s, (b - c) / s
+
+    def residuals(p, da, db):
+        G = np.append(p[:8], 1.0).reshape(3, 3)
+        ua, _, sa = _undistort_normalised(da, p[8], p[9])
+        ub, _, sb = _undistort_normalised(db, p[8], p[9])
+        with np.errstate(all="ignore"):
+            fwd = (_map(G, ua) - ub) / sb[:, None]
+            bwd = (_map(np.linalg.inv(G), ub) - ua) / sa[:, None]
+        return 0.5 * s * np.concatenate([fwd, bwd], axis=1)  # (n, 4): e2 is the row's squared norm
+
+    def flat(p, da, db):
+        return residuals(p, da, db).ravel()
+
+    def errors(p):
+        r = residuals(p, da, db)
+        ok = _undistort_normalised(da, p[8], p[9])[1] & _undistort_normalised(db, p[8], p[9])[1]
+        e2 = np.sum(r * r, axis=1)
+        return np.where(ok & np.isfinite(e2), e2, np.inf)
+
+    p = np.r_[(Hn / Hn[2, 2]).ravel()[:8], lam, 0.0]
+    e2 = _h_errors2(H, a, b, lam, image_size)
+    for _ in range(3):
+        keep = e2 < gate**2
+        if keep.sum() < 12:
+            return None
+        try:
+            fit = least_squares(flat, p, method="lm", args=(da[keep], db[keep]))
+        except (ValueError, np.linalg.LinAlgError):
+            return None
+        if not np.all(np.isfinite(fit.x)):
+            return None
+        p = fit.x
+        e2 = errors(p)
+    G = np.append(p[:8], 1.0).reshape(3, 3)
+    return np.linalg.inv(T) @ G @ T, float(p[8]), float(p[9]), e2
+
+
 def select_model_radial(
     x1, x2, image_size, *, threshold: float = 1.0, lambdas=LAMBDAS, rng=None
 ) -> RadialSelection:
@@ -228,7 +297,7 @@ def select_model_radial(
     >>> select_model(a, b, eight_point(a, b), homography_dlt(a, b), threshold=1.0).configuration.name
     'GENERAL'
     >>> r = select_model_radial(a, b, (640, 480), threshold=1.0, rng=0)
-    >>> r.configuration.name != "GENERAL", r.lam, bool(r.inliers.mean() > 0.9)
+    >>> r.configuration.name != "GENERAL", round(r.lam, 2), bool(r.inliers.mean() > 0.9)
     (True, -0.4, True)
 
     Matches of a moving camera (parallax) stay GENERAL whatever the lens:
@@ -266,17 +335,23 @@ def select_model_radial(
     lam_h, lam_f = best["H"], best["F"]
     e2H, H = fits[lam_h][0], fits[lam_h][1]
     e2F = fits[lam_f][2]
+    lam2, k_h = 0.0, 9
+    if H is not None:
+        refined = _refine_lens_homography(H, lam_h, a, b, (w, h), GATE * threshold)
+        if refined is not None and gric(refined[3], sigma, d=2, k=10) < fits[lam_h][3]:
+            H, lam_h, lam2, e2H = refined
+            k_h = 10
     # gross outliers of both models say nothing about F against H (see select_model)
     keep = (e2F < (GATE * threshold) ** 2) | (e2H < (GATE * threshold) ** 2)
     if keep.sum() < 8:
         keep = np.ones(len(a), bool)
-    gF, gH = gric(e2F[keep], sigma, d=3, k=8), gric(e2H[keep], sigma, d=2, k=9)
+    gF, gH = gric(e2F[keep], sigma, d=3, k=8), gric(e2H[keep], sigma, d=2, k=k_h)
     inliers = e2H < threshold**2 / 2  # a transfer distance within threshold (e2 is about half its square)
     rms = float(np.sqrt(2.0 * np.mean(e2H[inliers]))) if inliers.any() else float("inf")
     if H is None or gH >= gF:
-        return RadialSelection(Configuration.GENERAL, lam_f, gF, gH, H, inliers, rms, float("inf"))
-    ua, _, _ = division_undistort(a[inliers], lam_h, (w, h))
-    ub, _, _ = division_undistort(b[inliers], lam_h, (w, h))
+        return RadialSelection(Configuration.GENERAL, lam_f, 0.0, gF, gH, H, inliers, rms, float("inf"))
+    ua, _, _ = division_undistort(a[inliers], lam_h, (w, h), lam2)
+    ub, _, _ = division_undistort(b[inliers], lam_h, (w, h), lam2)
     try:
         cov = _homography_covariance(H, ua, ub)
     except (DegenerateError, InputError):
@@ -286,4 +361,4 @@ def select_model_radial(
         config = Configuration.DEGENERATE
     else:
         config = Configuration.PANORAMIC if rot else Configuration.PLANAR
-    return RadialSelection(config, lam_h, gF, gH, H, inliers, rms, spread)
+    return RadialSelection(config, lam_h, lam2, gF, gH, H, inliers, rms, spread)
