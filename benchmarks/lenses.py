@@ -431,7 +431,11 @@ def write_section(path: Path, title: str, sections: dict, name: str, md: str) ->
     (also ``fisheye.py``'s)."""
     old = path.read_text().split("\n\nPer-run records:")[0] if path.exists() else ""  # without the footer
     parts = {
-        k: m.group(0) for k, h in sections.items() if (m := re.search(rf"{h}.*?(?=\n## |\Z)", old, re.S))
+        k: m.group(0).rstrip("\n")
+        for k, h in sections.items()
+        # a heading, then its run's parenthesis or the line's end ("## Rotating camera" is not the start of
+        # "## Rotating camera through the pipeline"), to the next heading
+        if (m := re.search(rf"{re.escape(h)}(?=[,\n]| \().*?(?=\n## |\Z)", old, re.S))
     }
     parts[name] = md.rstrip("\n")
     body = "\n\n".join(parts[k] for k in sections if k in parts)
