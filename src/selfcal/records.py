@@ -176,7 +176,7 @@ class Diagnostics:
     kruppa_residuals : ndarray (D,) or None
         Per displacement, the norm of the Kruppa proportionality error at the start, moving path.
     observations : ndarray (V, N, 2) or None
-        The tracks the refinement used (NaN where unseen), moving path.
+        The tracks the refinement used (NaN where unseen or rejected as an outlier), moving path.
     residuals : ndarray (M,) or None
         Reprojection error (pixels) of every inlier observation at the final estimate (the histogram).
     rms_per_view : ndarray (V,) or None

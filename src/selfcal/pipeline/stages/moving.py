@@ -323,7 +323,9 @@ def _answer(
         bundle=bool(bundle),
         kruppa_candidates=candidates,
         kruppa_residuals=kr_residuals,
-        observations=fit.observations,
+        # the observations the adjustment kept: an outlier it rejected is no part of a track (COLMAP's
+        # points3D.txt, the tracks' reprojection errors)
+        observations=np.where(np.asarray(fit.inliers, bool)[..., None], fit.observations, np.nan),
         residuals=reprojection_errors(
             fit.intrinsics, poses, fit.points, fit.observations, fit.inliers, fit.lens
         ),
