@@ -70,6 +70,53 @@ def test_default_start_uses_kruppa_where_available(general_poses, observe):
     assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.03
 
 
+def test_without_a_kruppa_start_the_guessed_starts_compete(general_poses, observe, monkeypatch):
+    from selfcal.motion import joint
+
+    def no_root(*args, **kwargs):
+        raise DegenerateError("no admissible root", code=Reason.UNDETERMINED_PARAMETER)
+
+    monkeypatch.setattr(joint, "kruppa_calibrate", no_root)
+    seen = []
+    solve = joint._from_start
+    monkeypatch.setattr(joint, "_from_start", lambda *a: seen.append(a[4]) or solve(*a))
+    Rs, ts = general_poses
+    obs, _ = observe(Rs, ts, n=150, noise=0.5, seed=2)
+    r = calibrate_global(obs, image_size=(512, 512))
+    assert seen == ["guess"] * len(joint.GUESS_FOCALS)
+    assert r.init_method == "guess" and "no admissible root" in r.init_note and "(3 answered)" in r.init_note
+    assert r.initial.fx / 512 in joint.GUESS_FOCALS and abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.02
+
+
+def test_a_refused_kruppa_start_is_retried_from_the_guesses(general_poses, observe, monkeypatch):
+    from selfcal.motion import joint
+
+    solve = joint._from_start
+
+    def refuse_kruppa(*args):
+        if args[4] == "kruppa":
+            raise DegenerateError("stuck in a rank-deficient minimum", code=Reason.UNDETERMINED_PARAMETER)
+        return solve(*args)
+
+    monkeypatch.setattr(joint, "_from_start", refuse_kruppa)
+    Rs, ts = general_poses
+    obs, _ = observe(Rs, ts, n=150, noise=0.5, seed=2)
+    r = calibrate_global(obs, image_size=(512, 512))
+    assert r.init_method == "guess" and r.init_note.startswith("Kruppa start refused (stuck")
+    assert abs(r.intrinsics.fx / K_TRUE.fx - 1) < 0.02
+
+
+def test_truncated_cost_counts_the_rejected_observations():
+    from types import SimpleNamespace
+
+    from selfcal.motion.joint import _truncated_cost
+
+    inl = np.ones((2, 10), bool)
+    inl[0, :3] = False
+    fit = SimpleNamespace(rms=0.5, inliers=inl)
+    assert _truncated_cost(fit, 20, 2.5) == pytest.approx(0.25 * 17 + 6.25 * 3)
+
+
 def test_eq23_alone_without_bundle(general_poses, observe):
     Rs, ts = general_poses
     obs, _ = observe(Rs, ts, n=120, noise=0.5, seed=4)
@@ -129,6 +176,15 @@ def test_planar_motion_raises(ring, observe):
     with pytest.raises(DegenerateError, match="planar motion") as e:
         calibrate_global(obs, image_size=(512, 512), init=START)
     assert e.value.code is Reason.CRITICAL_MOTION and e.value.parameters
+
+
+def test_planar_motion_raises_from_every_start(ring, observe):
+    # the default start's refusal stands when no guessed start answers either
+    Rs, ts = ring
+    obs, _ = observe(Rs, ts, n=60)
+    with pytest.raises(DegenerateError) as e:
+        calibrate_global(obs, image_size=(512, 512))
+    assert e.value.code in (Reason.CRITICAL_MOTION, Reason.UNDETERMINED_PARAMETER) and e.value.parameters
 
 
 def test_planar_scene_raises():

@@ -9,6 +9,7 @@ Convention: view ``v`` maps world ``X`` to ``x ~ K (R_v X + t_v)``; view 0 is ``
 
 from __future__ import annotations
 
+import dataclasses
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -57,6 +58,11 @@ LAYOUTS = {
     "close to the planar critical motion",
     "nearly-coplanar-centres": "the camera centres are nearly coplanar",
 }
+#: The focal lengths (times the image's longer side) of the guessed starts: COLMAP's default, then the shorter
+#: focals of wide lenses (a 180-degree equidistant lens on 800x600: 0.4).
+GUESS_FOCALS = (1.2, 0.6, 0.3)
+#: A rejected observation counts as an error of this many times the best start's RMS (:func:`_truncated_cost`).
+CAP_RMS = 5.0
 # Layouts that are (close to) a critical motion: a refusal there says CRITICAL_MOTION.
 _CRITICAL = ("planar-motion", "ring: close to critical")
 # Layouts where the near-critical rule of the determinacy policy applies (one direction weak while the noise keeps
@@ -400,9 +406,22 @@ def _initial(init, Fs, image_size, zero_skew, fix_principal_point):
                 raise
             # MOUV (the default start) can still succeed where the Kruppa equations do not give a start.
             note = f"Kruppa failed: {exc}"
-    # MOUV's default start (the paper uses 800, 800, 255, 255 for 512x512); COLMAP's 1.2 max(w, h) here.
-    f = 1.2 * max(w, h)
-    return Intrinsics(f, f, *centre), "guess", note
+    return _guess(image_size, GUESS_FOCALS[0]), "guess", note
+
+
+def _guess(image_size, scale: float) -> Intrinsics:
+    """MOUV's default start (the paper uses 800, 800, 255, 255 for 512x512): focal ``scale max(w, h)``,
+    principal point at the image centre."""
+    w, h = image_size
+    f = scale * max(w, h)
+    return Intrinsics(f, f, (w - 1) / 2.0, (h - 1) / 2.0)
+
+
+def _truncated_cost(result: GlobalCalibration, n_observations: int, cap: float) -> float:
+    """Sum of squared reprojection errors, each capped at ``cap`` pixels: the inliers' (their RMS) and
+    ``cap^2`` for every observation the refinement rejected, so that fits with different inlier sets compare."""
+    n_in = int(np.sum(result.inliers))
+    return result.rms**2 * n_in + cap**2 * max(n_observations - n_in, 0)
 
 
 def calibrate_global(
@@ -434,7 +453,12 @@ def calibrate_global(
         Start of eq. (23): ``None``/``"kruppa"`` — ``selfcal.kruppa.calibrate`` on the pairs' F (MOUV-KRUPPA;
         ``None`` falls back to ``"guess"``, noted in ``init_note``, where the Kruppa equations give no start;
         ``"kruppa"`` raises instead); ``"guess"`` — focal ``1.2 max(w, h)``, principal point at the image
-        centre (MOUV); an ``Intrinsics`` — that start.
+        centre (MOUV); an ``Intrinsics`` — that start. With ``None``, where the Kruppa start is refused or
+        there is none, the refinement also runs from the guesses of :data:`GUESS_FOCALS` and keeps the answer
+        of the lowest truncated reprojection error (:func:`_truncated_cost`), noted in ``init_note``: a wide
+        lens's focal is a fraction of the image size, and from 1.2 max(w, h) its bundle adjustment can stop in
+        a local minimum (measured on rendered fisheyes: rms 1.6 px at 0.5 px noise, focal +1.7 %, centre
+        82 px off) or in a rank-deficient one (refused).
     fix_principal_point : bool
         Hold ``(cx, cy)`` at the image centre (or at ``init``'s when given): ``5 n + 2`` unknowns.
     zero_skew : bool
@@ -522,6 +546,77 @@ def calibrate_global(
     why_translation = "pure translation (no pair has a rotation)" if translation else ""
     Fs = [F for _, _, F, _ in found]
     K0, how, note = _initial(init, Fs, size, zero_skew, fix_principal_point)
+
+    def solve(K0, how, note):
+        return _from_start(
+            obs,
+            found,
+            size,
+            K0,
+            how,
+            note,
+            free,
+            fixed,
+            zero_skew,
+            fix_principal_point,
+            translation,
+            why_translation,
+            bundle,
+            lens,
+            square_pixels,
+            covariance,
+            loss_scale,
+        )
+
+    if init is not None:
+        return solve(K0, how, note)
+    answers, refusal = [], None
+    try:
+        answers.append(solve(K0, how, note))
+    except DegenerateError as exc:
+        refusal = exc
+    if answers and how == "kruppa":
+        return answers[0]
+    tried = f"Kruppa start refused ({refusal})" if how == "kruppa" else note
+    for scale in GUESS_FOCALS[1 if how == "guess" else 0 :]:
+        try:
+            answers.append(solve(_guess(size, scale), "guess", ""))
+        except DegenerateError as exc:
+            refusal = refusal or exc
+    if not answers:
+        raise refusal
+    n_obs = int(np.isfinite(obs[..., 0]).sum())
+    cap = CAP_RMS * min(a.rms for a in answers)
+    best = min(answers, key=lambda a: _truncated_cost(a, n_obs, cap))
+    starts = ", ".join(f"{f:g}" for f in GUESS_FOCALS)
+    why_best = (
+        f"{tried}; of the starts at focal {starts} max(w, h) ({len(answers)} answered), the one of the lowest "
+        f"truncated reprojection error (focal {best.initial.fx:.1f} px, rms {best.rms:.3g} px)"
+    )
+    return dataclasses.replace(best, init_note=why_best.lstrip("; "))
+
+
+def _from_start(
+    obs,
+    found,
+    size,
+    K0,
+    how,
+    note,
+    free,
+    fixed,
+    zero_skew,
+    fix_principal_point,
+    translation,
+    why_translation,
+    bundle,
+    lens,
+    square_pixels,
+    covariance,
+    loss_scale,
+):
+    """:func:`calibrate_global` from the start ``K0`` (found by ``how``, with ``note``): eq. (23), then the
+    bundle adjustment and the checks."""
     if fix_principal_point and how != "given":
         K0 = Intrinsics(K0.fx, K0.fy, (size[0] - 1) / 2.0, (size[1] - 1) / 2.0, K0.skew)
     if zero_skew and how != "given":
