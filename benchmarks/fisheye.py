@@ -447,8 +447,9 @@ def markdown(title: str, rows, meta, note: str) -> str:
 MOVING_NOTE = (
     f"Moving camera: simulated observations, {N_VIEWS} views {SIZE[0]}x{SIZE[1]}, {NOISE} px noise, "
     f"{POINTS_PER_VIEW} points drawn per view over its whole image (corners included), kept where >= 3 views see "
-    "them; `calibrate_global(lens='auto', square_pixels='auto', covariance='cluster')` from its own (Kruppa) "
-    "start. Field of view across the farthest image corner (the image is filled; no image circle). Peer: none "
+    "them; `calibrate_global(lens='auto', square_pixels='auto', covariance='cluster')` from its own start (the "
+    "Kruppa equations; where they give none or their start is refused, the best of guessed focals 1.2 / 0.6 / 0.3 "
+    "max(w, h)). Field of view across the farthest image corner (the image is filled; no image circle). Peer: none "
     "exists on observations (OpenCV's `cv2.fisheye.calibrate`, Kalibr and OcamCalib need a target; COLMAP needs "
     "images, not run here)."
 )
