@@ -79,7 +79,7 @@ def test_without_a_kruppa_start_the_guessed_starts_compete(general_poses, observ
     monkeypatch.setattr(joint, "kruppa_calibrate", no_root)
     seen = []
     solve = joint._from_start
-    monkeypatch.setattr(joint, "_from_start", lambda *a: seen.append(a[4]) or solve(*a))
+    monkeypatch.setattr(joint, "_from_start", lambda **kw: seen.append(kw["how"]) or solve(**kw))
     Rs, ts = general_poses
     obs, _ = observe(Rs, ts, n=150, noise=0.5, seed=2)
     r = calibrate_global(obs, image_size=(512, 512))
@@ -93,10 +93,10 @@ def test_a_refused_kruppa_start_is_retried_from_the_guesses(general_poses, obser
 
     solve = joint._from_start
 
-    def refuse_kruppa(*args):
-        if args[4] == "kruppa":
+    def refuse_kruppa(**kw):
+        if kw["how"] == "kruppa":
             raise DegenerateError("stuck in a rank-deficient minimum", code=Reason.UNDETERMINED_PARAMETER)
-        return solve(*args)
+        return solve(**kw)
 
     monkeypatch.setattr(joint, "_from_start", refuse_kruppa)
     Rs, ts = general_poses

@@ -549,23 +549,23 @@ def calibrate_global(
 
     def solve(K0, how, note):
         return _from_start(
-            obs,
-            found,
-            size,
-            K0,
-            how,
-            note,
-            free,
-            fixed,
-            zero_skew,
-            fix_principal_point,
-            translation,
-            why_translation,
-            bundle,
-            lens,
-            square_pixels,
-            covariance,
-            loss_scale,
+            obs=obs,
+            found=found,
+            size=size,
+            K0=K0,
+            how=how,
+            note=note,
+            free=free,
+            fixed=fixed,
+            zero_skew=zero_skew,
+            fix_principal_point=fix_principal_point,
+            translation=translation,
+            why_translation=why_translation,
+            bundle=bundle,
+            lens=lens,
+            square_pixels=square_pixels,
+            covariance=covariance,
+            loss_scale=loss_scale,
         )
 
     if init is not None:
@@ -597,6 +597,7 @@ def calibrate_global(
 
 
 def _from_start(
+    *,
     obs,
     found,
     size,
