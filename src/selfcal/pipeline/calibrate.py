@@ -11,6 +11,7 @@ gives both reasons, and when both paths refuse, the refusal names both (:func:`b
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from threadpoolctl import threadpool_limits
@@ -136,12 +137,11 @@ def calibrate(
                         "the images are undistorted by a radial lens: a camera turning about its centre through a "
                         "wide lens (tried first; the moving path if it refuses)"
                     )
-                    decision = Decision(
-                        "rotating",
-                        Configuration.PLANAR,
-                        (*decision.reasons, why),
-                        decision.warnings,
-                        decision.counts,
+                    decision = dataclasses.replace(
+                        decision,
+                        mode="rotating",
+                        configuration=Configuration.PLANAR,
+                        reasons=(*decision.reasons, why),
                     )
                     wide = True
             warnings = [*fs.warnings, *decision.warnings]

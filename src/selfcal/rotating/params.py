@@ -32,6 +32,7 @@ __all__ = [
     "matrices_from_params",
     "params_from_matrices",
     "matrix_derivatives",
+    "NONLINEAR_MODELS",
 ]
 
 MODELS = (
@@ -42,6 +43,8 @@ MODELS = (
     "shared-pp-known-aspect",
     "constant",
 )
+#: Models whose ``K`` is not linear in the parameters: their ``dK/dp`` depends on ``p`` (:func:`matrix_derivatives`).
+NONLINEAR_MODELS = ("zoom-pp-known-aspect",)
 # Homographies each model needs: unknowns vs. the five equations a homography gives (section 3).
 MIN_HOMOGRAPHIES = {
     "varying": 4,
@@ -125,7 +128,7 @@ def matrix_derivatives(model: str, p: np.ndarray, n_frames: int, aspect: float =
     ``c + d (f_k / f_0 - 1)`` has ``d cx_k / d f_j = dcx (delta_kj / f_0 - delta_j0 f_k / f_0^2)`` (zero for
     ``k = 0``) and ``d cx_k / d dcx = f_k / f_0 - 1``."""
     n_p = len(p)
-    if model != "zoom-pp-known-aspect":
+    if model not in NONLINEAR_MODELS:
         K0 = matrices_from_params(model, np.zeros(n_p), n_frames, aspect)
         return np.array([matrices_from_params(model, e, n_frames, aspect) - K0 for e in np.eye(n_p)])
     f = np.asarray(p[4:], dtype=np.float64)

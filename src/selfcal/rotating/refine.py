@@ -34,7 +34,7 @@ from ..lens import (
     fisheye_rays,
     undistort_pixels,
 )
-from .params import matrices_from_params, matrix_derivatives
+from .params import NONLINEAR_MODELS, matrices_from_params, matrix_derivatives
 
 __all__ = ["Refined", "refine", "observations", "LENS_VARIATIONS", "coefficient_covariances"]
 
@@ -79,13 +79,19 @@ class Refined:
 class _Model:
     def __init__(self, model, n_frames, aspect):
         self.model, self.n, self.aspect = model, n_frames, aspect
+        self._G = None  # a linear model's dK/dp, the same at every p
 
     def matrices(self, p):
         return matrices_from_params(self.model, p, self.n, self.aspect)
 
     def derivatives(self, p):
-        """``dK/dp`` ``(n_p, n_frames, 3, 3)`` at ``p`` (:func:`selfcal.rotating.params.matrix_derivatives`)."""
-        return matrix_derivatives(self.model, p, self.n, self.aspect)
+        """``dK/dp`` ``(n_p, n_frames, 3, 3)`` at ``p`` (:func:`selfcal.rotating.params.matrix_derivatives`);
+        computed once for a model linear in ``p``."""
+        if self.model in NONLINEAR_MODELS:
+            return matrix_derivatives(self.model, p, self.n, self.aspect)
+        if self._G is None or self._G.shape[0] != len(p):
+            self._G = matrix_derivatives(self.model, p, self.n, self.aspect)
+        return self._G
 
     def homographies(self, p, w):
         """``H_k = K_k R_k K_0^-1`` for k = 0..N (``H_0 = I`` exactly), from model parameters ``p`` and rotation

@@ -206,20 +206,20 @@ def _refine_lens_homography(H, lam, a, b, image_size, gate):
     da, db = (a - c) / s, (b - c) / s
 
     def residuals(p, da, db):
+        """``(n, 4)`` residuals (e2 is a row's squared norm) and which matches the lens reaches."""
         G = np.append(p[:8], 1.0).reshape(3, 3)
-        ua, _, sa = _undistort_normalised(da, p[8], p[9])
-        ub, _, sb = _undistort_normalised(db, p[8], p[9])
+        ua, oka, sa = _undistort_normalised(da, p[8], p[9])
+        ub, okb, sb = _undistort_normalised(db, p[8], p[9])
         with np.errstate(all="ignore"):
             fwd = (_map(G, ua) - ub) / sb[:, None]
             bwd = (_map(np.linalg.inv(G), ub) - ua) / sa[:, None]
-        return 0.5 * s * np.concatenate([fwd, bwd], axis=1)  # (n, 4): e2 is the row's squared norm
+        return 0.5 * s * np.concatenate([fwd, bwd], axis=1), oka & okb
 
     def flat(p, da, db):
-        return residuals(p, da, db).ravel()
+        return residuals(p, da, db)[0].ravel()
 
     def errors(p):
-        r = residuals(p, da, db)
-        ok = _undistort_normalised(da, p[8], p[9])[1] & _undistort_normalised(db, p[8], p[9])[1]
+        r, ok = residuals(p, da, db)
         e2 = np.sum(r * r, axis=1)
         return np.where(ok & np.isfinite(e2), e2, np.inf)
 

@@ -487,9 +487,14 @@ def run(
             f"{worst:.2g} times each pair's own homography fit)"
         )
     warnings.extend(rr.warnings)
+    # the model's own per-frame figures (through dK/dp: a zoom line's principal point is no parameter)
+    per_frame = tuple(
+        fs if fs else frame_stddev(rr.stddev, k)
+        for k, fs in enumerate(rr.frame_stddev or ({},) * len(frames))
+    )
     return RotatingStage(
         intrinsics=frames[0],
-        stddev=(rr.frame_stddev[0] if rr.frame_stddev and rr.frame_stddev[0] else frame_stddev(rr.stddev, 0)),
+        stddev=per_frame[0],
         rms=float(rr.rms),
         frames=frames,
         poses=tuple((np.asarray(R), np.zeros(3)) for R in rr.rotations),
@@ -497,11 +502,7 @@ def run(
         reasons=tuple(reasons),
         warnings=tuple(warnings),
         model=model,
-        # the model's own per-frame figures (through dK/dp: a zoom line's principal point is no parameter)
-        frame_stddev=tuple(
-            fs if fs else frame_stddev(rr.stddev, k)
-            for k, fs in enumerate(rr.frame_stddev or ({},) * len(frames))
-        ),
+        frame_stddev=per_frame,
         residuals=_transfer_errors(pairs, views[1:], rr.homographies(), frames, lenses),
         lens=None if lenses is None else rr.lens,
         frame_lenses=lenses,
