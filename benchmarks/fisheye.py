@@ -179,6 +179,20 @@ def fr_error(case: str, K: Intrinsics, lens_model) -> tuple[float, float, float]
     )
 
 
+def _scores(case: str, K: Intrinsics, Ke: Intrinsics, sd: float, lens_model) -> dict:
+    """A run's accuracy against the truth ``K``: the focal errors, the stated deviation ``sd`` of fx and whether
+    its 95 % interval covers the truth, the centre's error and :func:`fr_error`'s figures (inf with no lens)."""
+    fr = fr_error(case, Ke, lens_model) if lens_model is not None else (float("inf"), 0.0, float("inf"))
+    return dict(
+        focal_pct=100 * (Ke.fx / K.fx - 1),
+        fy_pct=100 * (Ke.fy / K.fy - 1),
+        sigma_pct=100 * sd / K.fx,
+        covered=bool(abs(Ke.fx - K.fx) <= 1.96 * sd),
+        centre_px=float(np.hypot(Ke.cx - K.cx, Ke.cy - K.cy)),
+        **dict(zip(("fr_pct", "fr_reach_px", "fr_within_reach_pct"), fr, strict=True)),
+    )
+
+
 def _refusal(row: dict, exc: Exception, t0: float) -> dict:
     """A refusal (its ``Reason`` code) or a crash (``crash: <exception type>``: a library bug, not a refusal)."""
     code = getattr(getattr(exc, "code", None), "name", None) or f"crash: {type(exc).__name__}"
@@ -198,21 +212,9 @@ def run_moving(case: str, seed: int) -> dict:
     except (SelfCalError, np.linalg.LinAlgError) as exc:
         return _refusal(row, exc, t0)
     seconds = time.perf_counter() - t0
-    fx, sd = r.intrinsics.fx, r.stddev.get("fx", np.nan)
     row.update(
         ok=True,
-        focal_pct=100 * (fx / K.fx - 1),
-        fy_pct=100 * (r.intrinsics.fy / K.fy - 1),
-        sigma_pct=100 * sd / K.fx,
-        covered=bool(abs(fx - K.fx) <= 1.96 * sd),
-        centre_px=float(np.hypot(r.intrinsics.cx - K.cx, r.intrinsics.cy - K.cy)),
-        **dict(
-            zip(
-                ("fr_pct", "fr_reach_px", "fr_within_reach_pct"),
-                fr_error(case, r.intrinsics, r.lens),
-                strict=True,
-            )
-        ),
+        **_scores(case, K, r.intrinsics, r.stddev.get("fx", np.nan), r.lens),
         lens=r.lens.model,
         k=list(r.lens.params),
         square=bool(r.square_pixels),
@@ -291,14 +293,7 @@ def run_rotating(case: str, seed: int) -> dict:
     sd = r.stddev.get("fx", r.stddev.get("f", np.nan))
     row.update(
         ok=True,
-        focal_pct=100 * (Ke.fx / K.fx - 1),
-        fy_pct=100 * (Ke.fy / K.fy - 1),
-        sigma_pct=100 * sd / K.fx,
-        covered=bool(abs(Ke.fx - K.fx) <= 1.96 * sd),
-        centre_px=float(np.hypot(Ke.cx - K.cx, Ke.cy - K.cy)),
-        **dict(
-            zip(("fr_pct", "fr_reach_px", "fr_within_reach_pct"), fr_error(case, Ke, r.lens), strict=True)
-        ),
+        **_scores(case, K, Ke, sd, r.lens),
         lens=r.lens.model,
         k=list(r.lens.params),
         square=bool(Ke.fx == Ke.fy),
@@ -315,10 +310,8 @@ def run_rotating_pipeline(case: str, seed: int) -> dict:
     """The rotating protocol's matches as a correspondence file through the whole pipeline, ``selfcal.calibrate``
     in auto mode (its own mode decision, homographies and lens): the path a user with a fisheye takes."""
     pairs, K, row = _rotating_case(case, seed)
-    lo, hi = (
-        -0.5,
-        np.array(SIZE) - 0.5,
-    )  # the noise pushes a few rim points off the image, which a file may not hold
+    # the noise pushes a few rim points off the image, which a file may not hold
+    lo, hi = -0.5, np.array(SIZE) - 0.5
     matches = []
     for (i, j), (a, b) in pairs.items():
         inside = ((a > lo) & (a < hi) & (b > lo) & (b < hi)).all(axis=1)
@@ -332,21 +325,11 @@ def run_rotating_pipeline(case: str, seed: int) -> dict:
         except (SelfCalError, np.linalg.LinAlgError) as exc:
             return _refusal(row, exc, t0)
     seconds = time.perf_counter() - t0
-    Ke, sd = r.intrinsics, r.stddev.get("fx", np.nan)
     lens_model = r.lens
     row.update(
         ok=True,
         method=r.method,
-        focal_pct=100 * (Ke.fx / K.fx - 1),
-        fy_pct=100 * (Ke.fy / K.fy - 1),
-        sigma_pct=100 * sd / K.fx,
-        covered=bool(abs(Ke.fx - K.fx) <= 1.96 * sd),
-        centre_px=float(np.hypot(Ke.cx - K.cx, Ke.cy - K.cy)),
-        **dict(
-            zip(("fr_pct", "fr_reach_px", "fr_within_reach_pct"), fr_error(case, Ke, lens_model), strict=True)
-        )
-        if lens_model is not None
-        else {"fr_pct": float("inf"), "fr_reach_px": 0.0, "fr_within_reach_pct": float("inf")},
+        **_scores(case, K, r.intrinsics, r.stddev.get("fx", np.nan), lens_model),
         lens=f"{r.method}: {lens_model.model if lens_model is not None else 'none'}",
         verdict="GOOD" if not r.warnings else "WARNED",
         warnings=[w.code.name for w in r.warnings],
